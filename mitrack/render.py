@@ -1,0 +1,141 @@
+"""Model images, masks and target-through-mask images.
+
+All images are numpy arrays of shape (H, W, 3), float32, *linear* RGB in image units: the
+rendered radiance times the camera's exposure gain and white balance. Row 0 is the top of
+the image, pixel (u, v) = (column, row) as in OpenCV. Masks are (H, W) bool; label maps are
+(H, W) int32 holding the index of the ellipsoid (or loft) seen at the pixel centre, -1 for
+the background.
+
+``mi.render`` only records work; the numpy conversion forces it, so timings around these
+functions are honest.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .scene import Scene
+
+
+@dataclass
+class Views:
+    """Renders of one pose in every camera.
+
+    Attributes
+    ----------
+    images : list of ndarray, each (H, W, 3) float32
+    labels : list of ndarray, each (H, W) int32
+    """
+
+    images: list
+    labels: list
+
+    @property
+    def masks(self) -> list:
+        return [lab >= 0 for lab in self.labels]
+
+
+class Renderer:
+    """Renders a :class:`~mitrack.scene.Scene` from its cameras.
+
+    Parameters
+    ----------
+    scene : Scene
+    """
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        self._rays: dict = {}
+        self.renders = 0  # count of colour renders (one camera each)
+
+    # ------------------------------------------------------------------ colour
+    def image(self, cam: int, spp: int | None = None, seed: int | None = None,
+              integrator: str | None = None) -> np.ndarray:  # fmt: skip
+        """Linear RGB model image of camera ``cam`` (H, W, 3) float32."""
+        import mitsuba as mi
+
+        s = self.scene
+        spp = int(spp or s.spec.render.spp)
+        seed = int(s.spec.render.seed if seed is None else seed)
+        img = mi.render(s.mi_scene, sensor=s.sensors[cam], spp=spp, seed=seed,
+                        integrator=s.integrator(integrator))  # fmt: skip
+        self.renders += 1
+        return (np.array(img, dtype=np.float32) * s.gains[cam]).astype(np.float32)
+
+    def image_dr(self, cam: int, spp: int, seed: int, integrator: str | None = None):
+        """Differentiable render (``mi.TensorXf`` (H, W, 3)) with gains applied.
+
+        The scene must have been posed with :meth:`Scene.set_pose_dr` so that gradients
+        reach the pose. Uses the scene's AD integrator unless ``integrator`` is given.
+        """
+        import mitsuba as mi
+
+        s = self.scene
+        img = mi.render(s.mi_scene, params=s.params, sensor=s.sensors[cam], spp=int(spp),
+                        seed=int(seed), seed_grad=int(seed) + 7919,
+                        integrator=s.integrator(integrator or s.spec.render.ad_integrator))  # fmt: skip
+        self.renders += 1
+        gain = mi.TensorXf(np.asarray(s.gains[cam], np.float32).reshape(1, 1, 3))
+        return img * gain
+
+    # ------------------------------------------------------------------ masks
+    def _pixel_rays(self, cam: int):
+        import drjit as dr
+        import mitsuba as mi
+
+        if cam not in self._rays:
+            w, h = self.scene.cameras[cam].size
+            idx = dr.arange(mi.UInt32, w * h)
+            x = mi.Float(idx % w) + 0.5
+            y = mi.Float(idx // w) + 0.5
+            ray, _ = self.scene.sensors[cam].sample_ray(
+                0.0, 0.5, mi.Point2f(x / w, y / h), mi.Point2f(0.5, 0.5)
+            )
+            dr.eval(ray)
+            self._rays[cam] = ray
+        return self._rays[cam]
+
+    def labels(self, cam: int) -> np.ndarray:
+        """Index of the body part at each pixel centre of camera ``cam``, -1 elsewhere.
+
+        A ray is cast through every pixel centre; exact and cheap (no shading).
+        """
+        import drjit as dr
+        import mitsuba as mi
+
+        s = self.scene
+        w, h = s.cameras[cam].size
+        if s.mesh is None:
+            return np.full((h, w), -1, np.int32)
+        si = s.mi_scene.ray_intersect(self._pixel_rays(cam))
+        hit = si.is_valid() & (si.shape == mi.ShapePtr(s.body_shape))
+        prim = dr.select(hit, mi.Int32(si.prim_index), -1)
+        prim = np.array(prim, dtype=np.int64).reshape(h, w)
+        out = np.full((h, w), -1, np.int32)
+        ok = prim >= 0
+        out[ok] = s.mesh.face_part[prim[ok]]
+        return out
+
+    def mask(self, cam: int) -> np.ndarray:
+        """Pixels the body covers in camera ``cam``, (H, W) bool."""
+        return self.labels(cam) >= 0
+
+    # ------------------------------------------------------------------ sets
+    def views(self, spp: int | None = None, seed: int | None = None,
+              cameras=None, integrator: str | None = None) -> Views:  # fmt: skip
+        """Model image and label map of every camera (or of ``cameras``)."""
+        cams = range(len(self.scene.cameras)) if cameras is None else cameras
+        return Views(
+            [self.image(c, spp, seed, integrator) for c in cams],
+            [self.labels(c) for c in cams],
+        )
+
+
+def through_mask(target: np.ndarray, mask: np.ndarray, background=0.0) -> np.ndarray:
+    """The target image where the model covers it, ``background`` elsewhere (H, W, 3)."""
+    out = np.empty_like(np.asarray(target, np.float32))
+    out[...] = background
+    out[mask] = target[mask]
+    return out
