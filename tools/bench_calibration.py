@@ -1,0 +1,167 @@
+"""Synthetic accuracy of the camera calibration, for two control-object geometries.
+
+Usage::
+
+    python tools/bench_calibration.py --out bench_calibration.json [--seeds 20]
+
+For each geometry (a cube-shaped control volume viewed by a 768x576 camera) and each seed,
+40 control points with 0.5 px Gaussian noise are calibrated by the DLT back-computation, the
+restricted 7-parameter fit and the full model, and the camera errors against the true camera
+are summarised (median and 90th percentile over the seeds). Also the exact-data (no noise)
+errors. :func:`simulate_control` is used by ``tests/test_calibration.py`` too, and is the
+tool to plan a control object: try ``--side``/``--distance`` values before building one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from mitrack.calibration import (  # noqa: E402
+    calibrate_camera,
+    camera_from_projection,
+    fit_restricted,
+)
+from mitrack.camera import Camera  # noqa: E402
+
+#: The two geometries reported in docs/calibration.md.
+GEOMETRIES = {
+    "3m_frame_at_5m": {"side": 3.0, "distance": 5.0, "focal_px": 700.0, "layout": "frame"},
+    "2m_frame_at_7m": {"side": 2.0, "distance": 7.0, "focal_px": 700.0, "layout": "frame"},
+    "3m_uniform_at_5m": {"side": 3.0, "distance": 5.0, "focal_px": 700.0, "layout": "uniform"},
+    "2m_uniform_at_7m": {"side": 2.0, "distance": 7.0, "focal_px": 700.0, "layout": "uniform"},
+}
+
+
+def simulate_control(side=3.0, distance=5.0, focal_px=700.0, size=(768, 576), n=40,
+                     noise_px=0.5, layout="frame", azimuth_deg=35.0, elevation_deg=15.0,
+                     seed=0, margin_px=10.0):
+    """Synthetic control object and camera, to plan a calibration or test one.
+
+    A cube of edge ``side`` (metres) stands on the floor at the origin (centre at
+    ``z = side / 2``); the camera is ``distance`` metres from the cube centre, at
+    ``azimuth_deg`` about Z and ``elevation_deg`` above the horizontal, looking at the
+    centre. ``n`` control points are drawn among those that project at least ``margin_px``
+    inside the image: ``layout="frame"`` puts them on the 12 edges of the cube (a rod frame
+    with markers), ``"uniform"`` anywhere inside it.
+
+    Returns
+    -------
+    world : ndarray, shape (n, 3)
+        Control points (metres, world frame).
+    image : ndarray, shape (n, 2)
+        Their pixels with Gaussian noise of ``noise_px`` per coordinate.
+    camera : Camera
+        The true camera (square pixels, principal point at the image centre).
+    """
+    if layout not in ("frame", "uniform"):
+        raise ValueError(f"simulate_control(): layout {layout!r} not in ('frame', 'uniform')")
+    rng = np.random.default_rng(seed)
+    centre = np.array([0.0, 0.0, side / 2])
+    a, e = np.radians(azimuth_deg), np.radians(elevation_deg)
+    direction = np.array([np.cos(a) * np.cos(e), np.sin(a) * np.cos(e), np.sin(e)])
+    cam = Camera.look_at("camera", size, focal_px, centre + distance * direction, centre)
+    w, h = size
+    pts = np.zeros((0, 3))
+    while len(pts) < n:
+        X = rng.uniform(-1.0, 1.0, (4 * n, 3))
+        if layout == "frame":  # two coordinates at +-1: a point on one of the 12 edges
+            rows, free = np.arange(len(X)), rng.integers(0, 3, len(X))
+            edge = rng.choice([-1.0, 1.0], X.shape)
+            edge[rows, free] = X[rows, free]
+            X = edge
+        X = X * side / 2 + centre
+        uv = cam.project(X)
+        inside = ((uv >= margin_px) & (uv <= [w - 1 - margin_px, h - 1 - margin_px])).all(1)
+        pts = np.vstack([pts, X[inside & (cam.depth(X) > 0)]])
+    pts = pts[:n]
+    return pts, cam.project(pts) + rng.normal(0.0, noise_px, (n, 2)), cam
+
+
+def camera_errors(cam: Camera, truth: Camera) -> dict:
+    """Centre (mm), focal length (% of truth) and orientation (deg) errors."""
+    dR = cv2.Rodrigues(cam.R @ truth.R.T)[0]
+    return {
+        "centre_mm": float(np.linalg.norm(cam.center - truth.center) * 1000),
+        "focal_pct": float(abs(0.5 * (cam.fx + cam.fy) / truth.fx - 1) * 100),
+        "orientation_deg": float(np.degrees(np.linalg.norm(dR))),
+    }
+
+
+def _summary(values: list[dict]) -> dict:
+    out = {}
+    for key in values[0]:
+        v = np.array([d[key] for d in values])
+        out[key] = {"median": float(np.median(v)), "p90": float(np.percentile(v, 90))}
+    return out
+
+
+def bench_geometry(geometry: dict, seeds: int, noise_px: float, anneal_maxiter: int) -> dict:
+    rows: dict[str, list] = {"dlt": [], "restricted": [], "full": []}
+    rms_ratio = []
+    for seed in range(seeds):
+        X, x, truth = simulate_control(**geometry, noise_px=noise_px, seed=seed)
+        for model in rows:
+            r = calibrate_camera(X, x, truth.size, model=model, anneal_maxiter=anneal_maxiter,
+                                 seed=seed)
+            rows[model].append({**camera_errors(r.camera, truth), "rms_px": r.rms_px})
+            if model == "restricted":
+                ref, _ = fit_restricted(X, x, truth.size, truth, anneal_maxiter=0)
+                ref_rms = np.sqrt(np.mean(np.sum((ref.project(X) - x) ** 2, axis=1)))
+                rms_ratio.append(float(r.rms_px / ref_rms))
+    X, x, truth = simulate_control(**geometry, noise_px=0.0, seed=0)
+    exact = calibrate_camera(X, x, truth.size, model="dlt")
+    back = camera_from_projection(exact.dlt.P, truth.size, points=X)
+    return {
+        "geometry": geometry,
+        "noise_px": noise_px,
+        "seeds": seeds,
+        "models": {m: _summary(v) for m, v in rows.items()},
+        "restricted_rms_over_true_start_rms": {"max": max(rms_ratio), "min": min(rms_ratio)},
+        "exact_data": {"dlt_rms_px": exact.dlt.rms_px, **camera_errors(back, truth)},
+    }
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", required=True, help="JSON file to write")
+    p.add_argument("--seeds", type=int, default=20)
+    p.add_argument("--noise", type=float, default=0.5, help="image noise (px, per coordinate)")
+    p.add_argument("--anneal-maxiter", type=int, default=100)
+    p.add_argument("--side", type=float, help="extra geometry: control cube edge (m)")
+    p.add_argument("--distance", type=float, help="extra geometry: camera distance (m)")
+    p.add_argument("--focal", type=float, default=700.0, help="extra geometry: focal (px)")
+    p.add_argument("--layout", choices=("frame", "uniform"), default="frame",
+                   help="extra geometry: control points on the cube edges or inside it")
+    args = p.parse_args(argv)
+    geometries = dict(GEOMETRIES)
+    if args.side and args.distance:
+        geometries["custom"] = {"side": args.side, "distance": args.distance,
+                                "focal_px": args.focal, "layout": args.layout}
+    t0 = time.perf_counter()
+    report = {name: bench_geometry(g, args.seeds, args.noise, args.anneal_maxiter)
+              for name, g in geometries.items()}
+    report["seconds"] = time.perf_counter() - t0
+    from mitrack.io import atomic_write_text
+
+    atomic_write_text(args.out, json.dumps(report, indent=2) + "\n")
+    for name, r in report.items():
+        if name == "seconds":
+            continue
+        m = r["models"]["restricted"]
+        print(f"{name}: restricted median centre {m['centre_mm']['median']:.2f} mm, focal "
+              f"{m['focal_pct']['median']:.3f} %, orientation "
+              f"{m['orientation_deg']['median']:.4f} deg, RMS {m['rms_px']['median']:.3f} px")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
