@@ -205,8 +205,8 @@ def read_opencv_yaml(path: str | os.PathLike, size=None) -> list[Camera]:
 def read_dlt(path: str | os.PathLike) -> list[tuple[str, np.ndarray]]:
     """Read a DLT coefficient file: ``[(name, L (11,)), ...]`` in file order.
 
-    A line of 12 fields is a name and 11 numbers; 11 fields are numbers only and the camera
-    is called ``cam<k>`` (k = 1, 2, ... counting cameras).
+    A line that starts with a non-number, or has 12 fields, starts with the camera name;
+    a line of 11 numbers has none and the camera is called ``cam<k>`` (k counts cameras).
     """
     path = Path(path)
     if not path.is_file():
@@ -216,19 +216,19 @@ def read_dlt(path: str | os.PathLike) -> list[tuple[str, np.ndarray]]:
         fields = [f for f in re.split(r"[\s,]+", line.split("#", 1)[0].strip()) if f]
         if not fields:
             continue
-        if len(fields) == 12:
-            name, numbers = fields[0], fields[1:]
-        elif len(fields) == 11:
-            name, numbers = f"cam{len(out) + 1}", fields
-        else:
+        named = len(fields) == 12 or not _is_number(fields[0])
+        name, numbers = (fields[0], fields[1:]) if named else (f"cam{len(out) + 1}", fields)
+        if len(numbers) != 11:
             raise InputError(
                 f"{path}: line {lineno}: expected 11 DLT coefficients (optionally after a "
-                f"name), got {len(fields)} fields"
+                f"name), got {len(numbers)}" + (f" after the name {name!r}" if named else "")
             )
-        try:
-            L = np.array([float(v) for v in numbers])
-        except ValueError:
-            raise InputError(f"{path}: line {lineno}: not a number in {numbers}") from None
+        L = np.full(11, np.nan)
+        for i, text in enumerate(numbers):
+            try:
+                L[i] = float(text)
+            except ValueError:
+                raise InputError(f"{path}: line {lineno}: {text!r} is not a number") from None
         if not np.isfinite(L).all():
             raise InputError(f"{path}: line {lineno}: coefficients must be finite")
         if any(name == n for n, _ in out):
@@ -237,6 +237,14 @@ def read_dlt(path: str | os.PathLike) -> list[tuple[str, np.ndarray]]:
     if not out:
         raise InputError(f"{path}: no DLT coefficient lines")
     return out
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def write_dlt(items: list[tuple[str, np.ndarray]], path: str | os.PathLike) -> None:
