@@ -40,11 +40,11 @@ class BackendError(RuntimeError):
 
 def _llvm_major(path: str) -> int | None:
     """Major version from a libLLVM file name, e.g. ``libLLVM-19.so`` -> 19."""
-    name = os.path.basename(os.path.realpath(path))
-    for pattern in (r"libLLVM-(\d+)", r"libLLVM\.so\.(\d+)", r"llvm-(\d+)"):
-        m = re.search(pattern, name) or re.search(pattern, path)
-        if m:
-            return int(m.group(1))
+    for pattern in (r"llvm-(\d+)/", r"libLLVM-(\d+)", r"libLLVM\.so\.(\d+)"):
+        for text in (path, os.path.realpath(path)):
+            m = re.search(pattern, text)
+            if m:
+                return int(m.group(1))
     return None
 
 

@@ -1,0 +1,171 @@
+"""The tracking objective: pose -> score against target images, with gradients.
+
+One :class:`Objective` binds a scene, its renderer, the target images of one field
+(linear RGB at render resolution) and the score settings. It evaluates
+
+* :meth:`Objective.value`: the forward score of a pose (renders every camera; with the
+  masked score, also the model masks), at a given spp and seed;
+* :meth:`Objective.gradient_ad`: the Dr.Jit derivative of the score w.r.t. chosen pose
+  variables, through the scene's projective integrator; optionally with the signs of the
+  L1 terms taken from a higher-spp forward render (removes most of the noise bias);
+* :meth:`Objective.gradient_fd`: central finite differences at a common seed (common
+  random numbers), the stand-in where AD is unreliable.
+
+Only segments in ``segments`` are drawn (the stage's variables plus their parents).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .render import Renderer
+from .scene import Scene
+from .score import ScoreSettings, score_view, score_view_dr
+
+
+class Objective:
+    """Score of poses against one set of target images.
+
+    Parameters
+    ----------
+    scene : Scene
+    targets : list of ndarray, each (H, W, 3)
+        Linear target images at the scene's render resolution, one per camera.
+    settings : ScoreSettings
+    spp : int
+        Samples per pixel of forward renders.
+    segments : sequence of int, optional
+        Segments to draw (None: all).
+    cameras : sequence of int, optional
+        Cameras to use (None: all).
+    """
+
+    def __init__(self, scene: Scene, targets, settings: ScoreSettings = ScoreSettings(),
+                 spp: int = 16, segments=None, cameras=None, renderer: Renderer | None = None):  # fmt: skip
+        self.scene = scene
+        self.renderer = renderer or Renderer(scene)
+        self.targets = [np.asarray(t, np.float32) for t in targets]
+        self.settings = settings
+        self.spp = int(spp)
+        self.segments = None if segments is None else tuple(segments)
+        self.cameras = list(range(len(scene.cameras))) if cameras is None else list(cameras)
+        for c in self.cameras:
+            w, h = scene.cameras[c].size
+            if self.targets[c].shape != (h, w, 3):
+                raise ValueError(
+                    f"Objective(): target {c} has shape {self.targets[c].shape}, "
+                    f"camera {scene.cameras[c].name!r} renders ({h}, {w}, 3)"
+                )
+        self._targets_dr = None
+        self.evaluations = 0  # forward pose evaluations (each renders every camera)
+
+    @property
+    def renders(self) -> int:
+        return self.renderer.renders
+
+    def value(self, q: np.ndarray, seed: int = 0, spp: int | None = None) -> float:
+        """Forward score of pose ``q`` (mean over cameras)."""
+        self.scene.set_pose(q, self.segments)
+        self.evaluations += 1
+        vals = []
+        for c in self.cameras:
+            img = self.renderer.image(c, spp=spp or self.spp, seed=seed)
+            mask = self.renderer.mask(c) if self.settings.region == "masked" else None
+            vals.append(score_view(img, self.targets[c], mask, self.settings))
+        return float(np.mean(vals))
+
+    def gradient_fd(self, q: np.ndarray, indices, steps, seed: int = 0,
+                    spp: int | None = None) -> np.ndarray:  # fmt: skip
+        """Central finite-difference gradient w.r.t. ``q[indices]`` at a common seed."""
+        g = np.zeros(len(indices))
+        for k, (i, h) in enumerate(zip(indices, np.broadcast_to(steps, len(indices)))):
+            qp, qm = q.copy(), q.copy()
+            qp[i] += h
+            qm[i] -= h
+            g[k] = (self.value(qp, seed, spp) - self.value(qm, seed, spp)) / (2 * h)
+        return g
+
+    def gradient_ad(self, q: np.ndarray, indices, seed: int = 0, spp: int | None = None,
+                    sign_spp: int | None = None) -> tuple[float, np.ndarray]:  # fmt: skip
+        """Dr.Jit derivative of the score w.r.t. ``q[indices]``.
+
+        Parameters
+        ----------
+        sign_spp : int, optional
+            Take the signs of the L1 terms from a forward render at this spp.
+
+        Returns
+        -------
+        value : float
+            The (differentiable render's) score.
+        grad : ndarray, shape (len(indices),)
+        """
+        import drjit as dr
+        import mitsuba as mi
+
+        spp = int(spp or self.spp)
+        masks, signs = {}, {}
+        if self.settings.region == "masked" or sign_spp:
+            self.scene.set_pose(q, self.segments)
+            for c in self.cameras:
+                if self.settings.region == "masked":
+                    masks[c] = self.renderer.mask(c)
+                if sign_spp:
+                    hi = self.renderer.image(c, spp=sign_spp, seed=seed + 104729,
+                                             integrator=self.scene.spec.render.ad_integrator)  # fmt: skip
+                    signs[c] = mi.TensorXf(hi)
+        if self._targets_dr is None:
+            self._targets_dr = [mi.TensorXf(t) for t in self.targets]
+        qd = mi.Float64(np.asarray(q, float))
+        dr.enable_grad(qd)
+        self.scene.set_pose_dr(qd, self.segments)
+        total = 0.0
+        for c in self.cameras:
+            img = self.renderer.image_dr(c, spp=spp, seed=seed)
+            total = total + score_view_dr(img, self._targets_dr[c], masks.get(c),
+                                          self.settings, signs.get(c))  # fmt: skip
+        total = total / len(self.cameras)
+        dr.backward(total)
+        grad = np.array(dr.grad(qd), dtype=float)[np.asarray(indices)]
+        value = float(np.array(total).ravel()[0])
+        self.evaluations += 1
+        # leave the scene in a plain (non-AD) state
+        self.scene.set_pose(q, self.segments)
+        return value, grad
+
+
+#: Band of AD/FD ratios within which AD is used as a search direction (full-image score,
+#: signs from a high-spp render). Measured on the tiny scene with tools/check_gradients.py
+#: (0.55-1.5; docs/gradients.md); outside it, or for the masked score (whose mask is held
+#: fixed, so silhouette terms are missing: ratios 0.4-12), finite differences stand in.
+AD_RATIO_BAND = {"translation": (0.4, 2.0), "orientation": (0.4, 2.0), "joint": (0.4, 2.0)}
+
+
+def gradient_table(objective: Objective, q: np.ndarray, names, steps: dict,
+                   seed: int = 5, spp: int = 32, sign_spp: int = 256, fd_spp: int = 128):  # fmt: skip
+    """AD and finite-difference derivatives of the score, one row per variable.
+
+    Parameters
+    ----------
+    names : list of str
+        Pose variables to check.
+    steps : dict
+        Finite-difference step per variable kind (internal units).
+
+    Returns
+    -------
+    list of dict
+        ``name``, ``kind``, ``ad`` (plain), ``ad_sign`` (signs from ``sign_spp``), ``fd``,
+        ``ratio`` (= ad_sign / fd) per variable; derivatives per internal unit (m, rad).
+    """
+    V = objective.scene.body.variables
+    idx = V.indices(names)
+    _, ad = objective.gradient_ad(q, idx, seed=seed, spp=spp)
+    _, ad_sign = objective.gradient_ad(q, idx, seed=seed, spp=spp, sign_spp=sign_spp)
+    rows = []
+    for k, (name, i) in enumerate(zip(names, idx)):
+        kind = V.variables[i].kind
+        fd = objective.gradient_fd(q, [i], steps[kind], seed=seed, spp=fd_spp)[0]
+        rows.append({"name": name, "kind": kind, "ad": float(ad[k]), "ad_sign": float(ad_sign[k]),
+                     "fd": float(fd), "ratio": float(ad_sign[k] / fd) if fd else float("nan")})  # fmt: skip
+    return rows

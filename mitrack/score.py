@@ -1,0 +1,187 @@
+"""The colour-difference score between model and target images.
+
+After Yeadon, Trewartha & Knight (2004): the mean colour difference between the model image
+and the target image over the *mask* (the pixels the model covers), as an equal-weight mix
+of raw RGB and intensity-normalised rgb differences. Everything is in linear RGB: targets
+are decoded from their transfer curve (sRGB or BT.709) with colour-science first.
+
+Per pixel, with M and T the model and target linear RGB (3,)::
+
+    d_rgb  = mean_c |M_c - T_c|
+    d_norm = mean_c |m_c - t_c|,   m = M / (M_r + M_g + M_b + eps)  (likewise t)
+    d      = w_rgb * d_rgb + w_norm * d_norm
+
+The *masked* score is the mean of d over the mask, the *full* score its mean over the image
+(which also penalises body pixels the model fails to cover). Both are averaged over cameras.
+
+The Dr.Jit version is differentiable through a projective integrator. In the masked score
+the mask itself is held fixed (it is a step function of the pose); use the full score when
+silhouette gradients from both sides of the outline are wanted. With ``sign_images``, the
+sign of each |.| is taken from a less noisy render (render noise otherwise flips signs where
+the true difference is small and biases the L1 gradient).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+TRANSFERS = ("sRGB", "BT.709", "linear")
+
+
+@dataclass(frozen=True)
+class ScoreSettings:
+    """Weights and variant of the score.
+
+    Attributes
+    ----------
+    w_rgb, w_norm : float
+        Weights of the raw-RGB and normalised-rgb terms (paper: equal).
+    eps : float
+        Added to the channel sum before normalising (linear image units); damps the noise
+        of dark pixels.
+    region : str
+        ``masked`` (the paper's) or ``full``.
+    """
+
+    w_rgb: float = 0.5
+    w_norm: float = 0.5
+    eps: float = 0.02
+    region: str = "masked"
+
+    def __post_init__(self):
+        if self.region not in ("masked", "full"):
+            raise ValueError(f"ScoreSettings(): region must be 'masked' or 'full', got {self.region!r}")
+        if self.w_rgb < 0 or self.w_norm < 0 or self.w_rgb + self.w_norm <= 0:
+            raise ValueError(
+                f"ScoreSettings(): weights must be >= 0 and not both 0, got {self.w_rgb}, {self.w_norm}"
+            )
+
+
+def decode(image: np.ndarray, transfer: str = "sRGB") -> np.ndarray:
+    """Encoded camera image -> linear RGB float32 (H, W, 3) in [0, 1].
+
+    Parameters
+    ----------
+    image : ndarray, uint8 / uint16 / float
+        Integer images are scaled to [0, 1] first.
+    transfer : str
+        ``sRGB`` (IEC 61966-2-1), ``BT.709`` (camera OETF of PAL/HD video) or ``linear``.
+    """
+    import colour
+
+    img = np.asarray(image)
+    if img.dtype == np.uint8:
+        v = img.astype(np.float64) / 255.0
+    elif img.dtype == np.uint16:
+        v = img.astype(np.float64) / 65535.0
+    else:
+        v = img.astype(np.float64)
+    if transfer == "sRGB":
+        v = colour.cctf_decoding(v, function="sRGB")
+    elif transfer == "BT.709":
+        v = colour.oetf_inverse(v, function="ITU-R BT.709")
+    elif transfer != "linear":
+        raise ValueError(f"score.decode(): transfer must be one of {TRANSFERS}, got {transfer!r}")
+    return np.asarray(v, np.float32)
+
+
+def encode(linear: np.ndarray, transfer: str = "sRGB") -> np.ndarray:
+    """Linear RGB -> encoded values in [0, 1] (inverse of :func:`decode`), float64."""
+    import colour
+
+    v = np.clip(np.asarray(linear, np.float64), 0.0, 1.0)
+    if transfer == "sRGB":
+        return colour.cctf_encoding(v, function="sRGB")
+    if transfer == "BT.709":
+        return colour.oetf(v, function="ITU-R BT.709")
+    if transfer == "linear":
+        return v
+    raise ValueError(f"score.encode(): transfer must be one of {TRANSFERS}, got {transfer!r}")
+
+
+def pixel_difference(model: np.ndarray, target: np.ndarray, s: ScoreSettings = ScoreSettings()):
+    """Per-pixel colour difference d (H, W) of two linear RGB images (H, W, 3)."""
+    M = np.asarray(model, np.float64)
+    T = np.asarray(target, np.float64)
+    if M.shape != T.shape:
+        raise ValueError(f"score.pixel_difference(): shapes differ: {M.shape} vs {T.shape}")
+    d = np.zeros(M.shape[:2])
+    if s.w_rgb:
+        d += s.w_rgb * np.abs(M - T).mean(-1)
+    if s.w_norm:
+        m = M / (M.sum(-1, keepdims=True) + s.eps)
+        t = T / (T.sum(-1, keepdims=True) + s.eps)
+        d += s.w_norm * np.abs(m - t).mean(-1)
+    return d
+
+
+def score_view(model, target, mask=None, s: ScoreSettings = ScoreSettings()) -> float:
+    """Score of one view. ``mask`` (H, W) bool is required for the masked region.
+
+    An empty mask scores ``inf`` (the model left the image: never a good pose).
+    """
+    d = pixel_difference(model, target, s)
+    if s.region == "full":
+        return float(d.mean())
+    if mask is None:
+        raise ValueError("score.score_view(): the masked score needs a mask")
+    n = int(np.count_nonzero(mask))
+    return float(d[mask].sum() / n) if n else float("inf")
+
+
+def score(models, targets, masks=None, s: ScoreSettings = ScoreSettings()) -> float:
+    """Mean score over cameras (lists of (H, W, 3) images and (H, W) masks)."""
+    masks = masks if masks is not None else [None] * len(models)
+    return float(np.mean([score_view(m, t, k, s) for m, t, k in zip(models, targets, masks)]))
+
+
+# ---------------------------------------------------------------------------- Dr.Jit
+def pixel_difference_dr(model, target, s: ScoreSettings, sign_model=None):
+    """Dr.Jit per-pixel difference, ``TensorXf`` (H, W, 1); differentiable in ``model``.
+
+    Parameters
+    ----------
+    model : mitsuba.TensorXf, (H, W, 3)
+        Differentiable render.
+    target : mitsuba.TensorXf, (H, W, 3)
+    sign_model : mitsuba.TensorXf, (H, W, 3), optional
+        A less noisy render whose differences give the signs of the absolute values.
+    """
+    import drjit as dr
+
+    def absdiff(a, b, a_sign):
+        if a_sign is None:
+            return dr.abs(a - b)
+        return dr.sign(dr.detach(a_sign) - b) * (a - b)
+
+    d = 0.0
+    if s.w_rgb:
+        d = d + s.w_rgb * dr.mean(absdiff(model, target, sign_model), axis=2)
+    if s.w_norm:
+        def norm(x):
+            tot = dr.sum(x, axis=2)
+            return x / dr.reshape(type(x), tot + s.eps, (x.shape[0], x.shape[1], 1))
+
+        sm = None if sign_model is None else norm(sign_model)
+        d = d + s.w_norm * dr.mean(absdiff(norm(model), norm(target), sm), axis=2)
+    return d
+
+
+def score_view_dr(model, target, mask=None, s: ScoreSettings = ScoreSettings(), sign_model=None):
+    """Differentiable score of one view (a width-1 Dr.Jit Float).
+
+    ``mask`` is a numpy (H, W) bool array held fixed (see the module notes).
+    """
+    import drjit as dr
+    import mitsuba as mi
+
+    d = pixel_difference_dr(model, target, s, sign_model)
+    if s.region == "full":
+        return dr.mean(d, axis=None)
+    if mask is None:
+        raise ValueError("score.score_view_dr(): the masked score needs a mask")
+    n = max(int(np.count_nonzero(mask)), 1)
+    w = mi.TensorXf(np.asarray(mask, np.float32) / n)
+    return dr.sum(d * w, axis=None)

@@ -1,0 +1,106 @@
+"""Renders agree with the cameras' geometry and with the physics of the lamps."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from mitrack.body import default_body_path, load_body
+from mitrack.config import scenes_dir
+from mitrack.lighting import Spotlight
+from mitrack.render import Renderer, through_mask
+from mitrack.scene import Scene, load_scene
+
+
+@pytest.fixture(scope="module")
+def body():
+    return load_body(default_body_path())
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    return load_scene(scenes_dir() / "tiny-test.toml")
+
+
+def test_spheres_land_where_opencv_projects_them(mi):
+    """Tiny emissive spheres at known points: blob centroids within 0.5 px of projectPoints."""
+    spec = load_scene(scenes_dir() / "synthetic-3view.toml")
+    g = np.linspace(-0.9, 0.9, 3)
+    points = np.array([[0.5 + x, y, 1.6 + z] for x in g for y in g for z in (-0.9, 0.9)])
+    d = {"type": "scene"}
+    for i, p in enumerate(points):
+        d[f"s{i}"] = {"type": "sphere", "center": p.tolist(), "radius": 0.012,
+                      "emitter": {"type": "area", "radiance": {"type": "rgb", "value": 1.0}}}  # fmt: skip
+    scene = mi.load_dict(d)
+    integrator = mi.load_dict({"type": "direct"})
+    for cam in spec.cameras:
+        cam = cam.scaled(0.5)
+        sensor = mi.load_dict(cam.mitsuba_sensor(spp=64))
+        img = np.array(mi.render(scene, sensor=sensor, integrator=integrator, seed=1))[..., 1]
+        lab, n = ndimage.label(img > 0.02)
+        cents = np.array(ndimage.center_of_mass(img, lab, range(1, n + 1)))[:, ::-1]  # (u, v)
+        uv = cam.project(points)
+        inside = (uv[:, 0] > 3) & (uv[:, 0] < cam.size[0] - 4) & (uv[:, 1] > 3) & (uv[:, 1] < cam.size[1] - 4)
+        uv = uv[inside]
+        assert len(uv) >= 8 and n >= len(uv) - 2  # a few blobs may merge in the top view
+        err = np.linalg.norm(cents[None] - uv[:, None], axis=-1).min(1)
+        assert np.median(err) < 0.25 and np.percentile(err, 90) < 0.5, (cam.name, err)
+
+
+def test_labels_and_masks(mi, tiny, body):
+    scene = Scene(tiny, body)
+    V = body.variables
+    scene.set_pose(V.pack({"pelvis_vertical": 1.0, "l_arm_abduction": 90}, display=True))
+    r = Renderer(scene)
+    lab = r.labels(0)
+    assert lab.shape == (90, 120)
+    names = scene.mesh.part_names
+    seen = {names[k] for k in np.unique(lab[lab >= 0])}
+    assert {"head_cranium", "l_hand", "pelvis_hips"} <= seen
+    # the left hand is on the image's right in the front view (the body faces the camera)
+    hand_u = np.nonzero(lab == names.index("l_hand"))[1].mean()
+    assert hand_u > 60
+    # hiding the arm segments removes them from the mask
+    scene.set_pose(scene.pose, segments=body.segments_for_variables(["pelvis_ap", "l_thigh_elevation"]))
+    lab2 = r.labels(0)
+    assert names.index("l_hand") not in lab2 and (lab2 >= 0).sum() < (lab >= 0).sum()
+    img = r.image(0, spp=4)
+    tm = through_mask(img, lab2 >= 0)
+    assert np.all(tm[lab2 < 0] == 0) and np.all(tm[lab2 >= 0] == img[lab2 >= 0])
+
+
+def test_doubling_lamp_power_doubles_lit_pixels(mi, tiny):
+    lamp = tiny.lamps[0]
+    a = Scene(replace(tiny, ambient=0.0), None)
+    b = Scene(replace(tiny, ambient=0.0, lamps=[replace(lamp, power_w=2 * lamp.power_w)]), None)
+    ia, ib = Renderer(a).image(0, spp=16, seed=3), Renderer(b).image(0, spp=16, seed=3)
+    lit = ia.sum(-1) > 0.05
+    assert lit.mean() > 0.1
+    ratio = ib[lit].sum() / ia[lit].sum()
+    assert ratio == pytest.approx(2.0, rel=0.02)
+
+
+def test_body_casts_its_shadow_where_computed(mi, tiny, body):
+    lamp = Spotlight("over", np.array([0.5, -2.0, 4.0]), np.array([0.0, 0.0, 1.0]), 2000, 3200, 40, 30)
+    spec = replace(tiny, lamps=[lamp], ambient=0.01)
+    V = body.variables
+    q = V.pack({"pelvis_vertical": 1.0}, display=True)
+    with_body, empty = Scene(spec, body), Scene(spec, None)
+    with_body.set_pose(q)
+    from mitrack.kinematics import Kinematics
+
+    chest = Kinematics(body).joint_centres(q)[body.segment_index("thorax")] + [0, 0, 0.05]
+    t = lamp.position[2] / (lamp.position[2] - chest[2])
+    shadow = lamp.position + t * (chest - lamp.position)  # on the floor z = 0
+    assert abs(shadow[2]) < 1e-9
+    cam = with_body.cameras[0]
+    u, v = np.round(cam.project(shadow[None])[0]).astype(int)
+    assert 0 <= u < cam.size[0] and 0 <= v < cam.size[1]
+    beside = shadow + [0.0, 0.8, 0.0]  # a floor point 0.8 m to the side of the shadow
+    lu, lv = np.round(cam.project(beside[None])[0]).astype(int)
+    ib, ie = Renderer(with_body).image(0, spp=64, seed=2), Renderer(empty).image(0, spp=64, seed=2)
+    patch = (slice(v - 1, v + 2), slice(u - 1, u + 2))
+    side = (slice(lv - 1, lv + 2), slice(lu - 1, lu + 2))
+    assert ib[patch].mean() < 0.5 * ie[patch].mean()  # shadowed
+    assert ib[side].mean() == pytest.approx(ie[side].mean(), rel=0.15)  # not shadowed

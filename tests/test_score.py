@@ -1,0 +1,80 @@
+import numpy as np
+import pytest
+
+from mitrack.score import (
+    ScoreSettings, decode, encode, pixel_difference, score, score_view, score_view_dr,
+)  # fmt: skip
+
+
+def images(rng, h=12, w=16):
+    a = rng.uniform(0.05, 0.9, (h, w, 3)).astype(np.float32)
+    mask = np.zeros((h, w), bool)
+    mask[3:9, 4:12] = True
+    return a, mask
+
+
+def test_identical_images_score_zero(rng):
+    a, mask = images(rng)
+    for region in ("masked", "full"):
+        assert score_view(a, a, mask, ScoreSettings(region=region)) == 0.0
+
+
+def test_masked_score_ignores_pixels_outside_the_mask(rng):
+    a, mask = images(rng)
+    b = a.copy()
+    b[~mask] = rng.uniform(0, 1, b[~mask].shape)
+    s = ScoreSettings(region="masked")
+    assert score_view(a, b, mask, s) == 0.0
+    assert score_view(a, b, mask, ScoreSettings(region="full")) > 0.01
+
+
+def test_score_grows_with_a_known_offset(rng):
+    a, mask = images(rng)
+    s = ScoreSettings(w_rgb=1.0, w_norm=0.0)
+    vals = [score_view(a, a + k, mask, s) for k in (0.01, 0.02, 0.04)]
+    np.testing.assert_allclose(vals, [0.01, 0.02, 0.04], rtol=1e-5)  # L1 of a uniform offset
+    # an intensity change leaves normalised rgb unchanged but raw RGB not
+    n = ScoreSettings(w_rgb=0.0, w_norm=1.0, eps=0.0)
+    assert score_view(a, 2 * a, mask, n) == pytest.approx(0.0, abs=1e-7)
+    assert score_view(a, 2 * a, mask, ScoreSettings()) > 0.05
+    # a colour change of equal intensity is seen by the normalised term
+    c = a[..., [1, 2, 0]]
+    assert score_view(a, c, mask, n) > 0.01
+
+
+def test_empty_mask_scores_infinite(rng):
+    a, mask = images(rng)
+    assert score_view(a, a, np.zeros_like(mask)) == float("inf")
+
+
+def test_mean_over_cameras(rng):
+    a, mask = images(rng)
+    s = ScoreSettings(w_rgb=1, w_norm=0)
+    assert score([a, a], [a, a + 0.1], [mask, mask], s) == pytest.approx(0.05, rel=1e-5)
+
+
+def test_transfer_round_trips():
+    v = np.linspace(0, 1, 256)
+    for t in ("sRGB", "BT.709", "linear"):
+        np.testing.assert_allclose(encode(decode(v.astype(np.float32), t), t), v, atol=1e-5)
+    u8 = np.array([[[0, 128, 255]]], np.uint8)
+    lin = decode(u8, "sRGB")
+    assert lin[0, 0, 0] == 0 and lin[0, 0, 2] == pytest.approx(1.0) and 0.2 < lin[0, 0, 1] < 0.23
+    with pytest.raises(ValueError, match="transfer must be one of"):
+        decode(u8, "gamma22")
+
+
+def test_drjit_score_matches_numpy(mi, rng):
+    a, mask = images(rng)
+    b = np.clip(a + rng.normal(0, 0.05, a.shape), 0, 1).astype(np.float32)
+    for region in ("masked", "full"):
+        s = ScoreSettings(region=region)
+        ref = score_view(a, b, mask, s)
+        got = score_view_dr(mi.TensorXf(a), mi.TensorXf(b), mask, s)
+        assert float(np.array(got).ravel()[0]) == pytest.approx(ref, rel=1e-5)
+    np.testing.assert_allclose(pixel_difference(a, a), 0)
+
+
+def test_bad_settings():
+    with pytest.raises(ValueError, match="region must be 'masked' or 'full'"):
+        ScoreSettings(region="mask")

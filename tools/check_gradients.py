@@ -1,0 +1,82 @@
+#!/usr/bin/env python3
+"""AD derivative of the score next to a central finite difference, per variable kind.
+
+On the tiny test scene: the target is the tracking body rendered at a reference pose; the
+derivatives are taken at a perturbed pose, with the scene's AD integrator
+(``direct_projective``, ``guiding = none``) for the target, the AD pass and the finite
+differences alike, at a common seed. ``ad`` is plain AD; ``ad_sign`` takes the signs of
+the L1 terms from a 256-spp forward render. Prints a table and optionally writes JSON.
+
+    python tools/check_gradients.py [--region full|masked] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+
+import numpy as np
+
+NAMES = ["pelvis_vertical", "pelvis_ap", "somersault", "twist", "l_arm_abduction", "r_thigh_elevation"]
+REFERENCE = {"pelvis_vertical": 1.0, "somersault": 10.0, "l_arm_abduction": 60.0,
+             "r_arm_abduction": 30.0, "r_thigh_elevation": 20.0}  # fmt: skip
+OFFSET = {"pelvis_vertical": 0.02, "pelvis_ap": -0.015, "somersault": 4.0, "twist": 5.0,
+          "l_arm_abduction": 6.0, "r_thigh_elevation": -5.0}  # fmt: skip
+STEPS = {"translation": 2e-3, "orientation": math.radians(1.0), "joint": math.radians(1.0)}
+
+
+def build(region: str = "full", ad_integrator: str = "direct_projective"):
+    """Objective on the tiny scene and the perturbed pose (shared with tests)."""
+    from mitrack import backend
+    from mitrack.body import default_body_path, load_body
+    from mitrack.config import scenes_dir
+    from mitrack.objective import Objective
+    from mitrack.render import Renderer
+    from mitrack.scene import Scene, load_scene
+    from mitrack.score import ScoreSettings
+
+    backend.init()
+    spec = load_scene(scenes_dir() / "tiny-test.toml").with_render(ad_integrator=ad_integrator)
+    body = load_body(default_body_path())
+    V = body.variables
+    scene = Scene(spec, body)
+    q_ref = V.pack(REFERENCE, display=True)
+    scene.set_pose(q_ref)
+    r = Renderer(scene)
+    targets = [r.image(c, spp=256, seed=99, integrator=ad_integrator) for c in range(len(scene.cameras))]
+    q = q_ref.copy()
+    for name, d in OFFSET.items():
+        v = V[name]
+        q[V.index[name]] += d if v.kind == "translation" else math.radians(d)
+    obj = Objective(scene, targets, ScoreSettings(region=region), spp=32, renderer=r)
+    return obj, q
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--region", default="full", choices=("full", "masked"))
+    ap.add_argument("--integrator", default="direct_projective",
+                    choices=("direct_projective", "prb_projective"))  # fmt: skip
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    from mitrack.objective import gradient_table
+
+    t0 = time.perf_counter()
+    obj, q = build(args.region, args.integrator)
+    rows = gradient_table(obj, q, NAMES, STEPS)
+    print(f"score region: {args.region}; integrator {args.integrator}; tiny-test scene, 2 views 120x90;"
+          " AD spp 32, signs 256 spp, FD 128 spp at a common seed")  # fmt: skip
+    print(f"{'variable':20s} {'kind':12s} {'AD':>11s} {'AD(sign)':>11s} {'FD':>11s} {'ratio':>6s}")
+    for r in rows:
+        print(f"{r['name']:20s} {r['kind']:12s} {r['ad']:11.4g} {r['ad_sign']:11.4g} {r['fd']:11.4g} {r['ratio']:6.2f}")
+    print("(derivatives per metre or per radian; ratio = AD(sign) / FD)")
+    print(f"{time.perf_counter() - t0:.1f} s")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"region": args.region, "integrator": args.integrator, "rows": rows}, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
