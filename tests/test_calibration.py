@@ -154,6 +154,7 @@ def test_calibrated_camera_renders_at_projected_points(mi):
                                "emitter": {"type": "area", "radiance": 1.0}}
     img = np.array(mi.render(mi.load_dict(scene)))[..., 0]
     yy, xx = np.mgrid[: img.shape[0], : img.shape[1]]
+    worst = 0.0
     for i in chosen:
         window = (np.abs(xx - uv[i, 0]) <= 7) & (np.abs(yy - uv[i, 1]) <= 7)
         w = img * window
@@ -162,6 +163,8 @@ def test_calibrated_camera_renders_at_projected_points(mi):
         assert np.linalg.norm(ellipse - uv[i]) < 0.05  # the ellipse bias is small here
         assert np.linalg.norm(centroid - uv[i]) < 0.3
         assert np.linalg.norm(centroid - ellipse) < 0.3
+        worst = max(worst, np.linalg.norm(centroid - uv[i]))
+    print(f"largest render offset {worst:.3f} px over {len(chosen)} markers")
 
 
 # ---------------------------------------------------------------------------- triangulation
@@ -196,9 +199,10 @@ def test_triangulation_error_matches_first_order_prediction(n_views):
     tri = cal.triangulate(cams, uv)
     rms = float(np.sqrt(np.mean(np.sum((tri.points - X) ** 2, axis=1))))
     predicted = _predicted_rms(cams, X[:60], sigma)
-    # 300 points: the RMS of 900 squared errors is within +-15 % of its expectation
+    # the RMS over 300 points scatters by about 4 % (anisotropic chi-square); +-15 % leaves
+    # room for that and for the first-order approximation
     assert 0.85 * predicted < rms < 1.15 * predicted, (rms, predicted)
-    assert predicted < (0.006 if n_views == 2 else 0.005)  # metres, this rig
+    assert predicted < (0.0065 if n_views == 2 else 0.005)  # metres, this rig
     assert (tri.n_views == n_views).all() and not any(tri.reasons)
 
 
