@@ -1,0 +1,598 @@
+"""Pose optimisers: line search, gradient descent, quadratic refinement, downhill stepping.
+
+Common parameters (every function below takes them, with these meanings):
+
+f : callable ``f(q, seed) -> float``
+    The score of a pose (smaller is better): rendered, noisy, but deterministic for a seed.
+    All evaluations of one call use the same ``seed`` (common random numbers), so that
+    score differences between nearby poses are not swamped by Monte Carlo noise.
+q : ndarray, shape (n,)
+    Full pose vector, internal units (metres, radians). Only ``q[idx]`` is changed, after
+    it has been projected into ``[lower, upper]``.
+idx : int ndarray, shape (m,)
+    Indices of the variables being optimised.
+steps : ndarray, shape (m,)
+    Typical useful change of each optimised variable (its units, > 0); also the diagonal
+    preconditioner between variables of different units.
+lower, upper : ndarray, shape (n,)
+    Bounds of every variable (e.g. from :func:`bound_around`).
+f0 : float, optional
+    ``f(q, seed)`` if already known (saves an evaluation).
+
+Every optimiser is monotone: its result never scores worse than the start at that seed.
+Non-finite scores count as ``+inf`` (never accepted).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+MAX_ANGLE_CHANGE = np.radians(8.0)  # rad per field: the paper's bound
+MAX_POSITION_CHANGE = 0.1  # m per field
+
+
+@dataclass(kw_only=True)
+class OptimResult:
+    """Outcome of an optimiser.
+
+    Attributes
+    ----------
+    q : ndarray, shape (n,)
+        Best pose found; variables outside ``idx`` are unchanged.
+    score : float
+        ``f(q, seed)``, never worse than the start.
+    evaluations, gradient_evaluations : int
+        Calls of ``f`` (the start included unless ``f0`` was given) and of the gradient.
+    improved : bool
+        ``score`` is strictly better than the start.
+    history : list of dict
+        Records with ``phase``, ``evaluations`` (cumulative), ``score`` and ``step`` (an
+        increment or line-search step in units of ``steps``), plus phase-specific keys.
+    """
+
+    q: np.ndarray
+    score: float
+    evaluations: int
+    gradient_evaluations: int = 0
+    improved: bool = False
+    history: list = field(default_factory=list)
+
+
+@dataclass(kw_only=True)
+class RefineResult(OptimResult):
+    """:class:`OptimResult` plus the statistics of :func:`quadratic_refine`, shape (m,) each.
+
+    Attributes
+    ----------
+    curvature : ndarray
+        d2 score / dx2 from the last round's parabola (score per unit^2); nan if not fitted.
+    se : ndarray
+        Standard error of the last round's vertex estimate (variable units); inf where the
+        curvature is not positive, nan where ``sigma_f`` is unknown.
+    vertex : ndarray
+        The last round's unclamped vertex (absolute, variable units); nan if none.
+    sigma_f : float
+        Score noise used for ``se``; ``sigma_f_dof`` residual dof behind it (0 if given).
+    """
+
+    curvature: np.ndarray
+    se: np.ndarray
+    vertex: np.ndarray
+    sigma_f: float
+    sigma_f_dof: int = 0
+
+
+# ---------------------------------------------------------------------------------------------
+# Validation and evaluation plumbing
+# ---------------------------------------------------------------------------------------------
+
+
+def _vec(fname, name, a, n=None, inf_ok=False):
+    a = np.array(a, dtype=np.float64).reshape(-1)
+    if n is not None and a.size != n:
+        raise ValueError(f"{fname}(): {name} has length {a.size}, expected {n}")
+    if np.any(np.isnan(a)) or not (inf_ok or np.all(np.isfinite(a))):
+        raise ValueError(f"{fname}(): {name} must be finite, got {a.tolist()}")
+    return a
+
+
+def _check(fname, q, idx, lower, upper, steps=None, direction=None):
+    """Validate the common arguments; return (q, idx, lo[idx], hi[idx], steps)."""
+    q = _vec(fname, "q", q)
+    idx = np.asarray(idx) if np.size(idx) else np.zeros(0, int)
+    if idx.ndim != 1 or not np.issubdtype(idx.dtype, np.integer):
+        raise ValueError(f"{fname}(): idx must be a 1-D integer array, got {idx!r}")
+    if idx.size and (idx.min() < 0 or idx.max() >= q.size or np.unique(idx).size != idx.size):
+        raise ValueError(f"{fname}(): idx {idx.tolist()} must be distinct indices < {q.size}")
+    lower = _vec(fname, "lower", lower, q.size, inf_ok=True)
+    upper = _vec(fname, "upper", upper, q.size, inf_ok=True)
+    if np.any(bad := lower > upper):
+        j = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{fname}(): lower > upper for variable {j}: {lower[j]} > {upper[j]}")
+    if steps is not None:
+        steps = _vec(fname, "steps", steps, idx.size)
+        if np.any(steps <= 0):
+            raise ValueError(f"{fname}(): steps must be > 0, got {steps.tolist()}")
+    if direction is not None:
+        steps = _vec(fname, "direction", direction, idx.size)
+    return q, idx, lower[idx], upper[idx], steps
+
+
+def _start(fc, q, idx, lo, hi, f0):
+    """Project q[idx] into the bounds; score it unless f0 is known for that very point."""
+    x = np.clip(q[idx], lo, hi)
+    moved = np.any(x != q[idx])
+    q = _with(q, idx, x)
+    return q, (fc(q) if f0 is None or moved else float(f0))
+
+
+class _Counted:
+    """``f`` at a fixed seed, counting calls; non-finite scores become +inf so never win."""
+
+    def __init__(self, f, seed):
+        self.f, self.seed, self.n = f, seed, 0
+
+    def __call__(self, q):
+        self.n += 1
+        v = float(self.f(q, self.seed))
+        return v if np.isfinite(v) else np.inf
+
+
+def _with(q, idx, x):
+    out = q.copy()
+    out[idx] = x
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Start estimates, per-field bounds, finite differences, noise
+# ---------------------------------------------------------------------------------------------
+
+
+def extrapolate(prev2, prev1):
+    """Start pose of a field: ``2 * prev1 - prev2``, shape (n,), internal units.
+
+    ``prev2``, ``prev1`` are the results of the fields two and one before (shape (n,)); with
+    ``prev2`` None (the second field) a copy of ``prev1`` is returned. Angles are unwrapped
+    variables, so nothing wraps.
+    """
+    p1 = _vec("extrapolate", "prev1", prev1)
+    return p1 if prev2 is None else 2.0 * p1 - _vec("extrapolate", "prev2", prev2, p1.size)
+
+
+def bound_around(q_prev, max_change, lower, upper):
+    """Per-field bounds: each variable within ``max_change`` of the previous field's value.
+
+    Parameters
+    ----------
+    q_prev : ndarray, shape (n,)
+        Previous field's pose; projected into the global bounds first, so the box is never
+        empty.
+    max_change : float or ndarray, shape (n,)
+        Largest change per variable (internal units, >= 0), e.g. :data:`MAX_ANGLE_CHANGE`
+        (8 deg) for angles, :data:`MAX_POSITION_CHANGE` (0.1 m) for positions.
+    lower, upper : ndarray, shape (n,)
+        Global bounds.
+
+    Returns
+    -------
+    lo, hi : ndarray, shape (n,)
+        ``max(q_prev - max_change, lower)``, ``min(q_prev + max_change, upper)``.
+    """
+    q = _vec("bound_around", "q_prev", q_prev)
+    mc = np.broadcast_to(_vec("bound_around", "max_change", max_change), q.shape)
+    if np.any(mc < 0):
+        raise ValueError(f"bound_around(): max_change must be >= 0, got {mc.tolist()}")
+    q, _, lower, upper, _ = _check("bound_around", q, np.arange(q.size), lower, upper)
+    q = np.clip(q, lower, upper)
+    return np.maximum(q - mc, lower), np.minimum(q + mc, upper)
+
+
+def fd_gradient(f, q, idx, steps, seed, lower=None, upper=None):
+    """Central-difference gradient at a common seed, shape (m,), score per variable unit.
+
+    ``steps`` are the increments h; near a bound (default: none) the difference becomes
+    one-sided over the actual spacing. Costs 2 m evaluations. As the ``grad`` of
+    :func:`gradient_descent`: ``lambda q, i, s: (None, fd_gradient(f, q, i, h, s))``.
+    """
+    lower = np.full(np.size(q), -np.inf) if lower is None else lower
+    upper = np.full(np.size(q), np.inf) if upper is None else upper
+    q, idx, lo, hi, steps = _check("fd_gradient", q, idx, lower, upper, steps)
+    q = _with(q, idx, np.clip(q[idx], lo, hi))
+    g = np.zeros(idx.size)
+    for k, j in enumerate(idx):
+        xm, xp = max(q[j] - steps[k], lo[k]), min(q[j] + steps[k], hi[k])
+        if xp > xm:  # a fixed variable keeps a zero gradient
+            g[k] = (f(_with(q, [j], xp), seed) - f(_with(q, [j], xm), seed)) / (xp - xm)
+    return g
+
+
+def score_noise(f, q, seeds):
+    """Score noise: sample standard deviation of ``f(q, s)`` over ``seeds`` (at least 2).
+
+    Noise across seeds is independent, so this bounds from above the noise of differences
+    at one seed (common random numbers cancel part of it): a conservative ``sigma_f`` for
+    :func:`quadratic_refine`. Costs ``len(seeds)`` evaluations.
+    """
+    if len(seeds) < 2:
+        raise ValueError(f"score_noise(): need at least 2 seeds, got {list(seeds)}")
+    return float(np.std([f(q, s) for s in seeds], ddof=1))
+
+
+# ---------------------------------------------------------------------------------------------
+# Line search along a direction
+# ---------------------------------------------------------------------------------------------
+
+
+def _parabola_vertex(t, v):
+    """Vertex of the parabola through three (t, v) samples, the middle one lowest."""
+    (a, b, c), (fa, fb, fc) = t, v
+    den = (b - a) * (fb - fc) - (b - c) * (fb - fa)
+    return b - 0.5 * ((b - a) ** 2 * (fb - fc) - (b - c) ** 2 * (fb - fa)) / den if den else b
+
+
+def line_search(f, q, direction, idx, lower, upper, seed, f0=None, initial_step=1.0, *,
+                grow=2.0, shrink=0.5, max_evals=8, parabolic=True):  # fmt: skip
+    """Monotone expanding/backtracking search along a projected direction.
+
+    Trial points are ``clip(q[idx] + t * d, lower, upper)`` where ``d`` is ``direction``
+    (shape (m,), variable units per unit ``t``) without the components that push against an
+    active bound (they would only be clipped). From ``t = initial_step`` the step grows by
+    ``grow`` while the score improves, else shrinks by ``shrink`` until it improves
+    (``max_evals`` evaluations at most); then one parabolic-interpolation step through the
+    best sample and its neighbours in ``t`` (``t = 0`` included), if ``parabolic``.
+
+    Returns
+    -------
+    OptimResult
+        ``history[-1]["step"]`` is the accepted ``t``: 0 if nothing improved, and then ``q``
+        comes back unchanged with ``improved`` False.
+    """
+    fname = "line_search"
+    q, idx, lo, hi, d = _check(fname, q, idx, lower, upper, direction=direction)
+    if not (initial_step > 0 and 0 < shrink < 1 and grow > 1 and max_evals >= 1):
+        raise ValueError(f"{fname}(): need initial_step > 0, 0 < shrink < 1, grow > 1, max_evals"
+                         f" >= 1; got {initial_step}, {shrink}, {grow}, {max_evals}")  # fmt: skip
+    fc = _Counted(f, seed)
+    q, f0 = _start(fc, q, idx, lo, hi, f0)
+    n0, x0 = fc.n, q[idx]
+    d = np.where(((x0 <= lo) & (d < 0)) | ((x0 >= hi) & (d > 0)), 0.0, d)
+    samples = {0.0: f0}
+
+    def point(t):
+        return np.clip(x0 + t * d, lo, hi)
+
+    def trial(t):
+        samples[t] = fc(_with(q, idx, point(t)))
+        return samples[t]
+
+    if np.any(d != 0):
+        t = float(initial_step)
+        if trial(t) < f0:  # expand while it keeps improving (and is not clipped still)
+            while fc.n - n0 < max_evals and np.any(point(t * grow) != point(t)):
+                if trial(t * grow) >= samples[t]:
+                    break
+                t *= grow
+        else:
+            while fc.n - n0 < max_evals:
+                t *= shrink
+                if trial(t) < f0:
+                    break
+        ts = sorted(samples)
+        b = int(np.argmin([samples[s] for s in ts]))
+        if parabolic and 0 < b < len(ts) - 1:  # bracketed: interpolate once
+            tv = _parabola_vertex(ts[b - 1 : b + 2], [samples[s] for s in ts[b - 1 : b + 2]])
+            if ts[b - 1] < tv < ts[b + 1] and abs(tv - ts[b]) > 1e-9 * ts[b]:
+                trial(tv)
+    t_best = min(samples, key=lambda s: (samples[s], abs(s)))
+    improved = samples[t_best] < f0
+    t_best = t_best if improved else 0.0
+    score = samples[t_best]
+    hist = [dict(phase="line", evaluations=fc.n, score=score, step=t_best)]
+    return OptimResult(q=_with(q, idx, point(t_best)) if improved else q, score=score,
+                       evaluations=fc.n, improved=bool(improved), history=hist)  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# Multi-variable phase: preconditioned gradient directions + line search
+# ---------------------------------------------------------------------------------------------
+
+
+def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, *, f0=None,
+                     method="bfgs", max_line_evals=8, min_step=1e-3):  # fmt: skip
+    """Multi-variable descent along preconditioned gradient directions with line searches.
+
+    The gradient serves as a direction only (AD magnitudes may be off by a factor 0.5-2
+    per variable kind). Steepest descent uses ``d_i = -g_i * steps_i**2``; every direction
+    is scaled so that ``max |d_i / steps_i| = 1`` and :func:`line_search` picks its length
+    (starting from the last accepted one). ``"bfgs"`` starts from that preconditioner and
+    learns the curvature from gradient differences, which also absorbs a consistent
+    per-kind scale error of the gradient; ``"cg"`` uses Polak-Ribiere+ directions. When
+    such a direction is not downhill or fails, one steepest-descent try with half the
+    line-search budget follows (and the BFGS memory is reset) before giving up.
+
+    Parameters
+    ----------
+    grad : callable ``grad(q, idx, seed) -> (value, gradient)``
+        ``gradient`` shape (m,), score per variable unit. ``value`` is ignored: it may come
+        from another render than ``f``, and acceptance must compare like with like.
+    iterations : int
+        Most gradient evaluations.
+    method : {"bfgs", "cg", "steepest"}
+    max_line_evals : int
+        Bracketing evaluations per line search.
+    min_step : float
+        Stop after an accepted move below ``min_step`` steps (of the variable moving most).
+
+    Returns
+    -------
+    OptimResult
+        A ``phase="gradient"`` record per line search, ``step`` the move in steps.
+    """
+    fname = "gradient_descent"
+    q, idx, lo, hi, steps = _check(fname, q, idx, lower, upper, steps)
+    if method not in ("bfgs", "cg", "steepest"):
+        raise ValueError(f"{fname}(): method must be 'bfgs', 'cg' or 'steepest', got {method!r}")
+    fc = _Counted(f, seed)
+    q, fq = _start(fc, q, idx, lo, hi, f0)
+    start = fq
+    hist, ngrad, t, P = [], 0, 1.0, np.diag(steps**2)
+    Hinv = prev = None  # BFGS inverse-Hessian estimate; (x, g, z, d) of the last step
+    for _ in range(int(iterations)):
+        out = grad(q, idx, seed)
+        ngrad += 1
+        if not (isinstance(out, tuple) and len(out) == 2):
+            raise TypeError(f"{fname}(): grad must return (value, gradient), got {out!r}")
+        g = np.asarray(out[1], dtype=np.float64).reshape(-1)
+        if g.size != idx.size or not np.all(np.isfinite(g)):
+            hist.append(dict(phase="gradient", evaluations=fc.n, score=fq, step=0.0,
+                             reason=f"bad gradient {g.tolist()}"))  # fmt: skip
+            break
+        x = q[idx]
+        # Components pushing against an active bound cannot move: drop them so that they
+        # neither eat the step normalisation nor pollute the curvature memory.
+        g = np.where(((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0)), 0.0, g)
+        z = P @ g
+        d = -z
+        if method == "bfgs" and prev is not None:
+            s, y = x - prev[0], g - prev[1]
+            if (sy := s @ y) > 0:  # skip pairs that noise has made non-convex
+                if Hinv is None:  # scale the preconditioner to the observed curvature
+                    Hinv = P * (sy / (y @ P @ y))
+                V = np.eye(idx.size) - np.outer(s, y) / sy
+                Hinv = V @ Hinv @ V.T + np.outer(s, s) / sy
+            d = -Hinv @ g if Hinv is not None else d
+        elif method == "cg" and prev is not None and prev[2] @ prev[1] > 0:
+            d = -z + max(0.0, z @ (g - prev[1]) / (prev[2] @ prev[1])) * prev[3]
+        ls = None
+        for k, dk in enumerate([d, -z] if d @ g < 0 and not np.array_equal(d, -z) else [-z]):
+            if not (scale := np.max(np.abs(dk / steps), initial=0.0)) > 0:
+                break
+            # the rescue gets half the budget: near convergence it mostly confirms a stop
+            ls = line_search(f, q, dk / scale, idx, lower, upper, seed, f0=fq, initial_step=t,
+                             max_evals=max(2, max_line_evals // (1 + k)))  # fmt: skip
+            fc.n += ls.evaluations
+            if ls.improved:
+                d, Hinv = dk, (None if k else Hinv)  # steepest had to rescue: forget
+                break
+        if ls is None or not ls.improved:
+            hist.append(dict(phase="gradient", evaluations=fc.n, score=fq, step=0.0,
+                             reason="no improvement"))  # fmt: skip
+            break
+        t, prev, q, fq = ls.history[-1]["step"], (x, g, z, d), ls.q, ls.score
+        hist.append(dict(phase="gradient", evaluations=fc.n, score=fq, step=t))
+        if t < min_step:
+            break
+    return OptimResult(q=q, score=fq, evaluations=fc.n, gradient_evaluations=ngrad,
+                       improved=fq < start, history=hist)  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# Final phase: per-variable 3-point quadratic refinement
+# ---------------------------------------------------------------------------------------------
+
+
+def _stencil(x, h, lo, hi):
+    """Three points h apart in [lo, hi], containing x where possible: (points, h, index of x)."""
+    if hi - lo < 2 * h:  # the interval is narrower than the stencil: span it
+        h = 0.5 * (hi - lo)
+        pts = np.array([lo, lo + h, hi])
+    else:
+        for s in (0, 1, -1):  # centred, or shifted inward by one increment at a bound
+            pts = x + (s + np.array([-1.0, 0.0, 1.0])) * h
+            if pts[0] >= lo and pts[2] <= hi:
+                return pts, h, 1 - s  # pts[1 - s] is exactly x: its score is known
+        c = np.clip(x, lo + h, hi - h)
+        pts = np.array([c - h, c, c + h])
+    hit = np.flatnonzero(pts == x)
+    return pts, h, (int(hit[0]) if hit.size else None)
+
+
+def quadratic_refine(f, q, idx, steps, lower, upper, seed, *, f0=None, rounds=3, shrink=0.5,
+                     max_step=2.0, sigma_f=None):  # fmt: skip
+    """Per-variable 3-point quadratic refinement, with curvatures and standard errors.
+
+    Each variable in turn (the others fixed) is scored at ``x - h, x, x + h`` (the known
+    centre score reused; at a bound the stencil shifts inward), a parabola is fitted and the
+    variable moves to its vertex, at most ``max_step * h`` and within bounds; where the
+    curvature is not positive, to the best of the three. A move is kept only if it scores
+    better. Round ``r`` uses ``h = steps * shrink**r``.
+
+    Standard error: with scores ``f-, f0, f+`` at offsets ``-h, 0, +h`` from the stencil
+    centre, ``D = f- - 2 f0 + f+``, the vertex offset is ``u = h (f- - f+) / (2 D)`` and the
+    curvature ``k = D / h**2``. Independent noise ``sigma_f`` on each score, propagated to
+    first order (du/df- = h (f+ - f0) / D**2, du/df0 = h (f- - f+) / D**2,
+    du/df+ = h (f0 - f-) / D**2), gives::
+
+        se = sigma_f * h * sqrt((f+ - f0)**2 + (f0 - f-)**2 + (f- - f+)**2) / D**2
+
+    which is ``sigma_f / (sqrt(2) k h)`` at the vertex (f- = f+). ``curvature`` and ``se``
+    come from the last round's fit, so ``se`` describes its vertex; the kept point, the
+    best of all rounds, scatters no more (conservative). Trust it while ``se << h``.
+
+    Noise: if ``sigma_f`` is None it is estimated at no extra cost from the last round.
+    Along each variable the stencil, the vertex and the start (if off the stencil) give
+    four or more scores at one seed on one line; a least-squares parabola through them
+    leaves ``n - 3`` residual dof, pooled over the variables. Non-quadratic score over the
+    stencil inflates it (the safe side). With no dof it is nan: pass one instead, e.g.
+    from :func:`score_noise`.
+
+    Parameters
+    ----------
+    steps : ndarray, shape (m,)
+        First-round increments h.
+    rounds : int
+        Passes over the variables (>= 1); ``shrink`` in (0, 1] scales h between them.
+    max_step : float
+        Largest move per variable and round, in units of h.
+    sigma_f : float, optional
+        Known score noise (score units).
+
+    Returns
+    -------
+    RefineResult
+        A ``phase="quadratic"`` record per variable and round (``var``: its index in
+        ``q``; ``step``: h in units of ``steps``).
+    """
+    fname = "quadratic_refine"
+    q, idx, lo, hi, steps = _check(fname, q, idx, lower, upper, steps)
+    if not (rounds >= 1 and 0 < shrink <= 1 and max_step > 0):
+        raise ValueError(f"{fname}(): need rounds >= 1, 0 < shrink <= 1, max_step > 0; "
+                         f"got {rounds}, {shrink}, {max_step}")  # fmt: skip
+    if sigma_f is not None and not sigma_f >= 0:
+        raise ValueError(f"{fname}(): sigma_f must be >= 0, got {sigma_f}")
+    fc = _Counted(f, seed)
+    q, fq = _start(fc, q, idx, lo, hi, f0)
+    start = fq
+    hist, rss, dof = [], 0.0, 0
+    curv, se, vert = (np.full(idx.size, np.nan) for _ in range(3))
+    for r in range(int(rounds)):
+        last = r == rounds - 1
+        for k, j in enumerate(idx):
+            if hi[k] <= lo[k]:
+                continue  # a fixed variable
+            x = q[j]
+            pts, h, known = _stencil(x, steps[k] * shrink**r, lo[k], hi[k])
+            vals = [fq if i == known else fc(_with(q, [j], p)) for i, p in enumerate(pts)]
+            line = dict(zip(pts.tolist(), vals, strict=True))  # all scores on this line
+            line.setdefault(float(x), fq)
+            fm, fz, fp = vals
+            D = fm - 2 * fz + fp
+            # ---- vertex step (bounded), or the best of the three if not convex ----
+            cand = pts[int(np.argmin(vals))]
+            if D > 0:
+                u = h * (fm - fp) / (2 * D)
+                cand = np.clip(pts[1] + u, max(x - max_step * h, lo[k]),
+                               min(x + max_step * h, hi[k]))  # fmt: skip
+                vert[k] = pts[1] + u if last else np.nan
+            if float(cand) not in line and np.min(np.abs(pts - cand)) > 1e-12 * h:
+                line[float(cand)] = fc(_with(q, [j], cand))
+            if line[p_new := min(line, key=line.get)] < fq:
+                q, fq = _with(q, [j], p_new), line[p_new]
+            hist.append(dict(phase="quadratic", evaluations=fc.n, score=fq,
+                             step=h / steps[k], var=int(j)))  # fmt: skip
+            if not last:
+                continue
+            # ---- local statistics from the last round ----
+            curv[k] = D / h**2
+            spread = np.sqrt((fp - fz) ** 2 + (fz - fm) ** 2 + (fm - fp) ** 2)
+            se[k] = h * spread / D**2 if D > 0 else np.inf  # times sigma_f below
+            ys = np.array(list(line.values()))
+            if len(line) >= 4 and np.all(np.isfinite(ys)):
+                V = np.vander((np.array(list(line)) - pts[1]) / h, 3)
+                res = ys - V @ np.linalg.lstsq(V, ys, rcond=None)[0]
+                rss, dof = rss + float(res @ res), dof + len(ys) - 3
+    if sigma_f is None:
+        sig = float(np.sqrt(rss / dof)) if dof else np.nan
+    else:
+        sig, dof = float(sigma_f), 0
+    se = np.where(np.isinf(se), np.inf, se * sig)
+    return RefineResult(q=q, score=fq, evaluations=fc.n, improved=fq < start, history=hist,
+                        curvature=curv, se=se, vertex=vert, sigma_f=sig, sigma_f_dof=dof)
+
+
+# ---------------------------------------------------------------------------------------------
+# Derivative-free downhill stepping (the paper's optimiser, for comparison)
+# ---------------------------------------------------------------------------------------------
+
+
+def _explore(fc, q, fq, idx, h, lo, hi):
+    """One exploratory sweep: keep +h or -h of each variable where it improves."""
+    for k, j in enumerate(idx):
+        for s in (1.0, -1.0):
+            x = np.clip(q[j] + s * h[k], lo[k], hi[k])
+            if x != q[j] and (v := fc(_with(q, [j], x))) < fq:
+                q, fq = _with(q, [j], x), v
+                break
+    return q, fq
+
+
+def downhill_stepping(f, q, idx, steps, lower, upper, seed, *, f0=None, levels=4, shrink=0.5,
+                      multi_levels=2, max_sweeps=50, refine=True):  # fmt: skip
+    """Derivative-free downhill stepping after Yeadon, Trewartha & Knight (2004).
+
+    Level ``l`` steps by ``h = steps * shrink**l``. The first ``multi_levels`` levels take
+    multi-variable steps: Hooke-Jeeves pattern search (an exploratory +h/-h sweep, then
+    moves of all variables together along the last gain while they improve). Later levels
+    step one variable at a time, repeating a step while it improves. With ``refine`` the
+    last level ends with one :func:`quadratic_refine` round at its increment.
+
+    Parameters
+    ----------
+    levels : int
+        Increment levels (>= 1); ``shrink`` in (0, 1) scales h between them.
+    multi_levels : int
+        How many of the first levels use multi-variable steps.
+    max_sweeps : int
+        Cap on sweeps per level (against endless creeping on a noisy score).
+
+    Returns
+    -------
+    OptimResult
+        A record per level (``phase`` ``"multi"`` or ``"single"``, ``step`` = h in steps),
+        then the ``"quadratic"`` records.
+    """
+    fname = "downhill_stepping"
+    q, idx, lo, hi, steps = _check(fname, q, idx, lower, upper, steps)
+    if not (levels >= 1 and 0 < shrink < 1):
+        raise ValueError(f"{fname}(): need levels >= 1, 0 < shrink < 1; got {levels}, {shrink}")
+    fc = _Counted(f, seed)
+    q, fq = _start(fc, q, idx, lo, hi, f0)
+    start = fq
+    hist = []
+    for lev in range(int(levels)):
+        h = steps * shrink**lev
+        for _ in range(int(max_sweeps)):
+            f_sweep = fq
+            if lev < multi_levels:
+                # ---- multi-variable: exploratory sweep, then pattern moves ----
+                q1, f1 = _explore(fc, q, fq, idx, h, lo, hi)
+                while f1 < fq:  # accelerate along the last successful displacement
+                    qp = _with(q1, idx, np.clip(2 * q1[idx] - q[idx], lo, hi))
+                    q, fq = q1, f1
+                    q1, f1 = _explore(fc, qp, fc(qp), idx, h, lo, hi)
+            else:
+                # ---- single-variable: repeat a step while it improves ----
+                for k, j in enumerate(idx):
+                    for s in (1.0, -1.0):
+                        f_var = fq
+                        while (x := np.clip(q[j] + s * h[k], lo[k], hi[k])) != q[j]:
+                            if not (v := fc(_with(q, [j], x))) < fq:
+                                break
+                            q, fq = _with(q, [j], x), v
+                        if fq < f_var:
+                            break
+            if not fq < f_sweep:
+                break
+        hist.append(dict(phase="multi" if lev < multi_levels else "single",
+                         evaluations=fc.n, score=fq, step=shrink**lev))  # fmt: skip
+    n = fc.n
+    if refine:
+        qr = quadratic_refine(f, q, idx, steps * shrink ** (levels - 1), lower, upper, seed,
+                              f0=fq, rounds=1)  # fmt: skip
+        q, fq = qr.q, qr.score
+        hist += [dict(rec, evaluations=n + rec["evaluations"]) for rec in qr.history]
+        n += qr.evaluations
+    return OptimResult(q=q, score=fq, evaluations=n, improved=fq < start, history=hist)

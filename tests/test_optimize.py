@@ -1,0 +1,294 @@
+"""Tests for mitrack.optimize on cheap analytic scores, some with render-like seeded noise."""
+
+import hashlib
+
+import numpy as np
+import pytest
+
+from mitrack import optimize as op
+
+
+def seeded_noise(q, seed, sigma):
+    """Noise that, like a render, is a fixed function of (pose, seed)."""
+    key = np.asarray(q, np.float64).tobytes() + int(seed).to_bytes(8, "little", signed=True)
+    digest = hashlib.blake2b(key, digest_size=8).digest()
+    return sigma * np.random.default_rng(int.from_bytes(digest, "little")).standard_normal()
+
+
+class Counting:
+    """A score with a call count and a record of the points it was asked for."""
+
+    def __init__(self, fun):
+        self.fun, self.calls, self.points = fun, 0, []
+
+    def __call__(self, q, seed):
+        self.calls += 1
+        self.points.append(np.array(q))
+        return self.fun(q, seed)
+
+
+# Six variables as in a pelvis stage: three positions (m), three angles (rad), with a
+# correlated, anisotropic quadratic score whose curvature spreads by 4 in step units.
+STEPS = np.array([0.01] * 3 + [0.05] * 3)
+Q, _ = np.linalg.qr(np.random.default_rng(3).normal(size=(6, 6)))
+HESS = np.diag(1 / STEPS) @ (Q @ np.diag([1, 1.5, 2, 2.5, 3, 4.0]) @ Q.T) @ np.diag(1 / STEPS)
+QSTAR = np.array([0.1, -0.2, 1.0, 0.3, -0.5, 0.2])
+Q0 = QSTAR + STEPS * np.array([3.3, -2.1, 2.2, -3.4, 1.3, 2.7])
+IDX = np.arange(6)
+LO, HI = QSTAR - 1, QSTAR + 1
+
+
+def bowl(q, seed=0):
+    d = q - QSTAR
+    return 0.5 * d @ HESS @ d
+
+
+def step_error(q):
+    return np.max(np.abs(q - QSTAR) / STEPS)
+
+
+# ---------------------------------------------------------------------------------------------
+# quadratic_refine
+# ---------------------------------------------------------------------------------------------
+
+
+def test_quadratic_step_finds_the_vertex_of_a_parabola():
+    a, centre = np.array([3.0, 0.5, 40.0]), np.array([0.13, -0.02, 0.007])
+    f = Counting(lambda q, s: float(np.sum(a * (q - centre) ** 2)) + 1.0)
+    h = np.array([0.1, 0.1, 0.01])
+    q0 = centre + np.array([0.07, -0.15, 0.004])  # all within max_step * h of the vertex
+    r = op.quadratic_refine(f, q0, np.arange(3), h, np.full(3, -1.0), np.full(3, 1.0), 7,
+                            rounds=1)  # fmt: skip
+    np.testing.assert_array_less(np.abs(r.q - centre) / h, 1e-9)
+    np.testing.assert_allclose(r.vertex, centre, atol=1e-9 * h.min())
+    np.testing.assert_allclose(r.curvature, 2 * a, rtol=1e-6)
+    assert r.score == pytest.approx(1.0, abs=1e-12) and r.improved
+    # start + 2 side points + 1 vertex per variable: the centre score is reused
+    assert r.evaluations == f.calls == 1 + 3 * 3
+    # an exact quadratic leaves no residual, so the pooled noise estimate is 0
+    assert r.sigma_f == pytest.approx(0.0, abs=1e-12) and r.sigma_f_dof == 3
+    assert [rec["phase"] for rec in r.history] == ["quadratic"] * 3
+
+
+def test_quadratic_step_is_bounded_by_max_step_and_by_the_bounds():
+    f = lambda q, s: float((q[0] - 1.0) ** 2)  # noqa: E731
+    r = op.quadratic_refine(f, np.array([0.0]), np.array([0]), np.array([0.1]), np.array([-2.0]),
+                            np.array([2.0]), 0, rounds=1, max_step=2.0)  # fmt: skip
+    assert r.q[0] == pytest.approx(0.2)  # the vertex is 10 h away: the move stops at 2 h
+    assert r.vertex[0] == pytest.approx(1.0)
+    f = Counting(lambda q, s: float((q[0] - 1.0) ** 2))
+    r = op.quadratic_refine(f, np.array([0.45]), np.array([0]), np.array([0.1]),
+                            np.array([0.4]), np.array([0.5]), 0, rounds=3)  # fmt: skip
+    assert r.q[0] == 0.5  # vertex beyond the upper bound: stop at the bound
+    assert all(0.4 <= p[0] <= 0.5 for p in f.points)  # never evaluated out of bounds
+    f = Counting(lambda q, s: float((q[0] - 1.0) ** 2 + q[1] ** 2))
+    r = op.quadratic_refine(f, np.array([0.0, 0.3]), np.array([0, 1]), np.array([0.1, 0.1]),
+                            np.array([-1.0, 0.3]), np.array([0.0, 1.0]), 0, rounds=2)  # fmt: skip
+    assert r.q.tolist() == [0.0, 0.3]  # both at a bound the score pushes against
+    assert all(-1 <= p[0] <= 0 and 0.3 <= p[1] <= 1 for p in f.points)
+    assert not r.improved and r.score == f(np.array([0.0, 0.3]), 0)
+
+
+def test_quadratic_takes_the_best_point_where_the_score_is_concave():
+    f = lambda q, s: float(-((q[0] - 0.02) ** 2))  # noqa: E731
+    r = op.quadratic_refine(f, np.array([0.0]), np.array([0]), np.array([0.1]), np.array([-1.0]),
+                            np.array([1.0]), 0, rounds=1)  # fmt: skip
+    assert r.q[0] == pytest.approx(-0.1) and r.curvature[0] < 0
+    assert r.se[0] == np.inf and np.isnan(r.vertex[0])
+
+
+def test_quadratic_curvature_and_standard_error_match_monte_carlo():
+    sigma, k, xstar, h = 1e-4, 2.0, 0.31, 0.1
+    f = lambda q, s: float(0.5 * k * (q[0] - xstar) ** 2 + seeded_noise(q, s, sigma))  # noqa: E731
+    runs = [op.quadratic_refine(f, np.array([xstar + 0.03]), np.array([0]), np.array([h]),
+                                np.array([-1.0]), np.array([1.0]), seed, rounds=1, **kw)
+            for kw in ({"sigma_f": sigma}, {}) for seed in range(200)]  # fmt: skip
+    given, estimated = runs[:200], runs[200:]
+    vertex = np.array([r.vertex[0] for r in given])
+    final = np.array([r.q[0] for r in given])
+    spread = np.std(vertex)
+    assert abs(np.mean(vertex) - xstar) < 3 * spread / np.sqrt(200)  # unbiased
+    se_given = np.mean([r.se[0] for r in given])
+    assert 1 / 1.5 < se_given / spread < 1.5
+    # the accepted point is the vertex nearly always, so its spread is the same
+    assert 1 / 1.5 < se_given / np.std(final) < 1.5
+    # noise estimated from the fit residual (1 dof per run): right on average
+    assert 1 / 1.5 < np.sqrt(np.mean([r.sigma_f**2 for r in estimated])) / sigma < 1.5
+    se_est = np.sqrt(np.mean([r.se[0] ** 2 for r in estimated]))
+    assert 1 / 1.5 < se_est / spread < 1.5
+    np.testing.assert_allclose([r.curvature[0] for r in given], k, rtol=0.05)
+    # after shrinking rounds the reported se (last round's fit) is not an underestimate
+    more = [op.quadratic_refine(f, np.array([xstar + 0.03]), np.array([0]), np.array([h]),
+                                np.array([-1.0]), np.array([1.0]), seed, rounds=3, sigma_f=sigma)
+            for seed in range(200)]  # fmt: skip
+    assert np.std([r.q[0] for r in more]) < 1.5 * np.mean([r.se[0] for r in more])
+
+
+# ---------------------------------------------------------------------------------------------
+# line_search
+# ---------------------------------------------------------------------------------------------
+
+
+def test_line_search_never_accepts_a_worse_score(rng):
+    f = lambda q, s: bowl(q) + seeded_noise(q, s, 0.05)  # noqa: E731
+    lo, hi = QSTAR - 0.05, QSTAR + 0.08
+    for trial in range(300):
+        q = np.clip(QSTAR + STEPS * rng.normal(size=6) * 3, lo, hi)
+        d = STEPS * rng.normal(size=6)
+        if trial % 2:  # half of them uphill
+            g = HESS @ (q - QSTAR)
+            d = d if d @ g > 0 else -d
+        f0 = f(q, trial)
+        r = op.line_search(f, q, d, IDX, lo, hi, trial, f0=f0,
+                           initial_step=float(rng.uniform(0.1, 5)))  # fmt: skip
+        assert r.score <= f0 and r.score == f(r.q, trial)
+        assert np.all(r.q >= lo) and np.all(r.q <= hi)
+        if not r.improved:
+            assert np.array_equal(r.q, q) and r.history[-1]["step"] == 0.0
+        assert r.evaluations <= 8 + 1
+
+
+def test_line_search_lands_on_the_line_minimum_of_a_quadratic():
+    d = -(STEPS**2) * (HESS @ (Q0 - QSTAR))
+    t_exact = -(d @ HESS @ (Q0 - QSTAR)) / (d @ HESS @ d)
+    r = op.line_search(bowl, Q0, d, IDX, LO, HI, 0, initial_step=0.3 * t_exact)
+    assert r.history[-1]["step"] == pytest.approx(t_exact, rel=1e-9)
+    z = op.line_search(bowl, Q0, np.zeros(6), IDX, LO, HI, 0, f0=bowl(Q0))
+    assert not z.improved and z.evaluations == 0
+
+
+# ---------------------------------------------------------------------------------------------
+# gradient_descent and downhill_stepping
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("kind_scale", [(1.0, 1.0), (0.5, 2.0), (2.0, 0.5)])
+def test_gradient_descent_converges_with_a_wrong_magnitude_gradient(kind_scale):
+    scale = np.repeat(kind_scale, 3)  # positions and angles mis-scaled differently
+    grad = lambda q, idx, s: (None, scale * (HESS @ (q - QSTAR)))  # noqa: E731
+    r = op.gradient_descent(bowl, grad, Q0, IDX, STEPS, LO, HI, 0, iterations=20)
+    assert step_error(r.q) < 1e-3, step_error(r.q)
+    assert r.gradient_evaluations <= 15 and r.improved
+    scores = [rec["score"] for rec in r.history]
+    assert scores == sorted(scores, reverse=True)
+    if kind_scale == (1.0, 1.0):
+        assert step_error(r.q) < 1e-9 and r.gradient_evaluations <= 7  # n steps + the check
+
+
+def test_gradient_descent_with_finite_differences_and_noise_is_monotone():
+    f = lambda q, s: bowl(q) + seeded_noise(q, s, 1e-4)  # noqa: E731
+    grad = lambda q, idx, s: (None, op.fd_gradient(f, q, idx, 0.1 * STEPS, s))  # noqa: E731
+    for method in ("bfgs", "cg", "steepest"):
+        r = op.gradient_descent(f, grad, Q0, IDX, STEPS, LO, HI, 5, iterations=15, method=method)
+        assert r.score <= f(Q0, 5) and r.score == f(r.q, 5)
+        assert step_error(r.q) < 0.3, (method, step_error(r.q))
+
+
+def test_downhill_stepping_converges_but_costs_more_than_gradients():
+    ds = op.downhill_stepping(bowl, Q0, IDX, STEPS, LO, HI, 0, levels=10)
+    assert step_error(ds.q) < 1e-3
+    scale = np.repeat([0.5, 2.0], 3)
+    grad = lambda q, idx, s: (None, scale * (HESS @ (q - QSTAR)))  # noqa: E731
+    gd = op.gradient_descent(bowl, grad, Q0, IDX, STEPS, LO, HI, 0, iterations=12)
+    qr = op.quadratic_refine(bowl, gd.q, IDX, 0.1 * STEPS, LO, HI, 0, f0=gd.score, rounds=2)
+    assert step_error(qr.q) < 1e-3
+    # twice as many, even charging each gradient as 4 renders (forward + AD passes)
+    assert ds.evaluations > 2 * (gd.evaluations + 4 * gd.gradient_evaluations + qr.evaluations)
+    assert {rec["phase"] for rec in ds.history} == {"multi", "single", "quadratic"}
+    assert ds.history[-1]["evaluations"] == ds.evaluations
+
+
+def test_downhill_stepping_is_monotone_on_a_noisy_score():
+    f = lambda q, s: bowl(q) + seeded_noise(q, s, 0.01)  # noqa: E731
+    r = op.downhill_stepping(f, Q0, IDX, STEPS, LO, HI, 3, levels=4)
+    assert r.score <= f(Q0, 3) and r.score == f(r.q, 3)
+    assert step_error(r.q) < 0.5
+
+
+# ---------------------------------------------------------------------------------------------
+# helpers
+# ---------------------------------------------------------------------------------------------
+
+
+def test_extrapolate():
+    p2, p1 = np.array([0.0, 1.0, -0.1]), np.array([0.5, 1.5, 0.1])
+    np.testing.assert_allclose(op.extrapolate(p2, p1), [1.0, 2.0, 0.3])
+    one = op.extrapolate(None, p1)
+    np.testing.assert_array_equal(one, p1)
+    one[0] = 9.0
+    assert p1[0] == 0.5  # a copy, not the caller's array
+
+
+def test_bound_around_intersects_with_the_global_bounds():
+    q = np.array([0.0, 1.0, 0.5, 3.0])
+    mc = np.array([op.MAX_POSITION_CHANGE, op.MAX_POSITION_CHANGE, op.MAX_ANGLE_CHANGE, 0.2])
+    lo, hi = op.bound_around(q, mc, np.array([-1.0, 0.95, 0.0, 0.0]), np.full(4, 2.0))
+    np.testing.assert_allclose(lo, [-0.1, 0.95, 0.5 - np.radians(8), 1.8])
+    np.testing.assert_allclose(hi, [0.1, 1.1, 0.5 + np.radians(8), 2.0])
+    assert np.all(lo <= hi)  # q[3] outside the global bounds still gives a valid box
+    lo, hi = op.bound_around(q, 0.05, np.full(4, -5.0), np.full(4, 5.0))  # scalar change
+    np.testing.assert_allclose(hi - lo, 0.1)
+
+
+def test_fd_gradient_is_exact_on_a_quadratic_and_one_sided_at_a_bound():
+    g = op.fd_gradient(bowl, Q0, IDX, STEPS, 0)
+    np.testing.assert_allclose(g, HESS @ (Q0 - QSTAR), rtol=1e-7)
+    lo = Q0.copy()
+    g1 = op.fd_gradient(bowl, Q0, IDX[:1], STEPS[:1], 0, lower=lo, upper=HI)
+    e = np.eye(6)[0] * STEPS[0]
+    assert g1[0] == pytest.approx((bowl(Q0 + e) - bowl(Q0)) / STEPS[0])
+
+
+def test_score_noise():
+    f = lambda q, s: seeded_noise(q, s, 0.2)  # noqa: E731
+    assert op.score_noise(f, Q0, range(400)) == pytest.approx(0.2, rel=0.15)
+    with pytest.raises(ValueError, match=r"score_noise\(\): need at least 2 seeds"):
+        op.score_noise(f, Q0, [1])
+
+
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda: op.quadratic_refine(bowl, Q0, IDX, STEPS[:5], LO, HI, 0),
+         r"quadratic_refine\(\): steps has length 5, expected 6"),
+        (lambda: op.quadratic_refine(bowl, Q0, IDX, -STEPS, LO, HI, 0),
+         r"quadratic_refine\(\): steps must be > 0, got \[-0.01"),
+        (lambda: op.gradient_descent(bowl, None, Q0, IDX, STEPS, HI, LO, 0),
+         r"gradient_descent\(\): lower > upper for variable 0: 1.1 > -0.9"),
+        (lambda: op.gradient_descent(bowl, None, Q0, IDX, STEPS, LO, HI, 0, method="adam"),
+         r"gradient_descent\(\): method must be .* got 'adam'"),
+        (lambda: op.line_search(bowl, Q0, np.ones(3), IDX, LO, HI, 0),
+         r"line_search\(\): direction has length 3, expected 6"),
+        (lambda: op.line_search(bowl, Q0, np.ones(6), IDX, LO, HI, 0, initial_step=0),
+         r"line_search\(\): need initial_step > 0.* got 0"),
+        (lambda: op.downhill_stepping(bowl, Q0, IDX, STEPS, LO[:4], HI, 0),
+         r"downhill_stepping\(\): lower has length 4, expected 6"),
+        (lambda: op.downhill_stepping(bowl, Q0, np.array([0, 6]), STEPS[:2], LO, HI, 0),
+         r"downhill_stepping\(\): idx \[0, 6\] must be distinct indices < 6"),
+        (lambda: op.fd_gradient(bowl, Q0, IDX, np.zeros(6), 0),
+         r"fd_gradient\(\): steps must be > 0, got \[0.0"),
+        (lambda: op.bound_around(Q0, -0.1, LO, HI),
+         r"bound_around\(\): max_change must be >= 0, got \[-0.1"),
+        (lambda: op.extrapolate(np.zeros(2), np.zeros(3)),
+         r"extrapolate\(\): prev2 has length 2, expected 3"),
+        (lambda: op.quadratic_refine(bowl, Q0, IDX, STEPS, LO, HI, 0, sigma_f=-1.0),
+         r"quadratic_refine\(\): sigma_f must be >= 0, got -1.0"),
+    ],
+)
+def test_bad_arguments_raise_value_error_naming_function_and_value(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()
+
+
+def test_a_start_outside_the_bounds_is_projected_and_rescored():
+    f = Counting(lambda q, s: float(q[0] ** 2 + q[1] ** 2))
+    q = np.array([2.0, 0.5])  # extrapolated beyond the per-field box
+    lo, hi = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+    r = op.quadratic_refine(f, q, np.array([0]), np.array([0.1]), lo, hi, 0, f0=4.25, rounds=1)
+    assert f.points[0].tolist() == [1.0, 0.5]  # the given f0 belonged to another point
+    assert r.q[0] < 1.0 and r.q[1] == 0.5 and r.score == f(r.q, 0)
+
+
+def test_gradient_callable_must_return_value_and_gradient():
+    with pytest.raises(TypeError, match=r"gradient_descent\(\): grad must return \(value, "):
+        op.gradient_descent(bowl, lambda q, i, s: HESS @ (q - QSTAR), Q0, IDX, STEPS, LO, HI, 0)
