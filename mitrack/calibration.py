@@ -431,6 +431,8 @@ def calibrate_camera(world, image, size, *, name="camera", names=(), model="rest
     if model not in MODELS:
         raise ValueError(f"calibration.calibrate_camera(): model {model!r} not in {MODELS}")
     X, x = _check_points("calibrate_camera", world, image)
+    if names and len(names) != len(X):
+        raise ValueError(f"calibration.calibrate_camera(): {len(names)} names for {len(X)} points")
     est = estimate_dlt(X, x)
     if not est:
         return est

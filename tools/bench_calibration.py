@@ -23,7 +23,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+_ROOT = str(Path(__file__).resolve().parents[1])
+if _ROOT not in sys.path:  # run as a script from a checkout without installing mitrack
+    sys.path.insert(0, _ROOT)
 
 from mitrack.calibration import (  # noqa: E402
     calibrate_camera,
