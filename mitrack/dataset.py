@@ -119,7 +119,8 @@ class StagePlan:
         stages = []
         for group in STAGE_GROUPS:
             vs = [v.name for v in body.variables
-                  if (v.name in names and v.group == group) or (group == "pelvis" and v.kind != "joint")]  # fmt: skip
+                  if (v.name in names and v.group == group)
+                  or (group == "pelvis" and v.kind != "joint")]  # fmt: skip
             if vs:
                 stages.append(Stage(group, tuple(vs), passes))
         return cls(tuple(stages))
@@ -190,6 +191,9 @@ class Dataset:
     description : str
     synthesis : dict
         How ``mitrack synth`` made the data (provenance; empty for real footage).
+    camera_sizes : tuple of (int, int)
+        The scene cameras' ``(width, height)``; the images are these or a uniformly scaled
+        copy (e.g. ``mitrack synth --scale 0.5``). Empty: same as ``image_sizes``.
     """
 
     root: Path
@@ -208,6 +212,7 @@ class Dataset:
     stages: StagePlan
     description: str = ""
     synthesis: dict = field(default_factory=dict)
+    camera_sizes: tuple = ()
 
     # ------------------------------------------------------------------ reading
     @classmethod
@@ -248,12 +253,14 @@ class Dataset:
         if (not isinstance(sizes, list) or len(sizes) != len(cams) or not all(
                 isinstance(s, list) and len(s) == 2 and all(isinstance(x, int) and x > 0 for x in s)
                 for s in sizes)):  # fmt: skip
-            raise d.error("image_size", f"expected [width, height] or one per camera, got {d.get('image_size')!r}")
+            raise d.error("image_size", "expected [width, height] or one per camera, "
+                                        f"got {d.get('image_size')!r}")  # fmt: skip
         pattern = d.str("image_pattern", DEFAULT_PATTERN)
         try:
             pattern.format(camera=cams[0], frame=0)
         except (KeyError, IndexError, ValueError) as exc:
-            raise d.error("image_pattern", f"{pattern!r}: only {{camera}} and {{frame}} may appear ({exc})") from None
+            raise d.error("image_pattern", f"{pattern!r}: only {{camera}} and {{frame}} "
+                                           f"may appear ({exc})") from None  # fmt: skip
         root = file.parent
         scene_ref, body_ref = d.str("scene"), d.str("body")
         truth = d.str("truth", "") or None
@@ -265,11 +272,13 @@ class Dataset:
 
         spec = load_scene(resolve_path(scene_ref, file))
         body = load_body(resolve_path(body_ref, file))
+        camera_sizes = []
         for i, c in enumerate(cams):
-            cam = spec.cameras[spec.camera_index(c)]
-            if tuple(cam.size) != tuple(sizes[i]):
-                raise d.error("image_size", f"camera {c!r}: {sizes[i]} differs from the scene's "
-                                            f"{list(cam.size)} ({spec.path})")  # fmt: skip
+            (W, H), (w, h) = spec.cameras[spec.camera_index(c)].size, sizes[i]
+            if abs(w * H - h * W) > 0.01 * W * H:  # images may only be uniformly scaled
+                raise d.error("image_size", f"camera {c!r}: {sizes[i]} is not a scaled copy of "
+                                            f"the scene's {[W, H]} ({spec.path})")  # fmt: skip
+            camera_sizes.append((W, H))
         init = top.sub("initial_pose", required=False)
         init.check_keys(body.variables.names)
         initial = {k: init.num(k) for k in init.data}
@@ -286,7 +295,8 @@ class Dataset:
         ds = cls(root, d.str("name"), d.num("fps", positive=True), d.int("frames", minimum=1),
                  d.int("first_frame", 0), tuple(cams), tuple(tuple(s) for s in sizes), pattern,
                  d.str("transfer", "sRGB", choices=TRANSFERS), scene_ref, body_ref, truth,
-                 initial, stages, d.str("description", ""), dict(synth.data))  # fmt: skip
+                 initial, stages, d.str("description", ""), dict(synth.data),
+                 tuple(camera_sizes))  # fmt: skip
         if check_images:
             ds.check_images()
         return ds
@@ -341,7 +351,8 @@ class Dataset:
     def camera_index(self, cam: int | str) -> int:
         if isinstance(cam, str):
             if cam not in self.cameras:
-                raise InputError(f"{self.root / DATASET_FILE}: no camera {cam!r} (cameras: {', '.join(self.cameras)})")
+                raise InputError(f"{self.root / DATASET_FILE}: no camera {cam!r} "
+                                 f"(cameras: {', '.join(self.cameras)})")  # fmt: skip
             return self.cameras.index(cam)
         if not 0 <= int(cam) < len(self.cameras):
             raise IndexError(f"Dataset.camera_index(): camera {cam} out of range 0..{len(self.cameras) - 1}")
@@ -370,8 +381,9 @@ class Dataset:
         frame : int
         cam : int or str
         scale : float, optional
-            Render scale (as :meth:`mitrack.camera.Camera.scaled`): the image is resized to
-            ``(round(W * scale), round(H * scale))``.
+            Render scale relative to the scene camera's size ``(W, H)``, as
+            :meth:`mitrack.camera.Camera.scaled`: the result is
+            ``(round(H * scale), round(W * scale), 3)``. None: the stored image size.
         size : (int, int), optional
             Explicit ``(width, height)`` instead of ``scale``.
 
@@ -381,10 +393,12 @@ class Dataset:
 
         from .score import decode
 
-        lin = decode(self.image(frame, cam), self.transfer)
-        w, h = self.image_sizes[self.camera_index(cam)]
+        c = self.camera_index(cam)
+        lin = decode(self.image(frame, c), self.transfer)
+        h, w = lin.shape[:2]
         if size is None and scale is not None:
-            size = (max(1, round(w * scale)), max(1, round(h * scale)))
+            W, H = (self.camera_sizes or self.image_sizes)[c]
+            size = (max(1, round(W * scale)), max(1, round(H * scale)))
         if size is not None and tuple(size) != (w, h):
             lin = cv2.resize(lin, tuple(int(s) for s in size), interpolation=cv2.INTER_AREA)
         return np.ascontiguousarray(lin, dtype=np.float32)

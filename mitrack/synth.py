@@ -332,7 +332,8 @@ def synthesise(motion_source, scene, out, body_truth=None, body_track=None,
                  tuple(c.name for c in spec.cameras), sizes, DEFAULT_PATTERN, settings.transfer,
                  portable_path(spec.path, out), portable_path(track_body.path, out), TRUTH_FILE,
                  track_body.variables.unpack(motion.q[0], display=True),
-                 StagePlan.default(motion.moving() or ["pelvis_ap"], track_body))  # fmt: skip
+                 StagePlan.default(motion.moving() or ["pelvis_ap"], track_body),
+                 camera_sizes=tuple(tuple(c.size) for c in spec.cameras))  # fmt: skip
     from .render import Renderer
 
     rend = Renderer(rscene)
