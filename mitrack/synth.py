@@ -29,8 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import InputError
-from .dataset import DEFAULT_PATTERN, Dataset, StagePlan, png_size, portable_path
+from .config import InputError, load_toml
+from .dataset import DATASET_FILE, DEFAULT_PATTERN, Dataset, StagePlan, png_size, portable_path
 
 MARKER = ".synth.json"
 CONTACT_SHEET = "contact_sheet.png"
@@ -370,6 +370,10 @@ def synthesise(motion_source, scene, out, body_truth=None, body_track=None,
     # --- pictures, then the dataset file (the mark of completeness)
     sheet = contact_sheet(ds, out / CONTACT_SHEET)
     spf = render_time / frames_rendered if frames_rendered else 0.0
+    recorded = spf
+    if not frames_rendered and (out / DATASET_FILE).is_file():  # keep the earlier timing
+        recorded = float(load_toml(out / DATASET_FILE).get("synthesis", {})
+                         .get("seconds_per_frame", 0.0))  # fmt: skip
     ok = iou[np.isfinite(iou)]
     synthesis = {"motion": motion.name, "body_truth": portable_path(truth_body.path, out),
                  "spp": settings.spp, "scale": settings.scale, "noise": settings.noise,
@@ -377,7 +381,7 @@ def synthesise(motion_source, scene, out, body_truth=None, body_track=None,
                  "integrator": settings.integrator, "max_depth": sspec.render.max_depth,
                  "iou_mean": float(ok.mean()) if ok.size else 0.0,
                  "iou_min": float(ok.min()) if ok.size else 0.0,
-                 "seconds_per_frame": round(spf, 3), "mitrack_version": __version__}  # fmt: skip
+                 "seconds_per_frame": round(recorded, 3), "mitrack_version": __version__}  # fmt: skip
     from dataclasses import replace
 
     ds = replace(ds, synthesis=synthesis,

@@ -77,8 +77,8 @@ def run(args) -> int:
     ds = rep.dataset
     print(f"dataset: {ds.root / 'dataset.toml'} ({ds.n_frames} frames x {len(ds.cameras)} "
           f"cameras, {ds.image_sizes[0][0]}x{ds.image_sizes[0][1]}, {ds.transfer})")
-    print(f"rendered {rep.rendered} images, kept {rep.skipped}; "
-          f"{rep.seconds_per_frame:.2f} s per rendered frame")
+    timing = f"; {rep.seconds_per_frame:.2f} s per rendered frame" if rep.rendered else ""
+    print(f"rendered {rep.rendered} images, kept {rep.skipped}{timing}")
     print(f"silhouette IoU truth vs tracking body: mean {ds.synthesis['iou_mean']:.3f}, "
           f"min {ds.synthesis['iou_min']:.3f}")
     print(f"contact sheet: {rep.contact_sheet}")
