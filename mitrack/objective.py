@@ -38,10 +38,13 @@ class Objective:
         Segments to draw (None: all).
     cameras : sequence of int, optional
         Cameras to use (None: all).
+    windows : list of ndarray, each (H, W) bool, optional
+        Fixed regions of interest per camera, required by the ``window`` score.
     """
 
     def __init__(self, scene: Scene, targets, settings: ScoreSettings = ScoreSettings(),
-                 spp: int = 16, segments=None, cameras=None, renderer: Renderer | None = None):  # fmt: skip
+                 spp: int = 16, segments=None, cameras=None, renderer: Renderer | None = None,
+                 windows=None):  # fmt: skip
         self.scene = scene
         self.renderer = renderer or Renderer(scene)
         self.targets = [np.asarray(t, np.float32) for t in targets]
@@ -56,6 +59,9 @@ class Objective:
                     f"Objective(): target {c} has shape {self.targets[c].shape}, "
                     f"camera {scene.cameras[c].name!r} renders ({h}, {w}, 3)"
                 )
+        if settings.region == "window" and windows is None:
+            raise ValueError("Objective(): the window score needs windows (regions of interest)")
+        self.windows = windows
         self._targets_dr = None
         self.evaluations = 0  # forward pose evaluations (each renders every camera)
 
@@ -70,9 +76,16 @@ class Objective:
         vals = []
         for c in self.cameras:
             img = self.renderer.image(c, spp=spp or self.spp, seed=seed)
-            mask = self.renderer.mask(c) if self.settings.region == "masked" else None
+            mask = self._mask(c)
             vals.append(score_view(img, self.targets[c], mask, self.settings))
         return float(np.mean(vals))
+
+    def _mask(self, c: int):
+        if self.settings.region == "masked":
+            return self.renderer.mask(c)
+        if self.settings.region == "window":
+            return self.windows[c]
+        return None
 
     def gradient_fd(self, q: np.ndarray, indices, steps, seed: int = 0,
                     spp: int | None = None) -> np.ndarray:  # fmt: skip
@@ -105,11 +118,10 @@ class Objective:
 
         spp = int(spp or self.spp)
         masks, signs = {}, {}
-        if self.settings.region == "masked" or sign_spp:
+        if self.settings.region != "full" or sign_spp:
             self.scene.set_pose(q, self.segments)
             for c in self.cameras:
-                if self.settings.region == "masked":
-                    masks[c] = self.renderer.mask(c)
+                masks[c] = self._mask(c)
                 if sign_spp:
                     hi = self.renderer.image(c, spp=sign_spp, seed=seed + 104729,
                                              integrator=self.scene.spec.render.ad_integrator)  # fmt: skip

@@ -45,10 +45,13 @@ class Renderer:
     scene : Scene
     """
 
+    #: Colour renders (one camera each) made by all renderers of this process.
+    total_renders = 0
+
     def __init__(self, scene: Scene):
         self.scene = scene
         self._rays: dict = {}
-        self.renders = 0  # count of colour renders (one camera each)
+        self.renders = 0  # colour renders (one camera each) made by this renderer
 
     # ------------------------------------------------------------------ colour
     def image(self, cam: int, spp: int | None = None, seed: int | None = None,
@@ -62,6 +65,7 @@ class Renderer:
         img = mi.render(s.mi_scene, sensor=s.sensors[cam], spp=spp, seed=seed,
                         integrator=s.integrator(integrator))  # fmt: skip
         self.renders += 1
+        Renderer.total_renders += 1
         return (np.array(img, dtype=np.float32) * s.gains[cam]).astype(np.float32)
 
     def image_dr(self, cam: int, spp: int, seed: int, integrator: str | None = None):
@@ -77,6 +81,7 @@ class Renderer:
                         seed=int(seed), seed_grad=int(seed) + 7919,
                         integrator=s.integrator(integrator or s.spec.render.ad_integrator))  # fmt: skip
         self.renders += 1
+        Renderer.total_renders += 1
         gain = mi.TensorXf(np.asarray(s.gains[cam], np.float32).reshape(1, 1, 3))
         return img * gain
 

@@ -11,8 +11,11 @@ Per pixel, with M and T the model and target linear RGB (3,)::
     d_norm = mean_c |m_c - t_c|,   m = M / (M_r + M_g + M_b + eps)  (likewise t)
     d      = w_rgb * d_rgb + w_norm * d_norm
 
-The *masked* score is the mean of d over the mask, the *full* score its mean over the image
-(which also penalises body pixels the model fails to cover). Both are averaged over cameras.
+The *masked* score is the mean of d over the model's mask (the paper's), the *full* score its
+mean over the image (which also penalises body pixels the model fails to cover), and the
+*window* score its mean over a fixed region of interest around the body (the full score
+without most of the background, whose render noise would otherwise swamp the pose signal;
+see :func:`region_of_interest`). All are averaged over cameras.
 
 The Dr.Jit version is differentiable through a projective integrator. In the masked score
 the mask itself is held fixed (it is a step function of the pose); use the full score when
@@ -28,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 TRANSFERS = ("sRGB", "BT.709", "linear")
+REGIONS = ("masked", "full", "window")
 
 
 @dataclass(frozen=True)
@@ -42,7 +46,7 @@ class ScoreSettings:
         Added to the channel sum before normalising (linear image units); damps the noise
         of dark pixels.
     region : str
-        ``masked`` (the paper's) or ``full``.
+        ``masked`` (the paper's), ``full`` or ``window``.
     """
 
     w_rgb: float = 0.5
@@ -51,8 +55,8 @@ class ScoreSettings:
     region: str = "masked"
 
     def __post_init__(self):
-        if self.region not in ("masked", "full"):
-            raise ValueError(f"ScoreSettings(): region must be 'masked' or 'full', got {self.region!r}")
+        if self.region not in REGIONS:
+            raise ValueError(f"ScoreSettings(): region must be one of {REGIONS}, got {self.region!r}")
         if self.w_rgb < 0 or self.w_norm < 0 or self.w_rgb + self.w_norm <= 0:
             raise ValueError(
                 f"ScoreSettings(): weights must be >= 0 and not both 0, got {self.w_rgb}, {self.w_norm}"
@@ -118,7 +122,8 @@ def pixel_difference(model: np.ndarray, target: np.ndarray, s: ScoreSettings = S
 
 
 def score_view(model, target, mask=None, s: ScoreSettings = ScoreSettings()) -> float:
-    """Score of one view. ``mask`` (H, W) bool is required for the masked region.
+    """Score of one view. ``mask`` (H, W) bool: the model mask (``masked``) or the region
+    of interest (``window``); unused for ``full``.
 
     An empty mask scores ``inf`` (the model left the image: never a good pose).
     """
@@ -126,7 +131,7 @@ def score_view(model, target, mask=None, s: ScoreSettings = ScoreSettings()) -> 
     if s.region == "full":
         return float(d.mean())
     if mask is None:
-        raise ValueError("score.score_view(): the masked score needs a mask")
+        raise ValueError(f"score.score_view(): the {s.region} score needs a mask")
     n = int(np.count_nonzero(mask))
     return float(d[mask].sum() / n) if n else float("inf")
 
@@ -181,7 +186,42 @@ def score_view_dr(model, target, mask=None, s: ScoreSettings = ScoreSettings(), 
     if s.region == "full":
         return dr.mean(d, axis=None)
     if mask is None:
-        raise ValueError("score.score_view_dr(): the masked score needs a mask")
+        raise ValueError(f"score.score_view_dr(): the {s.region} score needs a mask")
     n = max(int(np.count_nonzero(mask)), 1)
     w = mi.TensorXf(np.asarray(mask, np.float32) / n)
     return dr.sum(d * w, axis=None)
+
+
+def region_of_interest(target: np.ndarray, plate: np.ndarray, margin_px: int,
+                       model_mask: np.ndarray | None = None, min_threshold: float = 0.02):  # fmt: skip
+    """Fixed scoring window of one view: where the body is or may move to.
+
+    Pixels whose colour differs from the empty-studio ``plate`` (foreground: the body and
+    its shadow) by more than a robust noise threshold, cleaned of speckle, joined with the
+    model's mask at the start pose, then dilated by ``margin_px``.
+
+    Parameters
+    ----------
+    target, plate : ndarray, (H, W, 3)
+        Linear target image and a render (or photograph) of the studio without the body.
+    margin_px : int
+        Dilation radius in pixels: the largest expected image motion of the body.
+    model_mask : ndarray, (H, W) bool, optional
+
+    Returns
+    -------
+    ndarray, (H, W) bool
+    """
+    import cv2
+
+    d = pixel_difference(target, plate, ScoreSettings(w_rgb=1.0, w_norm=0.0))
+    med = np.median(d)
+    mad = np.median(np.abs(d - med)) + 1e-6
+    fg = (d > max(min_threshold, med + 8.0 * mad)).astype(np.uint8)
+    fg = cv2.morphologyEx(fg, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))  # odd: no shift
+    if model_mask is not None:
+        fg |= np.asarray(model_mask, np.uint8)
+    if margin_px > 0:
+        k = 2 * int(margin_px) + 1
+        fg = cv2.dilate(fg, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    return fg.astype(bool)

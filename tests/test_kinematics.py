@@ -76,6 +76,7 @@ def test_numpy_and_drjit_paths_agree(mi, body, rng):
         assert np.abs(got - ref).max() < 1e-6  # metres (float32 output of a float64 chain)
         for (Rd, pd), R, p in zip(kin.segment_transforms_dr(mi.Float64(q)), *kin.segment_transforms(q)):
             assert abs(np.array(pd).ravel() - p).max() < 1e-12
+            assert abs(np.array([[Rd[r][k][0] for k in range(3)] for r in range(3)]) - R).max() < 1e-12
         dr.eval()
 
 

@@ -2,7 +2,13 @@ import numpy as np
 import pytest
 
 from mitrack.score import (
-    ScoreSettings, decode, encode, pixel_difference, score, score_view, score_view_dr,
+    ScoreSettings,
+    decode,
+    encode,
+    pixel_difference,
+    score,
+    score_view,
+    score_view_dr,
 )  # fmt: skip
 
 
@@ -76,5 +82,30 @@ def test_drjit_score_matches_numpy(mi, rng):
 
 
 def test_bad_settings():
-    with pytest.raises(ValueError, match="region must be 'masked' or 'full'"):
+    with pytest.raises(ValueError, match="region must be one of"):
         ScoreSettings(region="mask")
+
+
+def test_window_score_uses_the_fixed_region(rng):
+    a, mask = images(rng)
+    b = a.copy()
+    b[0, 0] += 0.5  # outside the window: ignored
+    s = ScoreSettings(region="window")
+    assert score_view(a, b, mask, s) == 0.0
+    b[5, 5] += 0.3  # inside: mean over the window's 48 pixels
+    assert score_view(a, b, mask, ScoreSettings(region="window", w_rgb=1, w_norm=0)) == pytest.approx(0.3 / 48, rel=1e-4)
+
+
+def test_region_of_interest_finds_the_body_and_dilates(rng):
+    from mitrack.score import region_of_interest
+
+    plate = np.full((40, 50, 3), 0.2, np.float32) + rng.normal(0, 0.005, (40, 50, 3)).astype(np.float32)
+    target = plate.copy()
+    target[10:20, 20:26] = [0.6, 0.3, 0.2]  # the "body"
+    roi = region_of_interest(target, plate, margin_px=3)
+    assert roi[10:20, 20:26].all()
+    assert roi[8, 23] and roi[15, 17] and not roi[15, 14]  # dilated by 3 px, not more
+    assert roi.sum() < 0.2 * roi.size
+    extra = np.zeros((40, 50), bool)
+    extra[30:33, 40:43] = True  # the model's start mask is always inside the window
+    assert region_of_interest(target, plate, 0, extra)[31, 41]

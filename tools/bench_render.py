@@ -33,7 +33,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     from mitrack import backend
 
-    mi = backend.init()
+    backend.init()
     import drjit as dr
 
     from mitrack.body import default_body_path, load_body
@@ -53,12 +53,12 @@ def main(argv=None):
         r = Renderer(scene)
         row = {"resolution": label}
         for spp in (4, 16):
-            row[f"path_spp{spp}_ms"] = 1e3 * timed(lambda: r.image(0, spp=spp, seed=1))
-        row["mask_ms"] = 1e3 * timed(lambda: r.mask(0))
-        row["pose_update_ms"] = 1e3 * timed(lambda: scene.set_pose(q))
+            row[f"path_spp{spp}_ms"] = 1e3 * timed(lambda r=r, spp=spp: r.image(0, spp=spp, seed=1))
+        row["mask_ms"] = 1e3 * timed(lambda r=r: r.mask(0))
+        row["pose_update_ms"] = 1e3 * timed(lambda scene=scene: scene.set_pose(q))
         targets = [r.image(c, spp=16) for c in range(3)]
         obj = Objective(scene, targets, spp=16, cameras=[0], renderer=r)
-        row["ad_fwd_bwd_spp16_ms"] = 1e3 * timed(lambda: obj.gradient_ad(q, [0, 2], seed=1), repeat=3)
+        row["ad_fwd_bwd_spp16_ms"] = 1e3 * timed(lambda obj=obj: obj.gradient_ad(q, [0, 2], seed=1), repeat=3)
         dr.sync_thread()
         results["views"].append(row)
         print(row)

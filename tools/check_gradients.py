@@ -17,8 +17,6 @@ import json
 import math
 import time
 
-import numpy as np
-
 NAMES = ["pelvis_vertical", "pelvis_ap", "somersault", "twist", "l_arm_abduction", "r_thigh_elevation"]
 REFERENCE = {"pelvis_vertical": 1.0, "somersault": 10.0, "l_arm_abduction": 60.0,
              "r_arm_abduction": 30.0, "r_thigh_elevation": 20.0}  # fmt: skip

@@ -128,7 +128,8 @@ ROOT_VARIABLES = [
     ("pelvis_lateral", "translation", [0, 1, 0], (-50, 50), "pelvis origin, lateral lab axis Y, left + (m)"),
     ("pelvis_vertical", "translation", [0, 0, 1], (-50, 50), "pelvis origin, vertical lab axis Z (m)"),
     ("somersault", "orientation", [0, 1, 0], (-1080, 1080), "about the body's lateral axis; forward +"),
-    ("tilt", "orientation", [1, 0, 0], (-90, 90), "about the body's anterior axis after somersault; head to the right +"),
+    ("tilt", "orientation", [1, 0, 0], (-90, 90),
+     "about the body's anterior axis after somersault; head to the right +"),
     ("twist", "orientation", [0, 0, 1], (-1080, 1080), "about the longitudinal axis after tilt; to the left +"),
 ]  # fmt: skip
 
@@ -391,7 +392,7 @@ def derive(meas_path: Path):
     for name, kind, axis, (lo, hi), desc in ROOT_VARIABLES:
         variables.append({"name": name, "segment": "pelvis", "kind": kind, "axis": axis,
                           "lower": lo, "upper": hi, "group": "pelvis", "description": desc})  # fmt: skip
-    for name, parent, group in SEGMENTS[1:]:
+    for name, _parent, group in SEGMENTS[1:]:
         side = name[:2] if name[:2] in ("l_", "r_") else ""
         key = name[2:] if side else name
         for vname, axis, (lo, hi), desc in JOINTS[key]:
