@@ -12,7 +12,7 @@ import importlib
 import sys
 
 #: Subcommand modules, in the order ``mitrack --help`` lists them.
-COMMANDS = ("demo", "render", "calibrate", "reconstruct", "synth")
+COMMANDS = ("demo", "synth", "track", "evaluate", "render", "calibrate", "reconstruct")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -9,7 +9,7 @@ move with the pose and bias the gradients).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -35,6 +35,10 @@ class BodyMesh:
     colours : ndarray, shape (N, 3)
         Linear RGB reflectance per vertex.
     part_names : list of str
+    normals : ndarray, shape (N, 3)
+        Unit outward normals in the segment frames: exact for ellipsoids, area-weighted
+        for lofts. Constant under posing (segments are rigid), so posed normals are a
+        rotation away and need no (non-deterministic, parallel) recomputation.
     """
 
     vertices: np.ndarray
@@ -44,6 +48,7 @@ class BodyMesh:
     face_part: np.ndarray
     colours: np.ndarray
     part_names: list
+    normals: np.ndarray | None = None
 
     @property
     def n_vertices(self) -> int:
@@ -99,9 +104,11 @@ def ellipsoid_mesh(body: BodyModel, n_lat: int = 10, n_lon: int = 16) -> BodyMes
     if not body.ellipsoids:
         raise ValueError(f"ellipsoid_mesh(): body {body.name!r} has no ellipsoids")
     sv, sf = unit_sphere(n_lat, n_lon)
-    V, F, S, P, FP, C = [], [], [], [], [], []
+    V, F, S, P, FP, C, N = [], [], [], [], [], [], []
     for k, e in enumerate(body.ellipsoids):
         v = e.centre + (sv * e.semi_axes) @ e.rotation.T
+        n = (sv / e.semi_axes) @ e.rotation.T  # gradient of the implicit form: exact normal
+        N.append(n / np.linalg.norm(n, axis=1, keepdims=True))
         F.append(sf + sum(len(x) for x in V))
         V.append(v)
         S.append(np.full(len(v), e.segment))
@@ -111,7 +118,7 @@ def ellipsoid_mesh(body: BodyModel, n_lat: int = 10, n_lon: int = 16) -> BodyMes
     return BodyMesh(
         np.vstack(V), np.vstack(F).astype(np.uint32), np.concatenate(S).astype(np.int32),
         np.concatenate(P).astype(np.int32), np.concatenate(FP).astype(np.int32), np.vstack(C),
-        [e.name for e in body.ellipsoids],
+        [e.name for e in body.ellipsoids], np.vstack(N),
     )  # fmt: skip
 
 
@@ -174,11 +181,22 @@ def loft_mesh(body: BodyModel, n_around: int = 24, rings_per_metre: float = 60.0
         P.append(np.full(len(verts), k))
         FP.append(np.full(len(faces), k))
         C.append(np.repeat(lo.colour[None], len(verts), 0))
-    return BodyMesh(
+    mesh = BodyMesh(
         np.vstack(V), np.vstack(F).astype(np.uint32), np.concatenate(S).astype(np.int32),
         np.concatenate(P).astype(np.int32), np.concatenate(FP).astype(np.int32), np.vstack(C),
-        [lo.name for lo in body.lofts],
+        [lo.name for lo in body.lofts], None,
     )  # fmt: skip
+    return replace(mesh, normals=vertex_normals(mesh.vertices, mesh.faces))
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals (N, 3) of a closed mesh."""
+    a, b, c = (vertices[faces[:, k]] for k in range(3))
+    fn = np.cross(b - a, c - a)  # length = 2 x area
+    n = np.zeros_like(vertices)
+    for k in range(3):
+        np.add.at(n, faces[:, k], fn)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
 
 
 def _orient_outward(verts: np.ndarray, faces: np.ndarray) -> np.ndarray:

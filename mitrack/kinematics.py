@@ -171,7 +171,13 @@ class Kinematics:
             out.append((Rs, ps))
         return out
 
-    def transform_points_dr(self, q, points: np.ndarray, segment: np.ndarray, scale=None):
+    def rotate_vectors(self, q, vectors: np.ndarray, segment: np.ndarray) -> np.ndarray:
+        """Lab directions (N, 3) of segment-fixed directions (rotation only)."""
+        R, _ = self.segment_transforms(q)
+        return np.einsum("nij,nj->ni", R[np.asarray(segment)], np.asarray(vectors, float))
+
+    def transform_points_dr(self, q, points: np.ndarray, segment: np.ndarray, scale=None,
+                            directions: bool = False):  # fmt: skip
         """Dr.Jit twin of :meth:`transform_points`, returning single-precision ``Array3f``.
 
         Parameters
@@ -183,6 +189,8 @@ class Kinematics:
         scale : ndarray, shape (N,), optional
             Per-point factor on ``points`` (0 collapses a point onto its segment origin:
             used to hide segments without changing array sizes).
+        directions : bool
+            Treat ``points`` as directions (rotate only, e.g. normals).
 
         Returns
         -------
@@ -202,7 +210,9 @@ class Kinematics:
             pts = pts * np.asarray(scale, float)[:, None]
         x = [m.Float64(pts[:, k]) for k in range(3)]
         g = [dr.gather(m.Float64, table, seg + j) for j in range(12)]
-        world = [g[9 + r] + g[3 * r] * x[0] + g[3 * r + 1] * x[1] + g[3 * r + 2] * x[2] for r in range(3)]
+        world = [g[3 * r] * x[0] + g[3 * r + 1] * x[1] + g[3 * r + 2] * x[2] for r in range(3)]
+        if not directions:
+            world = [world[r] + g[9 + r] for r in range(3)]
         return m.Array3f(m.Float(world[0]), m.Float(world[1]), m.Float(world[2]))
 
 

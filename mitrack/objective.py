@@ -40,11 +40,13 @@ class Objective:
         Cameras to use (None: all).
     windows : list of ndarray, each (H, W) bool, optional
         Fixed regions of interest per camera, required by the ``window`` score.
+    integrator : str, optional
+        Integrator of forward scores (default: the scene's; ``studio`` is nearly noise-free).
     """
 
     def __init__(self, scene: Scene, targets, settings: ScoreSettings = ScoreSettings(),
                  spp: int = 16, segments=None, cameras=None, renderer: Renderer | None = None,
-                 windows=None):  # fmt: skip
+                 windows=None, integrator: str | None = None):  # fmt: skip
         self.scene = scene
         self.renderer = renderer or Renderer(scene)
         self.targets = [np.asarray(t, np.float32) for t in targets]
@@ -53,7 +55,7 @@ class Objective:
         self.segments = None if segments is None else tuple(segments)
         self.cameras = list(range(len(scene.cameras))) if cameras is None else list(cameras)
         for c in self.cameras:
-            w, h = scene.cameras[c].size
+            w, h = self.renderer.size(c)
             if self.targets[c].shape != (h, w, 3):
                 raise ValueError(
                     f"Objective(): target {c} has shape {self.targets[c].shape}, "
@@ -62,6 +64,7 @@ class Objective:
         if settings.region == "window" and windows is None:
             raise ValueError("Objective(): the window score needs windows (regions of interest)")
         self.windows = windows
+        self.integrator = integrator
         self._targets_dr = None
         self.evaluations = 0  # forward pose evaluations (each renders every camera)
 
@@ -75,7 +78,7 @@ class Objective:
         self.evaluations += 1
         vals = []
         for c in self.cameras:
-            img = self.renderer.image(c, spp=spp or self.spp, seed=seed)
+            img = self.renderer.image(c, spp=spp or self.spp, seed=seed, integrator=self.integrator)
             mask = self._mask(c)
             vals.append(score_view(img, self.targets[c], mask, self.settings))
         return float(np.mean(vals))

@@ -180,38 +180,3 @@ class VariableTable:
         bad = (q < self.lower - 1e-9) | (q > self.upper + 1e-9)
         return [self.variables[i].name for i in np.flatnonzero(bad)]
 
-
-def read_pose_csv(path, table: VariableTable) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Read a pose table: columns ``frame``, ``time_s`` (optional) and variable names.
-
-    Values are metres and degrees; missing variables are 0; other columns that name no
-    variable are an error, except ``score`` and columns ending in ``_se`` (written by the
-    tracker).
-
-    Returns
-    -------
-    frames : ndarray of int, shape (F,)
-    times : ndarray, shape (F,)
-        Seconds (NaN when the file has no ``time_s``).
-    poses : ndarray, shape (F, n_variables)
-        Internal units (metres, radians).
-    """
-    from .io import read_table_csv
-
-    header, rows = read_table_csv(path)
-    extra = {"frame", "time_s", "score", "flag"}
-    for col in header:
-        if col not in extra and col not in table and not col.endswith("_se"):
-            raise InputError(f"{path}: column {col!r}: unknown pose variable")
-    if not rows:
-        raise InputError(f"{path}: no rows")
-    frames, times, poses = [], [], []
-    for k, row in enumerate(rows):
-        try:
-            frames.append(int(row.get("frame") or k))
-            times.append(float(row["time_s"]) if row.get("time_s") not in (None, "") else np.nan)
-            values = {c: float(row[c]) for c in header if c in table and row[c] != ""}
-        except ValueError as exc:
-            raise InputError(f"{path}: row {k + 2}: {exc}") from None
-        poses.append(table.pack(values, display=True))
-    return np.array(frames), np.array(times), np.array(poses)

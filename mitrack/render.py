@@ -48,10 +48,44 @@ class Renderer:
     #: Colour renders (one camera each) made by all renderers of this process.
     total_renders = 0
 
-    def __init__(self, scene: Scene):
+    def __init__(self, scene: Scene, crops=None):
         self.scene = scene
         self._rays: dict = {}
+        self._sensors: dict = {}
+        self.crops = None
         self.renders = 0  # colour renders (one camera each) made by this renderer
+        if crops is not None:
+            self.set_crops(crops)
+
+    # ------------------------------------------------------------------ crops
+    def set_crops(self, crops) -> None:
+        """Render only windows of the images: ``crops[c] = (x, y, width, height)`` in pixels
+        of the render resolution, or None for the whole image of camera ``c``.
+
+        Images, masks and label maps then have the window's size. A new window costs one
+        sensor set-up (about 0.25 s); rendering cost falls with the pixel count.
+        """
+        self.crops = None if crops is None else [None if c is None else tuple(int(v) for v in c) for c in crops]
+        self._rays = {}
+
+    def size(self, cam: int) -> tuple[int, int]:
+        """(width, height) of the images this renderer makes for camera ``cam``."""
+        if self.crops is not None and self.crops[cam] is not None:
+            return self.crops[cam][2], self.crops[cam][3]
+        return self.scene.cameras[cam].size
+
+    def sensor(self, cam: int):
+        """The Mitsuba sensor of camera ``cam`` (with its crop window, if any)."""
+        import mitsuba as mi
+
+        crop = None if self.crops is None else self.crops[cam]
+        if crop is None:
+            return self.scene.sensors[cam]
+        key = (cam, crop)
+        if key not in self._sensors:
+            cam_ = self.scene.cameras[cam]
+            self._sensors[key] = mi.load_dict(cam_.mitsuba_sensor(spp=self.scene.spec.render.spp, crop=crop))
+        return self._sensors[key]
 
     # ------------------------------------------------------------------ colour
     def image(self, cam: int, spp: int | None = None, seed: int | None = None,
@@ -62,7 +96,7 @@ class Renderer:
         s = self.scene
         spp = int(spp or s.spec.render.spp)
         seed = int(s.spec.render.seed if seed is None else seed)
-        img = mi.render(s.mi_scene, sensor=s.sensors[cam], spp=spp, seed=seed,
+        img = mi.render(s.mi_scene, sensor=self.sensor(cam), spp=spp, seed=seed,
                         integrator=s.integrator(integrator))  # fmt: skip
         self.renders += 1
         Renderer.total_renders += 1
@@ -77,7 +111,7 @@ class Renderer:
         import mitsuba as mi
 
         s = self.scene
-        img = mi.render(s.mi_scene, params=s.params, sensor=s.sensors[cam], spp=int(spp),
+        img = mi.render(s.mi_scene, params=s.params, sensor=self.sensor(cam), spp=int(spp),
                         seed=int(seed), seed_grad=int(seed) + 7919,
                         integrator=s.integrator(integrator or s.spec.render.ad_integrator))  # fmt: skip
         self.renders += 1
@@ -91,11 +125,11 @@ class Renderer:
         import mitsuba as mi
 
         if cam not in self._rays:
-            w, h = self.scene.cameras[cam].size
+            w, h = self.size(cam)
             idx = dr.arange(mi.UInt32, w * h)
             x = mi.Float(idx % w) + 0.5
             y = mi.Float(idx // w) + 0.5
-            ray, _ = self.scene.sensors[cam].sample_ray(
+            ray, _ = self.sensor(cam).sample_ray(
                 0.0, 0.5, mi.Point2f(x / w, y / h), mi.Point2f(0.5, 0.5)
             )
             dr.eval(ray)
@@ -111,7 +145,7 @@ class Renderer:
         import mitsuba as mi
 
         s = self.scene
-        w, h = s.cameras[cam].size
+        w, h = self.size(cam)
         if s.mesh is None:
             return np.full((h, w), -1, np.int32)
         si = s.mi_scene.ray_intersect(self._pixel_rays(cam))

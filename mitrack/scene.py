@@ -23,7 +23,7 @@ from .geometry import BodyMesh, body_mesh
 from .kinematics import Kinematics
 from .lighting import Spotlight, white_balance_gains
 
-INTEGRATORS = ("path", "direct", "prb", "direct_projective", "prb_projective")
+INTEGRATORS = ("path", "direct", "prb", "direct_projective", "prb_projective", "studio", "studio_indirect")
 
 
 @dataclass(frozen=True)
@@ -236,6 +236,9 @@ class Scene:
         from . import backend
 
         mi = backend.init()
+        from .integrator import register
+
+        register()
         self.spec = spec
         self.body = body
         self.scale = float(scale if scale is not None else spec.render.scale)
@@ -257,6 +260,7 @@ class Scene:
         self.mi_scene = mi.load_dict(d)
         self.params = mi.traverse(self.mi_scene)
         self.vertex_key = f"{self.BODY_KEY}.vertex_positions"
+        self.normal_key = f"{self.BODY_KEY}.vertex_normals"
         self.sensors = [mi.load_dict(c.mitsuba_sensor(spp=spec.render.spp)) for c in self.cameras]
         self._integrators: dict = {}
         self.pose = None
@@ -299,7 +303,9 @@ class Scene:
 
         q = np.asarray(q, float)
         v = self.world_vertices(q, segments)
+        n = self.kin.rotate_vectors(q, self.mesh.normals, self.mesh.segment)
         self.params[self.vertex_key] = mi.Float(v.astype(np.float32).ravel())
+        self.params[self.normal_key] = mi.Float(n.astype(np.float32).ravel())
         self.params.update()
         self.pose, self.visible = q.copy(), None if segments is None else tuple(segments)
 
@@ -309,7 +315,9 @@ class Scene:
 
         v = self.kin.transform_points_dr(q_dr, self.mesh.vertices, self.mesh.segment,
                                          self.vertex_scale(segments))  # fmt: skip
+        n = self.kin.transform_points_dr(q_dr, self.mesh.normals, self.mesh.segment, directions=True)
         self.params[self.vertex_key] = dr.ravel(v)
+        self.params[self.normal_key] = dr.ravel(n)
         self.params.update()
         self.pose, self.visible = None, None if segments is None else tuple(segments)
 
@@ -322,6 +330,9 @@ class Scene:
         key = (kind, depth)
         if key not in self._integrators:
             d = {"type": kind}
+            if kind.startswith("studio"):
+                d = {"type": "studio", "ambient": float(self.spec.ambient),
+                     "indirect": kind == "studio_indirect"}  # fmt: skip
             if kind in ("path", "prb", "prb_projective"):
                 d["max_depth"] = depth
             if kind.endswith("_projective"):

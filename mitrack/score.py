@@ -192,12 +192,33 @@ def score_view_dr(model, target, mask=None, s: ScoreSettings = ScoreSettings(), 
     return dr.sum(d * w, axis=None)
 
 
+def foreground(target: np.ndarray, plate: np.ndarray, min_threshold: float = 0.02,
+               shadows: bool = True) -> np.ndarray:
+    """Pixels (H, W) bool where the target differs from the empty-studio ``plate``.
+
+    The threshold is robust (median + 8 MAD of the difference, at least ``min_threshold``).
+    With ``shadows`` the body's cast shadows count as foreground; otherwise pixels that are
+    only darker than the plate with its chromaticity (a shadow) are left out.
+    """
+    d = pixel_difference(target, plate, ScoreSettings(w_rgb=1.0, w_norm=0.0))
+    med = np.median(d)
+    mad = np.median(np.abs(d - med)) + 1e-6
+    # no morphological opening: at coarse scales limbs are 1-2 px wide; isolated noise
+    # pixels only enlarge the window a little
+    fg = d > max(min_threshold, med + 8.0 * mad)
+    if not shadows:
+        st, sp = target.sum(-1), plate.sum(-1)
+        chroma = pixel_difference(target, plate, ScoreSettings(w_rgb=0.0, w_norm=1.0))
+        fg &= ~((st < 0.9 * sp) & (chroma < 0.03))
+    return fg
+
+
 def region_of_interest(target: np.ndarray, plate: np.ndarray, margin_px: int,
                        model_mask: np.ndarray | None = None, min_threshold: float = 0.02):  # fmt: skip
     """Fixed scoring window of one view: where the body is or may move to.
 
     Pixels whose colour differs from the empty-studio ``plate`` (foreground: the body and
-    its shadow) by more than a robust noise threshold, cleaned of speckle, joined with the
+    its shadow) by more than a robust noise threshold, joined with the
     model's mask at the start pose, then dilated by ``margin_px``.
 
     Parameters
@@ -214,11 +235,7 @@ def region_of_interest(target: np.ndarray, plate: np.ndarray, margin_px: int,
     """
     import cv2
 
-    d = pixel_difference(target, plate, ScoreSettings(w_rgb=1.0, w_norm=0.0))
-    med = np.median(d)
-    mad = np.median(np.abs(d - med)) + 1e-6
-    fg = (d > max(min_threshold, med + 8.0 * mad)).astype(np.uint8)
-    fg = cv2.morphologyEx(fg, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))  # odd: no shift
+    fg = foreground(target, plate, min_threshold).astype(np.uint8)
     if model_mask is not None:
         fg |= np.asarray(model_mask, np.uint8)
     if margin_px > 0:

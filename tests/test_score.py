@@ -93,7 +93,8 @@ def test_window_score_uses_the_fixed_region(rng):
     s = ScoreSettings(region="window")
     assert score_view(a, b, mask, s) == 0.0
     b[5, 5] += 0.3  # inside: mean over the window's 48 pixels
-    assert score_view(a, b, mask, ScoreSettings(region="window", w_rgb=1, w_norm=0)) == pytest.approx(0.3 / 48, rel=1e-4)
+    raw = ScoreSettings(region="window", w_rgb=1, w_norm=0)
+    assert score_view(a, b, mask, raw) == pytest.approx(0.3 / 48, rel=1e-4)
 
 
 def test_region_of_interest_finds_the_body_and_dilates(rng):

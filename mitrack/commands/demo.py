@@ -1,8 +1,9 @@
-"""``mitrack demo``: the main job on the shipped defaults.
+"""``mitrack demo``: synthesise the half-twist, track it, evaluate it against the truth.
 
-Until the tracker lands this renders the default studio (``synthetic-3view``) with the
-default tracking body at a mid-flight pose, and writes the model images, masks and a
-contact sheet.
+The main job on the shipped defaults: the half-twisting forward somersault of Yeadon,
+Trewartha & Knight (2004) rendered with the smooth truth body in ``synthetic-3view``, then
+tracked with the ellipsoid body, with the paper's Table 1 printed beside ours and a contact
+sheet of target / model / target-through-mask images. Each step resumes if interrupted.
 """
 
 from __future__ import annotations
@@ -10,45 +11,69 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-DEMO_POSE = {  # metres and degrees
-    "pelvis_ap": 0.5, "pelvis_vertical": 1.5, "somersault": 30.0, "twist": 20.0,
-    "l_arm_abduction": 100.0, "r_arm_abduction": 60.0, "l_thigh_elevation": 30.0,
-    "r_thigh_elevation": 20.0, "l_foot_elevation": 10.0, "r_foot_elevation": 10.0,
-}  # fmt: skip
-
 
 def add_parser(sub):
-    p = sub.add_parser("demo", help="run the main job on the shipped defaults")
+    p = sub.add_parser("demo", help="synthesise, track and evaluate the half-twist")
     p.add_argument("--out", default="demo-out", help="output folder (default: demo-out)")
+    p.add_argument("--frames", type=int, default=11, help="frames of the half-twist to use")
+    p.add_argument("--optimizer", choices=("gradient", "stepping"), default="gradient")
+    p.add_argument("--no-progress", action="store_true")
     return p
 
 
-def run(args) -> int:
+def contact_sheet(dataset, run: Path, path: Path, cameras=("front", "side")) -> None:
+    """Rows per camera: target, model, target-through-mask; one column per frame."""
+    import cv2
     import numpy as np
 
+    from ..io import read_image, write_png
+
+    rows = []
+    for cam in cameras:
+        tiles = {"target": [], "model": [], "through_mask": []}
+        for f in dataset.frames:
+            model = read_image(run / "images" / cam / f"{int(f):04d}_model.png")
+            h, w = model.shape[:2]
+            tgt = cv2.resize(read_image(dataset.image_path(int(f), cam)), (w, h), interpolation=cv2.INTER_AREA)
+            tiles["target"].append(tgt)
+            tiles["model"].append(model)
+            tiles["through_mask"].append(read_image(run / "images" / cam / f"{int(f):04d}_through_mask.png"))
+        rows += [np.hstack(tiles[k]) for k in ("target", "model", "through_mask")]
+    write_png(path, np.vstack(rows).astype(np.uint8))
+
+
+def run(args) -> int:
+    import json
+
     from .. import backend
-    from ..body import default_body_path, load_body
+    from ..body import default_body_path
     from ..config import scenes_dir
-    from ..io import encode_srgb8, write_png
-    from ..render import Renderer
-    from ..scene import Scene, load_scene
+    from ..dataset import Dataset
+    from ..evaluate import evaluate, table
+    from ..io import atomic_write_text
+    from ..synth import SynthSettings, synthesise
+    from ..track import TrackConfig, track
 
     backend.init(args.variant)
-    t0 = time.perf_counter()
-    spec = load_scene(scenes_dir() / "synthetic-3view.toml")
-    body = load_body(default_body_path())
-    scene = Scene(spec, body)
-    scene.set_pose(body.variables.pack(DEMO_POSE, display=True))
-    r = Renderer(scene)
     out = Path(args.out)
-    tiles = []
-    for c, cam in enumerate(scene.cameras):
-        img = encode_srgb8(r.image(c))
-        mask = r.mask(c)
-        write_png(out / f"model_{cam.name}.png", img)
-        write_png(out / f"mask_{cam.name}.png", (mask * 255).astype(np.uint8))
-        tiles.append(np.vstack([img, np.repeat((mask * 255).astype(np.uint8)[..., None], 3, 2)]))
-    write_png(out / "contact_sheet.png", np.hstack(tiles))
-    print(f"mitrack demo: rendered {len(tiles)} views of {body.name} in {spec.name} "
-          f"({time.perf_counter() - t0:.1f} s) -> {out}/contact_sheet.png")  # fmt: skip
+    t0 = time.perf_counter()
+    data = out / "dataset"
+    print(f"mitrack demo: 1/3 synthesising the half-twist (truth body, 3 views) -> {data}")
+    synthesise("half-twist", scenes_dir() / "synthetic-3view.toml", data,
+               body_track=default_body_path(), settings=SynthSettings(spp=32, scale=0.5),
+               frames=(0, args.frames), progress=not args.no_progress)  # fmt: skip
+    ds = Dataset.load(data)
+    t1 = time.perf_counter()
+    run_dir = out / "run"
+    print(f"mitrack demo: 2/3 tracking {len(ds.frames)} fields with the ellipsoid body -> {run_dir}")
+    cfg = TrackConfig(optimizer=args.optimizer)
+    track(ds, run_dir, cfg, resume=(run_dir / "state.json").exists(), progress=not args.no_progress)
+    t2 = time.perf_counter()
+    print("mitrack demo: 3/3 evaluating against the truth (paper: Yeadon et al. 2004, Table 1)")
+    result = evaluate(run_dir, data / "truth.csv")
+    atomic_write_text(out / "evaluation.json", json.dumps(result, indent=2))
+    print(table(result))
+    contact_sheet(ds, run_dir, out / "contact_sheet.png")
+    print(f"mitrack demo: synth {t1 - t0:.0f} s, tracking {t2 - t1:.0f} s; "
+          f"{out}/contact_sheet.png, {out}/evaluation.json")  # fmt: skip
     return 0

@@ -10,7 +10,7 @@ def add_parser(sub):
     p = sub.add_parser("render", help="render a pose in every camera of a scene")
     p.add_argument("scene", help="scene file (TOML)")
     p.add_argument("--body", default=None, help="body file (default: reference-male)")
-    p.add_argument("--pose", default=None, help="pose CSV (frame,time_s,variables; m and deg)")
+    p.add_argument("--pose", default=None, help="pose CSV: a motion file (frame,time_s,NAME_m|NAME_deg; docs/formats.md)")
     p.add_argument("--row", type=int, default=0, help="row of the pose CSV to render")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--scale", type=float, default=None, help="resolution relative to the cameras")
@@ -29,7 +29,7 @@ def run(args) -> int:
     from ..body import default_body_path, load_body
     from ..config import InputError
     from ..io import encode_srgb8, read_image, write_npy, write_png
-    from ..pose import read_pose_csv
+    from ..motion import read_motion_csv
     from ..render import Renderer, through_mask
     from ..scene import Scene, load_scene
     from ..score import decode
@@ -39,7 +39,7 @@ def run(args) -> int:
     body = load_body(args.body or default_body_path())
     q = body.variables.zeros()
     if args.pose:
-        _, _, poses = read_pose_csv(args.pose, body.variables)
+        poses = read_motion_csv(args.pose, body).q
         if not 0 <= args.row < len(poses):
             raise InputError(f"{args.pose}: --row {args.row} out of range (0..{len(poses) - 1})")
         q = poses[args.row]

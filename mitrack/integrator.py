@@ -1,0 +1,83 @@
+"""``studio``: a low-noise Mitsuba integrator for the score's forward renders.
+
+Mitsuba's ``path`` and ``direct`` integrators pick *one* emitter per sample at random. With
+two spotlights and an ambient environment, each pixel then sees either a lamp's full
+contribution (times three) or nothing, and at the 4-16 spp a tracker can afford the score
+of a pose is dominated by that noise (at 192x144 and 8 spp the noise floor of the score was
+larger than the change that a 5 cm shift of the body makes).
+
+``studio`` computes, at the first hit of every camera ray, the contribution of *every* delta
+lamp (spot or point) with its shadow ray, which is exact and noise-free for a lamp, plus the
+ambient light as ``albedo * ambient`` (a uniform white environment without occlusion), plus
+optionally one path-traced bounce of indirect light (``indirect = true``; noisy, but about a
+tenth of the direct light in the studios here). The only noise left is pixel antialiasing.
+It is meant for forward scores and masks of the tracking model; targets are rendered with
+``path`` at high spp, and gradients come from a projective integrator.
+
+Registered with Mitsuba by :func:`register` (called by :class:`mitrack.scene.Scene`).
+"""
+
+from __future__ import annotations
+
+_registered = False
+
+
+def register() -> None:
+    """Register the ``studio`` integrator with Mitsuba (idempotent)."""
+    global _registered
+    if _registered:
+        return
+    import drjit as dr
+    import mitsuba as mi
+
+    class StudioIntegrator(mi.SamplingIntegrator):
+        def __init__(self, props):
+            super().__init__(props)
+            self.ambient = float(props.get("ambient", 0.0))
+            self.indirect = bool(props.get("indirect", False))
+
+        def sample(self, scene, sampler, ray, medium=None, active=True):
+            si = scene.ray_intersect(ray, active)
+            valid = active & si.is_valid()
+            result = dr.select(active & ~valid, mi.Spectrum(self.ambient), mi.Spectrum(0.0))
+            bsdf = si.bsdf(ray)
+            ctx = mi.BSDFContext()
+            # ---- every lamp, with its shadow ray (delta lights: no sampling noise)
+            for em in scene.emitters():
+                if not mi.has_flag(em.flags(), mi.EmitterFlags.Delta):
+                    continue
+                ds, weight = em.sample_direction(si, mi.Point2f(0.5, 0.5), valid)
+                lit = valid & (ds.pdf > 0)
+                shadow = scene.ray_test(si.spawn_ray_to(ds.p), lit)
+                wo = si.to_local(ds.d)
+                f = bsdf.eval(ctx, si, wo, lit & ~shadow)
+                result += dr.select(lit & ~shadow, f * weight, 0.0)
+            # ---- ambient: a uniform environment seen by a diffuse surface, unoccluded
+            if self.ambient > 0:
+                albedo = bsdf.eval_diffuse_reflectance(si, valid)
+                result += dr.select(valid, albedo * self.ambient, 0.0)
+            # ---- optional single bounce of indirect light from the lamps
+            if self.indirect:
+                bs, bw = bsdf.sample(ctx, si, sampler.next_1d(valid), sampler.next_2d(valid), valid)
+                ray2 = si.spawn_ray(si.to_world(bs.wo))
+                si2 = scene.ray_intersect(ray2, valid)
+                v2 = valid & si2.is_valid()
+                bsdf2 = si2.bsdf(ray2)
+                for em in scene.emitters():
+                    if not mi.has_flag(em.flags(), mi.EmitterFlags.Delta):
+                        continue
+                    ds, weight = em.sample_direction(si2, mi.Point2f(0.5, 0.5), v2)
+                    lit = v2 & (ds.pdf > 0)
+                    shadow = scene.ray_test(si2.spawn_ray_to(ds.p), lit)
+                    f2 = bsdf2.eval(ctx, si2, si2.to_local(ds.d), lit & ~shadow)
+                    result += dr.select(lit & ~shadow, bw * f2 * weight, 0.0)
+            return result, valid, []
+
+        def aov_names(self):
+            return []
+
+        def to_string(self):
+            return f"StudioIntegrator[ambient={self.ambient}, indirect={self.indirect}]"
+
+    mi.register_integrator("studio", lambda props: StudioIntegrator(props))
+    _registered = True

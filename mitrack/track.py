@@ -1,0 +1,484 @@
+"""The per-field tracking loop: start estimates, stage plan, bounds, checkpoints, resume.
+
+For each field in order (Yeadon, Trewartha & Knight 2004):
+
+1. Start from the dataset's initial pose (field 1), the previous result (field 2), then the
+   linear extrapolation of the previous two; every variable is bounded to within
+   ``max_angle_change_deg`` / ``max_position_change_m`` of the previous field's value.
+2. Passes over the stage plan, each with halved increments (the first pass optionally at a
+   coarser resolution). A stage optimises its variables with only the segments of this and
+   earlier stages (plus their ancestors) in the model images: first the multi-variable
+   phase (Dr.Jit gradients as a direction plus a monotone line search, or the paper's
+   downhill stepping), then per-variable 3-point quadratic refinement at a fixed seed.
+3. The field's result, score, per-variable standard errors (from the refinement's
+   curvature), timings and render counts are written at once: ``state.json`` (checkpoint)
+   and ``track.csv`` are replaced atomically, so a killed run loses no finished field and
+   ``--resume`` continues to the same result as an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+
+import numpy as np
+
+from . import optimize as opt
+from .config import InputError, Table, load_toml
+from .fieldview import FieldView
+from .io import atomic_write_text, encode_srgb8, write_png, write_table_csv
+from .objective import Objective
+from .render import Renderer, through_mask
+from .scene import Scene
+from .score import ScoreSettings
+
+STATE_FILE = "state.json"
+
+
+@dataclass(frozen=True)
+class TrackConfig:
+    """Settings of a tracking run (``[track]`` table of a config TOML; all optional).
+
+    Attributes
+    ----------
+    optimizer : str
+        ``gradient`` (Dr.Jit direction + line search, then quadratic refinement) or
+        ``stepping`` (the paper's derivative-free downhill stepping).
+    scale, coarse_scale : float
+        Render resolution relative to the images in the final passes and in the first pass
+        (``coarse_scale = 0`` renders every pass at ``scale``).
+    integrator : str
+        Integrator of forward scores: ``studio`` (every lamp sampled exactly: the score's
+        noise floor drops 3-4x against ``path`` at 4 spp) or any of the scene's.
+    spp, ad_spp, sign_spp : int
+        Samples per pixel of forward scores, of AD renders, and of the render that gives
+        the L1 signs for AD.
+    passes : int
+        Passes over the stage plan; increments halve from pass to pass.
+    gradient_iterations, joint_iterations, refine_rounds : int
+        Gradient evaluations per stage of the first pass and per later (joint) pass;
+        quadratic-refinement rounds of the later passes (the first pass refines once).
+    step_m, step_deg : float
+        Increments of positions (m) and angles (deg) in the first pass.
+    max_angle_change_deg, max_position_change_m : float
+        Bound on the *start estimate's* change from the previous field (the paper's 8 deg).
+    search_angle_deg, search_position_m : float
+        How far the search may go from the previous field's value (arms move up to 70 deg
+        between the half-twist's frames).
+    silhouette : bool
+        Before the colour phases of the first pass, align each stage's silhouette with the
+        target's foreground (one-sided chamfer distance, downhill stepping on masks only:
+        cheap and with a wide basin, for the large inter-field motions).
+    region, w_rgb, w_norm : str, float, float
+        Score variant and weights (see :mod:`mitrack.score`). The default ``window`` scores
+        a fixed region around the body (foreground against the empty studio, dilated).
+        Raw RGB only by default: on the synthetic half-twist the normalised-rgb term moved
+        the score's minimum 8-13 mm off the truth (dark, shadowed pixels); video with
+        changing illumination wants the paper's equal weights.
+    window_margin : float
+        Dilation of the window, metres at the body (converted to pixels per camera).
+    crop : bool
+        Render only the windows' bounding boxes (same scores, a fraction of the cost).
+    fd_kinds : tuple of str
+        Variable kinds whose gradients come from central finite differences of the forward
+        score (common random numbers) instead of Dr.Jit AD; with the masked score every kind
+        does (its AD misses the outline). Default: all kinds, because the projective AD
+        integrator samples one lamp per path and its gradients of the low-noise ``studio``
+        score were too noisy to point downhill (docs/tracking.md); ``fd_kinds = []``
+        restores AD for every kind.
+    seed : int
+    save_images : bool
+        Write model and target-through-mask images of every field and camera.
+    """
+
+    optimizer: str = "gradient"
+    scale: float = 0.5
+    coarse_scale: float = 0.25
+    integrator: str = "studio"
+    spp: int = 4
+    ad_spp: int = 8
+    sign_spp: int = 32
+    passes: int = 2
+    gradient_iterations: int = 3
+    joint_iterations: int = 10
+    refine_rounds: int = 2
+    step_m: float = 0.01
+    step_deg: float = 2.0
+    max_angle_change_deg: float = 8.0
+    max_position_change_m: float = 0.1
+    search_angle_deg: float = 90.0
+    search_position_m: float = 0.5
+    silhouette: bool = True
+    crop: bool = True
+    region: str = "window"
+    window_margin: float = 0.15
+    w_rgb: float = 1.0
+    w_norm: float = 0.0
+    fd_kinds: tuple = ("translation", "orientation", "joint")
+    seed: int = 0
+    save_images: bool = True
+
+    @property
+    def score_settings(self) -> ScoreSettings:
+        return ScoreSettings(w_rgb=self.w_rgb, w_norm=self.w_norm, region=self.region)
+
+    @classmethod
+    def from_file(cls, path, base: "TrackConfig | None" = None) -> "TrackConfig":
+        """Read ``[track]`` of a TOML file over ``base`` (unknown keys are errors)."""
+        base = base or cls()
+        top = Table(load_toml(path), path)
+        top.check_keys(("track", "stage"))
+        t = top.sub("track", required=False)
+        names = [f.name for f in fields(cls)]
+        t.check_keys(names)
+        kw = {}
+        for f in fields(cls):
+            if not t.has(f.name):
+                continue
+            default = getattr(base, f.name)
+            if isinstance(default, bool):
+                kw[f.name] = t.bool(f.name)
+            elif isinstance(default, int):
+                kw[f.name] = t.int(f.name, minimum=0)
+            elif isinstance(default, float):
+                kw[f.name] = t.num(f.name, minimum=0.0)
+            elif isinstance(default, tuple):
+                v = t.get(f.name)
+                if not isinstance(v, list) or not all(k in ("translation", "orientation", "joint") for k in v):
+                    raise t.error(f.name, f"expected a list of variable kinds, got {v!r}")
+                kw[f.name] = tuple(v)
+            else:
+                kw[f.name] = t.str(f.name)
+        cfg = replace(base, **kw)
+        cfg.validate(f"{path}: track")
+        return cfg
+
+    def validate(self, where: str = "TrackConfig") -> None:
+        if self.optimizer not in ("gradient", "stepping"):
+            raise InputError(f"{where}.optimizer: {self.optimizer!r} is not gradient or stepping")
+        if self.region not in ("masked", "full", "window"):
+            raise InputError(f"{where}.region: {self.region!r} is not masked, full or window")
+        if not 0 < self.scale <= 4 or not 0 <= self.coarse_scale <= 4:
+            raise InputError(f"{where}.scale: must lie in (0, 4], got {self.scale}")
+        if min(self.spp, self.ad_spp, self.passes) < 1:
+            raise InputError(f"{where}: spp, ad_spp and passes must be >= 1")
+
+
+@dataclass
+class FieldResult:
+    """The outcome of one field (also the checkpoint record)."""
+
+    frame: int
+    q: list
+    score: float
+    se: dict
+    seconds: float
+    renders: int
+    evaluations: int
+    history: list = field(default_factory=list)
+
+
+class Tracker:
+    """Tracks a dataset field by field.
+
+    Parameters
+    ----------
+    dataset : mitrack.dataset.Dataset
+    config : TrackConfig
+    plan : mitrack.dataset.StagePlan, optional
+        Overrides the dataset's stage plan.
+    """
+
+    def __init__(self, dataset, config: TrackConfig = TrackConfig(), plan=None, log=print):
+        config.validate()
+        self.dataset = dataset
+        self.config = config
+        self.body = dataset.load_body()
+        self.spec = dataset.load_scene()
+        self.plan = plan or dataset.stages
+        self.V = self.body.variables
+        self.tracked = self.V.indices(self.plan.variables, "stage plan")
+        self.log = log
+        self._scenes: dict = {}
+        self._targets: dict = {}
+        lower, upper = self.V.lower, self.V.upper
+        self.lower, self.upper = lower, upper
+        ang = np.array([v.is_angle for v in self.V])
+        self.max_change = np.where(ang, math.radians(config.max_angle_change_deg), config.max_position_change_m)
+        self.search = np.where(ang, math.radians(config.search_angle_deg), config.search_position_m)
+        self.base_steps = np.where(ang, math.radians(config.step_deg), config.step_m)
+        self.kinds = np.array([v.kind for v in self.V])
+        fd = set(config.fd_kinds) | ({"translation", "orientation", "joint"} if config.region == "masked" else set())
+        self.fd_kinds = fd
+        if fd:
+            log(f"track: finite-difference gradients (common random numbers) for {sorted(fd)}")
+
+    # ------------------------------------------------------------------ plumbing
+    def scene(self, scale: float) -> Scene:
+        if scale not in self._scenes:
+            self._scenes[scale] = Scene(self.spec, self.body, scale=scale)
+        return self._scenes[scale]
+
+    def targets(self, frame: int, scale: float) -> list:
+        """Decoded linear targets of a field at a render scale (whole images)."""
+        key = (frame, scale)
+        if key not in self._targets:
+            self._targets = {k: v for k, v in self._targets.items() if k[0] == frame}  # one field cached
+            sc = self.scene(scale)
+            self._targets[key] = [self.dataset.target(frame, c, size=cam.size) for c, cam in enumerate(sc.cameras)]
+        return self._targets[key]
+
+    def stage_segments(self, k: int) -> list:
+        """Segments drawn at stage ``k`` (Yeadon et al. 2004: no limbs while the torso is
+        tracked): every segment whose chain from the root holds no variable that a *later*
+        stage tracks. Untracked segments (head, trunk, clavicles here) ride along."""
+        later = set(self.plan.variables) - set(self.plan.cumulative(k))
+        moved_later = {self.V[n].segment for n in later}
+        keep = []
+        for i in range(len(self.body.segments)):
+            chain = [i, *self.body.ancestors(i)]
+            if not any(self.body.segments[j].name in moved_later for j in chain):
+                keep.append(i)
+        return keep
+
+    def plate(self, scale: float) -> list:
+        """Renders of the empty studio (the background plates), per camera."""
+        key = ("plate", scale)
+        if key not in self._scenes:
+            empty = Renderer(Scene(self.spec, None, scale=scale))
+            self._scenes[key] = [empty.image(c, spp=64, seed=4242) for c in range(len(self.spec.cameras))]
+        return self._scenes[key]
+
+    def view(self, frame: int, scale: float, q_start: np.ndarray) -> FieldView:
+        """The field's targets, windows and crops at ``scale`` (cached for the field)."""
+        key = (frame, scale, "view")
+        if key not in self._targets:
+            self._targets[key] = FieldView(self.scene(scale), self.targets(frame, scale), self.plate(scale),
+                                           q_start, self.config.window_margin, crop=self.config.crop)  # fmt: skip
+        return self._targets[key]
+
+    def objective(self, frame: int, scale: float, segments, q_start) -> Objective:
+        cfg = self.config
+        return self.view(frame, scale, q_start).objective(cfg.score_settings, cfg.spp, segments, cfg.integrator)
+
+    def _grad(self, obj: Objective, f):
+        cfg = self.config
+
+        def grad(q, idx, seed):
+            kinds = self.kinds[idx]
+            ad_mask = np.array([k not in self.fd_kinds for k in kinds])
+            g = np.zeros(len(idx))
+            value = float("nan")
+            if ad_mask.any():
+                value, g_ad = obj.gradient_ad(q, idx[ad_mask], seed=seed, spp=cfg.ad_spp,
+                                              sign_spp=cfg.sign_spp or None)  # fmt: skip
+                g[ad_mask] = g_ad
+            if (~ad_mask).any():
+                sub = idx[~ad_mask]
+                g[~ad_mask] = opt.fd_gradient(f, q, sub, 0.5 * self.base_steps[sub], seed)
+            return value, g
+
+        return grad
+
+    # ------------------------------------------------------------------ one field
+    def track_field(self, k: int, frame: int, previous: list) -> FieldResult:
+        """Track field ``frame`` (the ``k``-th), given the results of earlier fields."""
+        cfg = self.config
+        t0 = time.perf_counter()
+        renders0 = Renderer.total_renders
+        if k == 0:
+            q = self.dataset.initial_q(self.body)
+            ref = q
+        elif k == 1:
+            q = ref = np.array(previous[-1].q)
+        else:
+            ref = np.array(previous[-1].q)
+            q = opt.extrapolate(np.array(previous[-2].q), ref)
+        lo, hi = opt.bound_around(ref, self.max_change, self.lower, self.upper)
+        q = np.clip(q, lo, hi)  # the start estimate stays near the previous field
+        lo, hi = opt.bound_around(ref, self.search, self.lower, self.upper)
+        q_start = q.copy()
+        history, se = [], {}
+        evaluations = 0
+        # ---- pass 1: the paper's hierarchy (torso, then limbs outward), coarse resolution
+        first = cfg.coarse_scale if (cfg.coarse_scale and cfg.passes > 1) else cfg.scale
+        for s, stage in enumerate(self.plan.stages):
+            for rep in range(stage.passes):
+                idx = self.V.indices(stage.variables)
+                seed = cfg.seed + 1009 * frame + 11 * s + rep
+                if cfg.silhouette and rep == 0:
+                    sil = opt.downhill_stepping(self.view(frame, first, q_start).silhouette(), q, idx,
+                                                4 * self.base_steps[idx], lo, hi, seed, levels=3, refine=False)
+                    q = sil.q
+                    history.append({"pass": 0, "stage": stage.name, "phase": "silhouette",
+                                    "chamfer_px": float(sil.score), "evaluations": sil.evaluations,
+                                    "q": [float(x) for x in q[idx]]})  # fmt: skip
+                obj = self.objective(frame, first, self.stage_segments(s), q_start)
+                q, n = self._optimise(obj, q, idx, 0.5**rep, lo, hi, seed, cfg.gradient_iterations, 1,
+                                      history, se, {"pass": 0, "stage": stage.name, "scale": first})
+                evaluations += n
+        # ---- later passes: all tracked variables together with the whole body drawn (the
+        # limbs are estimated by now and carry much of the pose signal), finer resolution,
+        # halved increments each pass
+        for p in range(1, cfg.passes):
+            obj = self.objective(frame, cfg.scale, None, q_start)
+            seed = cfg.seed + 1009 * frame + 101 * p
+            q, n = self._optimise(obj, q, self.tracked, 0.5**p, lo, hi, seed, cfg.joint_iterations,
+                                  cfg.refine_rounds, history, se, {"pass": p, "stage": "all", "scale": cfg.scale})
+            evaluations += n
+        final = self.objective(frame, cfg.scale, None, q_start)
+        score = final.value(q, seed=cfg.seed + 1009 * frame + 7)
+        return FieldResult(frame, [float(x) for x in q], score, se, time.perf_counter() - t0,
+                           Renderer.total_renders - renders0, evaluations + 1, history)  # fmt: skip
+
+    def _optimise(self, obj, q, idx, shrink, lo, hi, seed, iterations, rounds, history, se, record):
+        """Multi-variable phase then quadratic refinement of ``q[idx]`` (or stepping)."""
+        cfg = self.config
+        steps = self.base_steps[idx] * shrink
+        f = obj.value
+        if cfg.optimizer == "gradient":
+            res = opt.gradient_descent(f, self._grad(obj, f), q, idx, steps, lo, hi, seed, iterations=iterations)
+            fin = opt.quadratic_refine(f, res.q, idx, steps, lo, hi, seed, f0=res.score, rounds=rounds)
+        else:
+            res = fin = opt.downhill_stepping(f, q, idx, steps, lo, hi, seed)
+        if getattr(fin, "se", None) is not None:
+            for i, e in zip(idx, fin.se):
+                v = self.V.variables[i]
+                se[v.name] = float(e * (180 / math.pi if v.is_angle else 1.0))
+        history.append(dict(record, score=float(fin.score), multi_score=float(res.score),
+                            evaluations=obj.evaluations, q_multi=[float(x) for x in res.q[idx]],
+                            q=[float(x) for x in fin.q[idx]]))  # fmt: skip
+        self.log(f"  field pass {record['pass'] + 1} {record['stage']:6s} score {fin.score:.5f}")
+        return fin.q, obj.evaluations
+
+    # ------------------------------------------------------------------ outputs
+    def save_images(self, out: Path, res: FieldResult) -> None:
+        sc = self.scene(self.config.scale)
+        r = Renderer(sc)
+        sc.set_pose(np.array(res.q))
+        tg = self.targets(res.frame, self.config.scale)
+        for c, cam in enumerate(sc.cameras):
+            img = r.image(c, spp=max(16, self.config.spp), seed=1)
+            mask = r.mask(c)
+            write_png(out / "images" / cam.name / f"{res.frame:04d}_model.png", encode_srgb8(img))
+            write_png(out / "images" / cam.name / f"{res.frame:04d}_through_mask.png",
+                      encode_srgb8(through_mask(tg[c], mask)))  # fmt: skip
+
+
+# ---------------------------------------------------------------------------- a whole run
+def _csv(tracker: Tracker, results: list, path: Path) -> None:
+    """Write ``track.csv``: truth.csv's columns, the score, a failure flag and SEs."""
+    V = tracker.V
+    tracked = [V.variables[i] for i in tracker.tracked]
+    names = [v.name for v in tracked]
+    header = ["frame", "time_s", *[f"{v.name}_{v.display_unit}" for v in V], "score", "flag",
+              *[f"{v.name}_se_{v.display_unit}" for v in tracked]]  # fmt: skip
+    scores = np.array([r.score for r in results])
+    rows = []
+    for k, r in enumerate(results):
+        disp = V.to_display(np.array(r.q))
+        rows.append([r.frame, float(tracker.dataset.time(r.frame)), *[float(x) for x in disp],
+                     float(r.score), int(failure_flags(scores)[k]),
+                     *[float(r.se.get(n, float("nan"))) for n in names]])  # fmt: skip
+    write_table_csv(path, header, rows)
+
+
+def failure_flags(scores: np.ndarray, factor: float = 1.6, window: int = 2) -> np.ndarray:
+    """1 where a field's score exceeds ``factor`` x the median of its neighbours' scores.
+
+    A tracking failure shows as a score that jumps against the fields around it.
+    """
+    s = np.asarray(scores, float)
+    out = np.zeros(len(s), int)
+    for k in range(len(s)):
+        nb = np.r_[s[max(0, k - window):k], s[k + 1:k + 1 + window]]
+        if len(nb) and s[k] > factor * np.median(nb):
+            out[k] = 1
+    return out
+
+
+def track(dataset, out, config: TrackConfig = TrackConfig(), plan=None, resume: bool = False,
+          progress: bool = True, stop_after: int | None = None) -> list:
+    """Track every field of ``dataset`` into the folder ``out``.
+
+    Parameters
+    ----------
+    dataset : mitrack.dataset.Dataset
+    out : str or Path
+        Run folder: ``track.csv``, ``run.json``, ``state.json`` (checkpoint) and
+        ``images/<camera>/<frame>_{model,through_mask}.png``.
+    resume : bool
+        Continue a run whose ``state.json`` exists (its config must match).
+    stop_after : int, optional
+        Stop after this many fields in total (for tests).
+
+    Returns
+    -------
+    list of FieldResult
+    """
+    from tqdm import tqdm
+
+    from . import backend
+
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise InputError(f"{out}: output folder is not writable ({exc.strerror})") from None
+    snapshot = {"dataset": str(dataset.root), "config": _jsonable(asdict(config)),
+                "stages": plan.to_toml() if plan else dataset.stages.to_toml()}  # fmt: skip
+    state_path = out / STATE_FILE
+    results: list = []
+    if state_path.exists():
+        if not resume:
+            raise InputError(f"{state_path}: a run exists in this folder; use --resume or another --out")
+        state = json.loads(state_path.read_text())
+        if state["snapshot"] != snapshot:
+            raise InputError(f"{state_path}: --resume with a different dataset, config or stage plan")
+        results = [FieldResult(**r) for r in state["fields"]]
+    lines = []
+    tracker = Tracker(dataset, config, plan, log=lines.append)
+    frames = [int(f) for f in dataset.frames]
+    bar = tqdm(total=len(frames), initial=len(results), disable=not progress, unit="field",
+               desc="track")  # fmt: skip
+    t_run = time.perf_counter()
+    for k in range(len(results), len(frames)):
+        if stop_after is not None and k >= stop_after:
+            break
+        res = tracker.track_field(k, frames[k], results)
+        results.append(res)
+        state = {"snapshot": snapshot, "fields": [asdict(r) for r in results]}
+        atomic_write_text(state_path, json.dumps(state))
+        _csv(tracker, results, out / "track.csv")
+        if config.save_images:
+            tracker.save_images(out, res)
+        bar.set_postfix(field=res.frame, stage=res.history[-1]["stage"] if res.history else "",
+                        score=f"{res.score:.4f}")  # fmt: skip
+        bar.update(1)
+    bar.close()
+    run = {
+        "dataset": str(dataset.root),
+        "config": _jsonable(asdict(config)),
+        "stages": snapshot["stages"],
+        "tracked": [tracker.V.variables[i].name for i in tracker.tracked],
+        "backend": backend.describe(),
+        "seed": config.seed,
+        "fields": [{"frame": r.frame, "seconds": r.seconds, "renders": r.renders,
+                    "evaluations": r.evaluations, "score": r.score, "history": r.history}
+                   for r in results],  # fmt: skip
+        "seconds_per_field": float(np.mean([r.seconds for r in results])) if results else None,
+        "renders_per_field": float(np.mean([r.renders for r in results])) if results else None,
+        "wall_seconds_this_session": time.perf_counter() - t_run,
+    }
+    atomic_write_text(out / "run.json", json.dumps(run, indent=1))
+    return results
+
+
+def _jsonable(d: dict) -> dict:
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}

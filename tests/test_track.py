@@ -1,0 +1,160 @@
+"""The tracker end to end on a tiny synthetic case, resume after a kill, and its parts."""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from mitrack.cli import main
+from mitrack.config import InputError
+from mitrack.dataset import Dataset, StagePlan
+from mitrack.evaluate import evaluate
+from mitrack.track import TrackConfig, Tracker, failure_flags, track
+
+#: Three fields of a slow drift with a twist, inside the tiny-test cameras.
+MOTION = """\
+frame,time_s,pelvis_vertical_m,pelvis_ap_m,pelvis_lateral_m,twist_deg,somersault_deg,l_foot_elevation_deg,r_foot_elevation_deg
+0,0.00,1.00,0.00,0.00,0,0,80,80
+1,0.02,1.03,0.03,0.01,6,3,80,80
+2,0.04,1.06,0.06,0.02,12,6,80,80
+"""
+PELVIS = ["pelvis_ap", "pelvis_lateral", "pelvis_vertical", "somersault", "tilt", "twist"]
+CONFIG = """\
+[track]
+scale = 1.0
+coarse_scale = 0.5
+spp = 4
+ad_spp = 4
+sign_spp = 16
+passes = 2
+gradient_iterations = 2
+refine_rounds = 2
+save_images = false
+
+[[stage]]
+name = "pelvis"
+variables = ["pelvis_ap", "pelvis_lateral", "pelvis_vertical", "somersault", "tilt", "twist"]
+"""
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory, mi):
+    root = tmp_path_factory.mktemp("track")
+    (root / "motion.csv").write_text(MOTION)
+    (root / "track.toml").write_text(CONFIG)
+    rc = main(["synth", "--motion", str(root / "motion.csv"), "--scene", "scenes/tiny-test.toml",
+               "--out", str(root / "ds"), "--spp", "32", "--no-progress"])  # fmt: skip
+    assert rc == 0
+    return root
+
+
+def _config(root):
+    cfg = TrackConfig.from_file(root / "track.toml")
+    return cfg
+
+
+@pytest.mark.slow
+def test_end_to_end_tracks_pelvis_within_bounds(data):
+    ds = Dataset.load(data / "ds")
+    rc = main(["track", str(data / "ds"), "--out", str(data / "run"), "--config", str(data / "track.toml"),
+               "--no-progress"])  # fmt: skip
+    assert rc == 0
+    res = evaluate(data / "run", data / "ds" / "truth.csv")
+    assert res["frames"] == 3 and set(res["variables"]) == set(PELVIS)
+    v = res["variables"]
+    # 120x90 views at 4.5 m (1 px = 2.5 cm): centimetre-level position, few-degree angles
+    for name in ("pelvis_ap", "pelvis_lateral", "pelvis_vertical"):
+        assert v[name]["rms_error"] < 25.0, (name, v[name])  # mm
+    for name in ("somersault", "tilt", "twist"):
+        assert v[name]["rms_error"] < 6.0, (name, v[name])  # deg
+    rows = list(csv.DictReader(open(data / "run" / "track.csv")))
+    assert len(rows) == 3 and all(float(r["pelvis_vertical_se_m"]) >= 0 for r in rows)
+    assert ds.n_frames == 3
+
+
+@pytest.mark.slow
+def test_killed_run_resumes_to_the_same_result(data, tmp_path):
+    ref = tmp_path / "ref"
+    cfg = _config(data)
+    ds = Dataset.load(data / "ds")
+    plan = StagePlan.from_tables(__import__("mitrack.config", fromlist=["Table"]).Table(
+        __import__("tomllib").loads(CONFIG), "cfg").subs("stage"), ds.load_body())
+    track(ds, ref, cfg, plan=plan, progress=False)
+    run = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "mitrack.cli", "track", str(data / "ds"), "--out", str(run),
+           "--config", str(data / "track.toml"), "--no-progress"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 300
+    while time.time() < deadline:  # kill as soon as the first field is checkpointed
+        if (run / "track.csv").exists() and len((run / "track.csv").read_text().splitlines()) >= 2:
+            break
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = len((run / "track.csv").read_text().splitlines()) - 1
+    assert 1 <= done < 3
+    with pytest.raises(InputError, match="a run exists in this folder"):
+        track(ds, run, cfg, plan=plan, progress=False)
+    track(ds, run, cfg, plan=plan, resume=True, progress=False)
+    assert (run / "track.csv").read_text() == (ref / "track.csv").read_text()
+
+
+def test_config_is_strict(tmp_path):
+    p = tmp_path / "t.toml"
+    p.write_text("[track]\nspp = 4\nsppp = 8\n")
+    with pytest.raises(InputError, match=r"t.toml: track.sppp: unknown key"):
+        TrackConfig.from_file(p)
+    p.write_text('[track]\noptimizer = "newton"\n')
+    with pytest.raises(InputError, match="optimizer: 'newton' is not gradient or stepping"):
+        TrackConfig.from_file(p)
+
+
+def test_stage_plan_naming_an_unknown_variable_exits_2(data, tmp_path, capsys):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text('[[stage]]\nname = "x"\nvariables = ["pelvis_height"]\n')
+    rc = main(["track", str(data / "ds"), "--out", str(tmp_path / "r"), "--config", str(cfg), "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "stage[0].variables: unknown pose variable 'pelvis_height'" in err
+
+
+def test_unwritable_output_and_broken_dataset_exit_2(data, tmp_path, capsys):
+    if os.geteuid() != 0:
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o500)
+        assert main(["track", str(data / "ds"), "--out", str(ro / "r"), "--no-progress"]) == 2
+    target = tmp_path / "file"
+    target.write_text("x")
+    assert main(["track", str(data / "ds"), "--out", str(target / "r"), "--no-progress"]) == 2
+    assert "not writable" in capsys.readouterr().err
+    import shutil
+
+    broken = tmp_path / "ds"
+    shutil.copytree(data / "ds", broken)
+    next((broken / "camside").glob("*.png")).unlink()
+    assert main(["track", str(broken), "--out", str(tmp_path / "r2"), "--no-progress"]) == 2
+    assert "camside" in capsys.readouterr().err
+
+
+def test_stage_segments_follow_the_paper(data):
+    from mitrack.dataset import Stage
+
+    plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("arms", ("l_arm_abduction", "r_arm_abduction")),
+                      Stage("legs", ("l_thigh_elevation", "r_thigh_elevation"))))  # fmt: skip
+    tr = Tracker(Dataset.load(data / "ds"), TrackConfig(), plan=plan, log=lambda *a: None)
+    names = [tr.body.segments[i].name for i in tr.stage_segments(0)]
+    assert {"pelvis", "abdomen", "thorax", "head", "l_clavicle"} <= set(names)
+    assert not any(n.endswith(("upper_arm", "forearm", "thigh", "calf")) for n in names)
+    arms = [tr.body.segments[i].name for i in tr.stage_segments(1)]
+    assert "l_forearm" in arms and "l_hand" in arms and "l_thigh" not in arms
+    assert len(tr.stage_segments(2)) == len(tr.body.segments)
+
+
+def test_failure_flags_mark_score_jumps():
+    s = np.array([0.02, 0.021, 0.019, 0.05, 0.02, 0.022])
+    np.testing.assert_array_equal(failure_flags(s), [0, 0, 0, 1, 0, 0])
