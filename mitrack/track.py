@@ -298,25 +298,36 @@ class Tracker:
             ref = np.array(previous[-1].q)
             q = opt.extrapolate(np.array(previous[-2].q), ref)
         lo, hi = opt.bound_around(ref, self.max_change, self.lower, self.upper)
-        q = np.clip(q, lo, hi)  # the start estimate stays near the previous field
+        q_raw = q.copy()
+        q = np.clip(q, lo, hi)  # the start estimate stays near the previous field...
         lo, hi = opt.bound_around(ref, self.search, self.lower, self.upper)
+        first = cfg.coarse_scale if (cfg.coarse_scale and cfg.passes > 1) else cfg.scale
+        if cfg.silhouette and k >= 2 and not np.allclose(q, q_raw):
+            # ...unless the unbounded extrapolation fits the target's silhouette better (arms
+            # move up to 63 deg between the half-twist's frames: far beyond the 8 deg bound)
+            q_raw = np.clip(q_raw, lo, hi)
+            sil = self.view(frame, first, q).silhouette()
+            if sil(q_raw) < sil(q):
+                q = q_raw
         q_start = q.copy()
         history, se = [], {}
         evaluations = 0
         # ---- pass 1: the paper's hierarchy (torso, then limbs outward), coarse resolution
-        first = cfg.coarse_scale if (cfg.coarse_scale and cfg.passes > 1) else cfg.scale
         for s, stage in enumerate(self.plan.stages):
             for rep in range(stage.passes):
                 idx = self.V.indices(stage.variables)
                 seed = cfg.seed + 1009 * frame + 11 * s + rep
+                obj = self.objective(frame, first, self.stage_segments(s), q_start)
                 if cfg.silhouette and rep == 0:
+                    sil_steps = 4.0 * self.base_steps[idx]
                     sil = opt.downhill_stepping(self.view(frame, first, q_start).silhouette(), q, idx,
-                                                4 * self.base_steps[idx], lo, hi, seed, levels=3, refine=False)
-                    q = sil.q
-                    history.append({"pass": 0, "stage": stage.name, "phase": "silhouette",
+                                                sil_steps, lo, hi, seed, levels=3, refine=False)
+                    # keep the silhouette's answer only if the colour score agrees (monotone)
+                    keep = obj.value(sil.q, seed) < obj.value(q, seed)
+                    q = sil.q if keep else q
+                    history.append({"pass": 0, "stage": stage.name, "phase": "silhouette", "kept": bool(keep),
                                     "chamfer_px": float(sil.score), "evaluations": sil.evaluations,
                                     "q": [float(x) for x in q[idx]]})  # fmt: skip
-                obj = self.objective(frame, first, self.stage_segments(s), q_start)
                 q, n = self._optimise(obj, q, idx, 0.5**rep, lo, hi, seed, cfg.gradient_iterations, 1,
                                       history, se, {"pass": 0, "stage": stage.name, "scale": first})
                 evaluations += n
