@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Render timings per view on this machine, written as JSON.
 
-Forward colour render (the scene's ``path`` integrator, max_depth 3), the mask (pixel-centre
+Forward colour render (the scene's ``path`` integrator, max_depth 3, and mitrack's low-noise
+``studio`` integrator), the mask (pixel-centre
 ray cast), the pose update (vertex write + BVH rebuild) and one AD pass (forward + backward
 through ``direct_projective``) of the default body in ``synthetic-3view``.
 
@@ -54,6 +55,9 @@ def main(argv=None):
         row = {"resolution": label}
         for spp in (4, 16):
             row[f"path_spp{spp}_ms"] = 1e3 * timed(lambda r=r, spp=spp: r.image(0, spp=spp, seed=1))
+            row[f"studio_spp{spp}_ms"] = 1e3 * timed(
+                lambda r=r, spp=spp: r.image(0, spp=spp, seed=1, integrator="studio")
+            )
         row["mask_ms"] = 1e3 * timed(lambda r=r: r.mask(0))
         row["pose_update_ms"] = 1e3 * timed(lambda scene=scene: scene.set_pose(q))
         targets = [r.image(c, spp=16) for c in range(3)]

@@ -22,7 +22,7 @@ from pathlib import Path
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="bench_track.json")
-    ap.add_argument("--frames", type=int, default=11)
+    ap.add_argument("--frames", type=int, default=11, help="frames to synthesise (without --dataset)")
     ap.add_argument("--dataset", default=None, help="existing half-twist dataset (default: synthesise one)")
     ap.add_argument("--optimizers", default="gradient,stepping")
     args = ap.parse_args(argv)
