@@ -9,7 +9,7 @@ move with the pose and bias the gradients).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -96,6 +96,27 @@ def _tube_faces(n_rings: int, n_lon: int, cap_top: bool, cap_bottom: bool) -> np
     return np.asarray(faces, dtype=np.uint32)
 
 
+def _merge(parts, names, normals=True) -> BodyMesh:
+    """One mesh from ``(vertices, faces, segment, colour, normals or None)`` parts."""
+    V, F, S, P, FP, C, N = [], [], [], [], [], [], []
+    offset = 0
+    for k, (v, f, seg, colour, n) in enumerate(parts):
+        F.append(f + offset)
+        offset += len(v)
+        V.append(v)
+        N.append(n)
+        S.append(np.full(len(v), seg))
+        P.append(np.full(len(v), k))
+        FP.append(np.full(len(f), k))
+        C.append(np.repeat(np.asarray(colour)[None], len(v), 0))
+    verts, faces = np.vstack(V), np.vstack(F).astype(np.uint32)
+    return BodyMesh(
+        verts, faces, np.concatenate(S).astype(np.int32), np.concatenate(P).astype(np.int32),
+        np.concatenate(FP).astype(np.int32), np.vstack(C), list(names),
+        np.vstack(N) if normals else vertex_normals(verts, faces),
+    )  # fmt: skip
+
+
 def ellipsoid_mesh(body: BodyModel, n_lat: int = 10, n_lon: int = 16) -> BodyMesh:
     """The body's ellipsoids as one mesh (segment-local vertices).
 
@@ -104,22 +125,12 @@ def ellipsoid_mesh(body: BodyModel, n_lat: int = 10, n_lon: int = 16) -> BodyMes
     if not body.ellipsoids:
         raise ValueError(f"ellipsoid_mesh(): body {body.name!r} has no ellipsoids")
     sv, sf = unit_sphere(n_lat, n_lon)
-    V, F, S, P, FP, C, N = [], [], [], [], [], [], []
-    for k, e in enumerate(body.ellipsoids):
+    parts = []
+    for e in body.ellipsoids:
         v = e.centre + (sv * e.semi_axes) @ e.rotation.T
         n = (sv / e.semi_axes) @ e.rotation.T  # gradient of the implicit form: exact normal
-        N.append(n / np.linalg.norm(n, axis=1, keepdims=True))
-        F.append(sf + sum(len(x) for x in V))
-        V.append(v)
-        S.append(np.full(len(v), e.segment))
-        P.append(np.full(len(v), k))
-        FP.append(np.full(len(sf), k))
-        C.append(np.repeat(e.colour[None], len(v), 0))
-    return BodyMesh(
-        np.vstack(V), np.vstack(F).astype(np.uint32), np.concatenate(S).astype(np.int32),
-        np.concatenate(P).astype(np.int32), np.concatenate(FP).astype(np.int32), np.vstack(C),
-        [e.name for e in body.ellipsoids], np.vstack(N),
-    )  # fmt: skip
+        parts.append((v, sf, e.segment, e.colour, n / np.linalg.norm(n, axis=1, keepdims=True)))
+    return _merge(parts, [e.name for e in body.ellipsoids])
 
 
 def stadium_ring(hx: float, hy: float, n: int) -> np.ndarray:
@@ -141,8 +152,8 @@ def loft_mesh(body: BodyModel, n_around: int = 24, rings_per_metre: float = 60.0
     """The body's lofts as one closed, smooth mesh (segment-local vertices)."""
     if not body.lofts:
         raise ValueError(f"loft_mesh(): body {body.name!r} has no lofts")
-    V, F, S, P, FP, C = [], [], [], [], [], []
-    for k, lo in enumerate(body.lofts):
+    parts = []
+    for lo in body.lofts:
         st = lo.stations
         length = st[-1, 0] - st[0, 0]
         n_body = max(4, int(np.ceil(length * rings_per_metre)))
@@ -175,18 +186,8 @@ def loft_mesh(body: BodyModel, n_around: int = 24, rings_per_metre: float = 60.0
         verts = np.vstack([lo.start + pole0 * w, *rings, lo.start + pole1 * w])
         faces = _tube_faces(len(rings), n_around, True, True)
         faces = _orient_outward(verts, faces)
-        F.append(faces + sum(len(x) for x in V))
-        V.append(verts)
-        S.append(np.full(len(verts), lo.segment))
-        P.append(np.full(len(verts), k))
-        FP.append(np.full(len(faces), k))
-        C.append(np.repeat(lo.colour[None], len(verts), 0))
-    mesh = BodyMesh(
-        np.vstack(V), np.vstack(F).astype(np.uint32), np.concatenate(S).astype(np.int32),
-        np.concatenate(P).astype(np.int32), np.concatenate(FP).astype(np.int32), np.vstack(C),
-        [lo.name for lo in body.lofts], None,
-    )  # fmt: skip
-    return replace(mesh, normals=vertex_normals(mesh.vertices, mesh.faces))
+        parts.append((verts, faces, lo.segment, lo.colour, None))
+    return _merge(parts, [lo.name for lo in body.lofts], normals=False)
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -30,6 +30,19 @@ def register() -> None:
     import drjit as dr
     import mitsuba as mi
 
+    def lamps(scene, si, bsdf, ctx, active):
+        """Light from every delta lamp at ``si``, each with its shadow ray."""
+        out = mi.Spectrum(0.0)
+        for em in scene.emitters():
+            if not mi.has_flag(em.flags(), mi.EmitterFlags.Delta):
+                continue
+            ds, weight = em.sample_direction(si, mi.Point2f(0.5, 0.5), active)
+            lit = active & (ds.pdf > 0)
+            lit &= ~scene.ray_test(si.spawn_ray_to(ds.p), lit)
+            f = bsdf.eval(ctx, si, si.to_local(ds.d), lit)
+            out += dr.select(lit, f * weight, 0.0)
+        return out
+
     class StudioIntegrator(mi.SamplingIntegrator):
         def __init__(self, props):
             super().__init__(props)
@@ -43,15 +56,7 @@ def register() -> None:
             bsdf = si.bsdf(ray)
             ctx = mi.BSDFContext()
             # ---- every lamp, with its shadow ray (delta lights: no sampling noise)
-            for em in scene.emitters():
-                if not mi.has_flag(em.flags(), mi.EmitterFlags.Delta):
-                    continue
-                ds, weight = em.sample_direction(si, mi.Point2f(0.5, 0.5), valid)
-                lit = valid & (ds.pdf > 0)
-                shadow = scene.ray_test(si.spawn_ray_to(ds.p), lit)
-                wo = si.to_local(ds.d)
-                f = bsdf.eval(ctx, si, wo, lit & ~shadow)
-                result += dr.select(lit & ~shadow, f * weight, 0.0)
+            result += lamps(scene, si, bsdf, ctx, valid)
             # ---- ambient: a uniform environment seen by a diffuse surface, unoccluded
             if self.ambient > 0:
                 albedo = bsdf.eval_diffuse_reflectance(si, valid)
@@ -62,15 +67,7 @@ def register() -> None:
                 ray2 = si.spawn_ray(si.to_world(bs.wo))
                 si2 = scene.ray_intersect(ray2, valid)
                 v2 = valid & si2.is_valid()
-                bsdf2 = si2.bsdf(ray2)
-                for em in scene.emitters():
-                    if not mi.has_flag(em.flags(), mi.EmitterFlags.Delta):
-                        continue
-                    ds, weight = em.sample_direction(si2, mi.Point2f(0.5, 0.5), v2)
-                    lit = v2 & (ds.pdf > 0)
-                    shadow = scene.ray_test(si2.spawn_ray_to(ds.p), lit)
-                    f2 = bsdf2.eval(ctx, si2, si2.to_local(ds.d), lit & ~shadow)
-                    result += dr.select(lit & ~shadow, bw * f2 * weight, 0.0)
+                result += bw * lamps(scene, si2, si2.bsdf(ray2), ctx, v2)
             return result, valid, []
 
         def aov_names(self):

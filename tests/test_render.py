@@ -104,3 +104,20 @@ def test_body_casts_its_shadow_where_computed(mi, tiny, body):
     side = (slice(lv - 1, lv + 2), slice(lu - 1, lu + 2))
     assert ib[patch].mean() < 0.5 * ie[patch].mean()  # shadowed
     assert ib[side].mean() == pytest.approx(ie[side].mean(), rel=0.15)  # not shadowed
+
+
+def test_studio_integrator_matches_path_tracing_with_less_noise(mi, tiny, body):
+    scene = Scene(tiny, body)
+    scene.set_pose(body.variables.pack({"pelvis_vertical": 1.0}, display=True))
+    r = Renderer(scene)
+    ref = r.image(0, spp=512, seed=1, integrator="path")
+    studio = [r.image(0, spp=4, seed=s, integrator="studio") for s in (1, 2)]
+    path = [r.image(0, spp=4, seed=s, integrator="path") for s in (1, 2)]
+    # same light where it matters (the studio leaves out interreflections: a few percent)
+    assert studio[0].mean() == pytest.approx(ref.mean(), rel=0.1)
+    lab = r.labels(0)
+    assert studio[0][lab >= 0].mean() == pytest.approx(ref[lab >= 0].mean(), rel=0.15)
+    # seed-to-seed noise: only antialiasing is left
+    noise_studio = np.abs(studio[0] - studio[1]).mean()
+    noise_path = np.abs(path[0] - path[1]).mean()
+    assert noise_studio < 0.3 * noise_path
