@@ -387,12 +387,12 @@ def _csv(tracker: Tracker, results: list, path: Path) -> None:
     names = [v.name for v in tracked]
     header = ["frame", "time_s", *[f"{v.name}_{v.display_unit}" for v in V], "score", "flag",
               *[f"{v.name}_se_{v.display_unit}" for v in tracked]]  # fmt: skip
-    scores = np.array([r.score for r in results])
+    flags = failure_flags(np.array([r.score for r in results]))
     rows = []
     for k, r in enumerate(results):
         disp = V.to_display(np.array(r.q))
         rows.append([r.frame, float(tracker.dataset.time(r.frame)), *[float(x) for x in disp],
-                     float(r.score), int(failure_flags(scores)[k]),
+                     float(r.score), int(flags[k]),
                      *[float(r.se.get(n, float("nan"))) for n in names]])  # fmt: skip
     write_table_csv(path, header, rows)
 
@@ -453,8 +453,13 @@ def track(dataset, out, config: TrackConfig = TrackConfig(), plan=None, resume: 
         if state["snapshot"] != snapshot:
             raise InputError(f"{state_path}: --resume with a different dataset, config or stage plan")
         results = [FieldResult(**r) for r in state["fields"]]
-    lines = []
-    tracker = Tracker(dataset, config, plan, log=lines.append)
+    log_path = out / "track.log"
+
+    def log(line: str) -> None:  # the per-stage scores, appended as they come
+        with open(log_path, "a") as f:
+            f.write(line + "\n")
+
+    tracker = Tracker(dataset, config, plan, log=log)
     frames = [int(f) for f in dataset.frames]
     bar = tqdm(total=len(frames), initial=len(results), disable=not progress, unit="field",
                desc="track")  # fmt: skip
@@ -462,6 +467,7 @@ def track(dataset, out, config: TrackConfig = TrackConfig(), plan=None, resume: 
     for k in range(len(results), len(frames)):
         if stop_after is not None and k >= stop_after:
             break
+        log(f"field {frames[k]}")
         res = tracker.track_field(k, frames[k], results)
         results.append(res)
         state = {"snapshot": snapshot, "fields": [asdict(r) for r in results]}
