@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .objective import Objective
+from .raster import EllipsoidRaster
 from .render import Renderer
 from .scene import Scene
 from .score import ScoreSettings, foreground, region_of_interest
@@ -32,6 +33,20 @@ def crop_box(window: np.ndarray, pad: int = 2, align: int = CROP_ALIGN) -> tuple
     ch = min(h, -(-(y1 - y0) // align) * align)
     x0, y0 = min(x0, w - cw), min(y0, h - ch)
     return int(x0), int(y0), int(cw), int(ch)
+
+
+def _near(fg: np.ndarray, mask: np.ndarray, margin_px: int) -> np.ndarray:
+    """The connected regions of ``fg`` that come within ``margin_px`` of ``mask`` (H, W bool):
+    the body's, not the cast shadow on the floor or wall far from the start pose."""
+    import cv2
+
+    k = 2 * int(margin_px) + 1
+    near = cv2.dilate(mask.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))) > 0
+    n, labels = cv2.connectedComponents(fg.astype(np.uint8), connectivity=8)
+    keep = np.zeros(n, bool)
+    keep[np.unique(labels[fg & near])] = True
+    keep[0] = False
+    return keep[labels]
 
 
 class FieldView:
@@ -59,19 +74,23 @@ class FieldView:
         scene.set_pose(q_start)
         verts = scene.world_vertices(q_start)
         self.crops, self.targets, self.windows, self.fg = [], [], [], []
+        model_masks = [full.mask(c) for c in range(len(scene.cameras))]
         for c, cam in enumerate(scene.cameras):
             depth = max(float(np.median(cam.depth(verts))), 0.5)
             margin = int(np.ceil(margin_m * cam.fx / depth))
-            window = region_of_interest(targets[c], plates[c], margin, full.mask(c))
+            window = region_of_interest(targets[c], plates[c], margin, model_masks[c])
             box = crop_box(window) if crop else (0, 0, cam.size[0], cam.size[1])
             x, y, w, h = box
             sl = (slice(y, y + h), slice(x, x + w))
             self.crops.append(box)
             self.targets.append(np.ascontiguousarray(targets[c][sl]))
             self.windows.append(np.ascontiguousarray(window[sl]))
-            self.fg.append(np.ascontiguousarray(foreground(targets[c], plates[c], shadows=False)[sl]))
+            fg = foreground(targets[c], plates[c], shadows=True)
+            self.fg.append(np.ascontiguousarray(_near(fg, model_masks[c], margin)[sl]))
         self.renderer = Renderer(scene, crops=self.crops)
         self._dist = None
+        self._parts = None
+        self._q_start = np.array(q_start, float)
 
     @property
     def pixels(self) -> int:
@@ -111,3 +130,123 @@ class FieldView:
             return float(np.mean(vals))
 
         return f
+
+    # ------------------------------------------------------------------ part colours
+    def part_classes(self):
+        """Colour classes of the body and the target's pixels of each class.
+
+        The model's parts are grouped by the chromaticity of their reflectance (parts
+        within ``CLASS_MERGE`` of each other share a class: on the reference body torso,
+        skin and hair, legs and feet). Each class's reference chromaticity is measured on a
+        render of the model at the field's start pose (lamp colour and shading included);
+        every foreground pixel of the target is given the class of the nearest reference,
+        or none if it is farther than ``CLASS_REJECT`` or too dark to have a colour.
+
+        Returns
+        -------
+        part_class : ndarray of int, shape (n_parts,)
+            Class of every part (ellipsoid or loft) of the mesh.
+        segment_classes : list of set
+            Classes of each segment's parts.
+        target : list of ndarray (H, W) int8, one per camera
+            Class of each target pixel, -1 for background or unknown.
+        """
+        if self._parts is not None:
+            return self._parts
+        mesh = self.scene.mesh
+        n_parts = int(mesh.face_part.max()) + 1
+        first = np.array([np.flatnonzero(mesh.part == k)[0] for k in range(n_parts)])
+        albedo = mesh.colours[first]
+        chroma = albedo / albedo.sum(1, keepdims=True).clip(1e-6)
+        part_class = -np.ones(n_parts, int)
+        refs = []
+        for k in range(n_parts):  # greedy grouping by reflectance chromaticity
+            for c, r in enumerate(refs):
+                if np.abs(chroma[k] - r).max() < CLASS_MERGE:
+                    part_class[k] = c
+                    break
+            else:
+                part_class[k] = len(refs)
+                refs.append(chroma[k])
+        seg_of_part = mesh.segment[first]
+        segment_classes = [set(part_class[seg_of_part == i].tolist()) for i in range(len(self.scene.body.segments))]
+        # reference chromaticities of the *rendered* model (lamp colour, shading)
+        sc, r = self.scene, self.renderer
+        sc.set_pose(self._q_start)
+        sums = np.zeros((len(refs), 3))
+        for c in range(len(sc.cameras)):
+            img, lab = r.image(c, spp=8, seed=77), r.labels(c)
+            ok = lab >= 0
+            cls = part_class[lab[ok]]
+            px = img[ok] / img[ok].sum(-1, keepdims=True).clip(1e-6)
+            for j in range(len(refs)):
+                sums[j] += px[cls == j].sum(0) if (cls == j).any() else 0
+        counts = sums.sum(1, keepdims=True)
+        refs = np.where(counts > 0, sums / counts.clip(1e-9), np.array(refs))
+        target = []
+        for c, (t, fg) in enumerate(zip(self.targets, self.fg)):
+            s = t.sum(-1)
+            px = t / s[..., None].clip(1e-6)
+            d = np.abs(px[..., None, :] - refs[None, None]).max(-1)  # (H, W, classes)
+            cls = d.argmin(-1).astype(np.int8)
+            good = fg & (d.min(-1) < CLASS_REJECT) & (s > DARK)
+            target.append(np.where(good, cls, -1).astype(np.int8))
+        self._parts = (part_class, segment_classes, target)
+        return self._parts
+
+    def part_silhouette(self, segments=None):
+        """``f(q, seed)``: chamfer distance (px) between the model's and the target's pixels
+        of each colour class, mean over classes and cameras.
+
+        A wide-basin, part-aware alignment score: the torso must lie on the target's torso
+        colour, the arms on skin, the legs on leg colour. For a class whose segments are
+        all drawn the distance is symmetric (model to target and back); for a class only
+        partly drawn (the head's skin while the arms are not yet in the model) it is one-
+        sided, model to target, so that the undrawn parts' pixels cost nothing. Label maps
+        only: projected ellipsoid outlines (:mod:`mitrack.raster`) for an ellipsoid body,
+        about 2 ms per pose at the coarse scale, else a ray per pixel.
+
+        Parameters
+        ----------
+        segments : sequence of int, optional
+            Segments drawn (None: all).
+        """
+        import cv2
+
+        part_class, seg_classes, target = self.part_classes()
+        n_cls = int(part_class.max()) + 1
+        drawn = set(range(len(seg_classes))) if segments is None else set(segments)
+        full = [all(j in drawn for j, cl in enumerate(seg_classes) if c in cl) for c in range(n_cls)]
+        dist_t = [[cv2.distanceTransform((tc != c).astype(np.uint8), cv2.DIST_L2, 3) if (tc == c).any() else None
+                   for c in range(n_cls)] for tc in target]  # fmt: skip
+        sc, r = self.scene, self.renderer
+        seg_list = None if segments is None else list(segments)
+        raster = EllipsoidRaster(sc, self.crops) if EllipsoidRaster.supports(sc.body) else None
+
+        def f(q, seed=0):
+            if raster is None:
+                sc.set_pose(q, seg_list)
+            vals = []
+            for v in range(len(sc.cameras)):
+                lab = r.labels(v) if raster is None else raster.labels(q, v, seg_list)
+                if not (lab >= 0).any():
+                    return 1e3
+                mc = np.where(lab >= 0, part_class[np.maximum(lab, 0)], -1)
+                for c in range(n_cls):
+                    m, t = mc == c, target[v] == c
+                    if m.any() and dist_t[v][c] is not None:
+                        vals.append(float(dist_t[v][c][m].mean()))
+                    if full[c] and t.any():
+                        # a class the model hides in this view (legs behind the torso): its
+                        # target pixels are matched to the model's nearest pixel of any class
+                        src = m if m.any() else mc >= 0
+                        dm = cv2.distanceTransform((~src).astype(np.uint8), cv2.DIST_L2, 3)
+                        vals.append(float(dm[t].mean()))
+            return float(np.mean(vals)) if vals else 1e3
+
+        return f
+
+
+CLASS_MERGE = 0.1  # chromaticity (r, g, b sum to 1): parts closer than this share a class
+CLASS_REJECT = 0.12  # target pixels farther than this from every class have none
+DARK = 0.01  # linear RGB sum below which a pixel's chromaticity is noise

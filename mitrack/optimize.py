@@ -596,3 +596,49 @@ def downhill_stepping(f, q, idx, steps, lower, upper, seed, *, f0=None, levels=4
         hist += [dict(rec, evaluations=n + rec["evaluations"]) for rec in qr.history]
         n += qr.evaluations
     return OptimResult(q=q, score=fq, evaluations=n, improved=fq < start, history=hist)
+
+
+def grid_scan(f, q, idx, half_range, spacing, lower, upper, seed, *, f0=None, sweeps=1):
+    """Coordinate-wise grid search: a wide basin for variables that move far between fields.
+
+    Each variable in turn (the others fixed) is scored on a grid ``x + k * spacing``,
+    ``|k * spacing| <= half_range``, inside the bounds; it moves to the best grid point, then
+    to the vertex of the parabola through that point and its two neighbours if that scores
+    better still. Local searches cannot find a limb that moved farther than its own width
+    (the half-twist's arms move up to 63 deg between frames); a grid of cheap coarse
+    renders can.
+
+    Parameters
+    ----------
+    half_range, spacing : ndarray, shape (m,)
+        Half-width of the grid and its spacing per variable (units of the variable, > 0).
+    sweeps : int
+        Passes over the variables (a later sweep re-centres each grid on the new values).
+
+    Returns
+    -------
+    OptimResult
+        One record per sweep (``phase`` ``"scan"``).
+    """
+    fname = "grid_scan"
+    q, idx, lo, hi, spacing = _check(fname, q, idx, lower, upper, spacing)
+    half_range = _vec(fname, "half_range", half_range, idx.size)
+    fc = _Counted(f, seed)
+    q, fq = _start(fc, q, idx, lo, hi, f0)
+    start = fq
+    hist = []
+    for _ in range(int(sweeps)):
+        for k, j in enumerate(idx):
+            n = int(np.floor(half_range[k] / spacing[k] + 1e-9))
+            grid = q[j] + spacing[k] * np.arange(-n, n + 1)
+            grid = grid[(grid >= lo[k]) & (grid <= hi[k])]
+            vals = np.array([fq if x == q[j] else fc(_with(q, [j], x)) for x in grid])
+            b = int(np.argmin(vals))
+            if vals[b] < fq:
+                q, fq = _with(q, [j], grid[b]), float(vals[b])
+            if 0 < b < len(grid) - 1 and vals[b] <= fq:
+                x = float(np.clip(_parabola_vertex(grid[b - 1:b + 2], vals[b - 1:b + 2]), grid[b - 1], grid[b + 1]))
+                if x != q[j] and (v := fc(_with(q, [j], x))) < fq:
+                    q, fq = _with(q, [j], x), v
+        hist.append(dict(phase="scan", evaluations=fc.n, score=fq, step=float(np.max(spacing))))
+    return OptimResult(q=q, score=fq, evaluations=fc.n, improved=fq < start, history=hist)

@@ -192,29 +192,47 @@ def score_view_dr(model, target, mask=None, s: ScoreSettings = ScoreSettings(), 
     return dr.sum(d * w, axis=None)
 
 
-def foreground(target: np.ndarray, plate: np.ndarray, min_threshold: float = 0.02,
-               shadows: bool = True) -> np.ndarray:
+def foreground(target: np.ndarray, plate: np.ndarray, min_threshold: float = 0.1,
+               shadows: bool = True, blur_px: float = 0.7, min_area: float = 8e-4) -> np.ndarray:
     """Pixels (H, W) bool where the target differs from the empty-studio ``plate``.
 
-    The threshold is robust (median + 8 MAD of the difference, at least ``min_threshold``).
-    With ``shadows`` the body's cast shadows count as foreground; otherwise pixels that are
-    only darker than the plate with its chromaticity (a shadow) are left out.
+    Both images are blurred (Gaussian, ``blur_px`` pixels), and their difference relative
+    to the plate's brightness (mean absolute RGB difference over plate mean + 0.01) is
+    thresholded at median + 8 MAD, at least ``min_threshold``: a relative difference finds
+    the body against the dark back wall as well as against the lit floor (an absolute one
+    missed 65-75 % of the body in the half-twist's front view). Connected regions smaller
+    than ``min_area`` (fraction of the image) are dropped: the rendering noise of a
+    path-traced target or of video otherwise scatters isolated pixels over the whole frame
+    (on the 32-spp half-twist, dilated by the window margin they covered 25-60 % of the
+    frames). The body, its limbs (connected to it) and its cast shadows are far larger.
+    With ``shadows = False`` pixels that are only darker than the plate with its
+    chromaticity (a shadow) are left out.
     """
-    d = pixel_difference(target, plate, ScoreSettings(w_rgb=1.0, w_norm=0.0))
+    import cv2
+
+    t = np.asarray(target, np.float32)
+    p = np.asarray(plate, np.float32)
+    if blur_px > 0:
+        t = cv2.GaussianBlur(t, (0, 0), blur_px)
+        p = cv2.GaussianBlur(p, (0, 0), blur_px)
+    d = np.abs(t - p).mean(-1) / (p.mean(-1) + 0.01)
     med = np.median(d)
     mad = np.median(np.abs(d - med)) + 1e-6
-    # no morphological opening: at coarse scales limbs are 1-2 px wide; isolated noise
-    # pixels only enlarge the window a little
     fg = d > max(min_threshold, med + 8.0 * mad)
     if not shadows:
-        st, sp = target.sum(-1), plate.sum(-1)
-        chroma = pixel_difference(target, plate, ScoreSettings(w_rgb=0.0, w_norm=1.0))
-        fg &= ~((st < 0.9 * sp) & (chroma < 0.03))
+        st, sp = t.sum(-1), p.sum(-1)
+        chroma = pixel_difference(t, p, ScoreSettings(w_rgb=0.0, w_norm=1.0))
+        fg &= ~((st < 0.9 * sp) & (chroma < 0.06))
+    if min_area > 0 and fg.any():
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(fg.astype(np.uint8), connectivity=8)
+        keep = stats[:, cv2.CC_STAT_AREA] >= max(4.0, min_area * fg.size)
+        keep[0] = False
+        fg = keep[labels]
     return fg
 
 
 def region_of_interest(target: np.ndarray, plate: np.ndarray, margin_px: int,
-                       model_mask: np.ndarray | None = None, min_threshold: float = 0.02):  # fmt: skip
+                       model_mask: np.ndarray | None = None, min_threshold: float = 0.1):  # fmt: skip
     """Fixed scoring window of one view: where the body is or may move to.
 
     Pixels whose colour differs from the empty-studio ``plate`` (foreground: the body and

@@ -102,8 +102,9 @@ class TrackConfig:
     ad_spp: int = 8
     sign_spp: int = 32
     passes: int = 2
-    gradient_iterations: int = 3
-    joint_iterations: int = 10
+    gradient_iterations: int = 0
+    coarse_iterations: int = 6
+    joint_iterations: int = 6
     refine_rounds: int = 2
     step_m: float = 0.01
     step_deg: float = 2.0
@@ -112,6 +113,10 @@ class TrackConfig:
     search_angle_deg: float = 90.0
     search_position_m: float = 0.5
     silhouette: bool = True
+    scan_deg: float = 90.0
+    scan_step_deg: float = 7.5
+    scan_m: float = 0.1
+    scan_step_m: float = 0.01
     crop: bool = True
     region: str = "window"
     window_margin: float = 0.15
@@ -306,44 +311,88 @@ class Tracker:
             # ...unless the unbounded extrapolation fits the target's silhouette better (arms
             # move up to 63 deg between the half-twist's frames: far beyond the 8 deg bound)
             q_raw = np.clip(q_raw, lo, hi)
-            sil = self.view(frame, first, q).silhouette()
+            sil = self.view(frame, first, q).part_silhouette()
             if sil(q_raw) < sil(q):
                 q = q_raw
         q_start = q.copy()
         history, se = [], {}
         evaluations = 0
-        # ---- pass 1: the paper's hierarchy (torso, then limbs outward), coarse resolution
+        # ---- pass 0: the paper's hierarchy (torso, then limbs outward) at the coarse scale,
+        # each stage drawing only its own and earlier stages' segments: part-colour
+        # silhouettes (grid scan, then stepping) give the wide basin, optionally followed by
+        # the colour score (``gradient_iterations`` > 0, the paper's colour stages)
         for s, stage in enumerate(self.plan.stages):
             for rep in range(stage.passes):
                 idx = self.V.indices(stage.variables)
                 seed = cfg.seed + 1009 * frame + 11 * s + rep
                 obj = self.objective(frame, first, self.stage_segments(s), q_start)
                 if cfg.silhouette and rep == 0:
-                    sil_steps = 4.0 * self.base_steps[idx]
-                    sil = opt.downhill_stepping(self.view(frame, first, q_start).silhouette(), q, idx,
-                                                sil_steps, lo, hi, seed, levels=3, refine=False)
-                    # keep the silhouette's answer only if the colour score agrees (monotone)
-                    keep = obj.value(sil.q, seed) < obj.value(q, seed)
-                    q = sil.q if keep else q
-                    history.append({"pass": 0, "stage": stage.name, "phase": "silhouette", "kept": bool(keep),
-                                    "chamfer_px": float(sil.score), "evaluations": sil.evaluations,
-                                    "q": [float(x) for x in q[idx]]})  # fmt: skip
-                q, n = self._optimise(obj, q, idx, 0.5**rep, lo, hi, seed, cfg.gradient_iterations, 1,
-                                      history, se, {"pass": 0, "stage": stage.name, "scale": first})
-                evaluations += n
-        # ---- later passes: all tracked variables together with the whole body drawn (the
-        # limbs are estimated by now and carry much of the pose signal), finer resolution,
-        # halved increments each pass
-        for p in range(1, cfg.passes):
-            obj = self.objective(frame, cfg.scale, None, q_start)
+                    q = self._align_parts(frame, first, q_start, q, idx, s, lo, hi, seed,
+                                          obj if cfg.gradient_iterations else None, history, stage.name)  # fmt: skip
+                if cfg.gradient_iterations:
+                    q, n = self._optimise(obj, q, idx, 0.5**rep, lo, hi, seed, cfg.gradient_iterations, 1,
+                                          history, se, {"pass": 0, "stage": stage.name, "scale": first})
+                    evaluations += n
+        if cfg.silhouette:
+            # ---- the whole body's part silhouettes, all tracked variables together: the
+            # torso's twist and position are pinned by the limbs now that they are in place.
+            # Kept only if the colour score prefers it to the start estimate (monotone).
+            obj = self.objective(frame, first, None, q_start)
+            q_parts = self._align_parts(frame, first, q_start, q, self.tracked, None, lo, hi,
+                                        cfg.seed + 1009 * frame + 97, None, history, "all")  # fmt: skip
+            seed = cfg.seed + 1009 * frame + 97
+            keep = obj.value(q_parts, seed) < obj.value(q, seed) if cfg.gradient_iterations else True
+            if not cfg.gradient_iterations:  # nothing but silhouettes since the start estimate
+                keep = obj.value(q_parts, seed) < obj.value(q_start, seed)
+                q = q_parts if keep else q_start
+            elif keep:
+                q = q_parts
+            history[-1]["kept"] = bool(keep)
+            evaluations += obj.evaluations
+        # ---- joint passes: all tracked variables together with the whole body drawn (the
+        # limbs are estimated by now and carry much of the pose signal): one at the coarse
+        # scale, then ``passes - 1`` at ``scale``; increments halve from pass to pass
+        plan = ([(first, cfg.coarse_iterations, 1)] if cfg.coarse_iterations and first != cfg.scale else [])
+        plan += [(cfg.scale, cfg.joint_iterations, cfg.refine_rounds)] * (cfg.passes - 1)
+        for p, (scale, iterations, rounds) in enumerate(plan, start=1):
+            obj = self.objective(frame, scale, None, q_start)
             seed = cfg.seed + 1009 * frame + 101 * p
-            q, n = self._optimise(obj, q, self.tracked, 0.5**p, lo, hi, seed, cfg.joint_iterations,
-                                  cfg.refine_rounds, history, se, {"pass": p, "stage": "all", "scale": cfg.scale})
+            q, n = self._optimise(obj, q, self.tracked, 0.5**p, lo, hi, seed, iterations, rounds,
+                                  history, se, {"pass": p, "stage": "all", "scale": scale})  # fmt: skip
             evaluations += n
         final = self.objective(frame, cfg.scale, None, q_start)
         score = final.value(q, seed=cfg.seed + 1009 * frame + 7)
         return FieldResult(frame, [float(x) for x in q], score, se, time.perf_counter() - t0,
                            Renderer.total_renders - renders0, evaluations + 1, history)  # fmt: skip
+
+    def _align_parts(self, frame, scale, q_start, q, idx, s, lo, hi, seed, check, history, name):
+        """Wide-basin start of a stage: part-colour silhouettes, grid scan then stepping.
+
+        The stage's variables are scanned one at a time on a grid (``scan_deg`` /
+        ``scan_m`` either side, ``scan_step_*`` apart) and then refined by downhill stepping,
+        both on :meth:`FieldView.part_silhouette` with the stage's segments drawn (all with
+        ``s`` None). With a ``check`` objective the answer is kept only if its colour score
+        agrees (the stage stays monotone).
+        """
+        cfg = self.config
+        view = self.view(frame, scale, q_start)
+        segs = None if s is None else self.stage_segments(s)
+        f = view.part_silhouette(segs)
+        cand, n = q, 0
+        if cfg.scan_deg > 0 or cfg.scan_m > 0:
+            ang = np.array([self.V.variables[i].is_angle for i in idx])
+            half = np.where(ang, math.radians(cfg.scan_deg), cfg.scan_m)
+            step = np.where(ang, math.radians(cfg.scan_step_deg), cfg.scan_step_m)
+            sel = half > 0
+            if sel.any():
+                sc = opt.grid_scan(f, cand, idx[sel], half[sel], step[sel], lo, hi, seed)
+                cand, n = sc.q, sc.evaluations
+        st = opt.downhill_stepping(f, cand, idx, 4.0 * self.base_steps[idx], lo, hi, seed, levels=3, refine=False)
+        keep = True if check is None else check.value(st.q, seed) < check.value(q, seed)
+        history.append({"pass": 0, "stage": name, "phase": "parts", "kept": bool(keep),
+                        "chamfer_px": float(st.score), "evaluations": n + st.evaluations,
+                        "q": [float(x) for x in st.q[idx]]})  # fmt: skip
+        return st.q if keep else q
 
     def _optimise(self, obj, q, idx, shrink, lo, hi, seed, iterations, rounds, history, se, record):
         """Multi-variable phase then quadratic refinement of ``q[idx]`` (or stepping)."""
