@@ -16,7 +16,7 @@ from .objective import Objective
 from .raster import EllipsoidRaster
 from .render import Renderer
 from .scene import Scene
-from .score import ScoreSettings, foreground, region_of_interest
+from .score import ScoreSettings, foreground, near_mask, region_of_interest
 
 CROP_ALIGN = 8  # px: crop sizes are rounded up to a multiple of this
 
@@ -33,20 +33,6 @@ def crop_box(window: np.ndarray, pad: int = 2, align: int = CROP_ALIGN) -> tuple
     ch = min(h, -(-(y1 - y0) // align) * align)
     x0, y0 = min(x0, w - cw), min(y0, h - ch)
     return int(x0), int(y0), int(cw), int(ch)
-
-
-def _near(fg: np.ndarray, mask: np.ndarray, margin_px: int) -> np.ndarray:
-    """The connected regions of ``fg`` that come within ``margin_px`` of ``mask`` (H, W bool):
-    the body's, not the cast shadow on the floor or wall far from the start pose."""
-    import cv2
-
-    k = 2 * int(margin_px) + 1
-    near = cv2.dilate(mask.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))) > 0
-    n, labels = cv2.connectedComponents(fg.astype(np.uint8), connectivity=8)
-    keep = np.zeros(n, bool)
-    keep[np.unique(labels[fg & near])] = True
-    keep[0] = False
-    return keep[labels]
 
 
 class FieldView:
@@ -66,9 +52,13 @@ class FieldView:
         Window dilation in metres at the body (converted to pixels per camera).
     crop : bool
         Render crop boxes only.
+    shadows : bool
+        The windows include the body's cast shadows away from the body (see
+        :func:`mitrack.score.region_of_interest`).
     """
 
-    def __init__(self, scene: Scene, targets, plates, q_start, margin_m: float = 0.15, crop: bool = True):
+    def __init__(self, scene: Scene, targets, plates, q_start, margin_m: float = 0.15, crop: bool = True,
+                 shadows: bool = True):  # fmt: skip
         self.scene = scene
         full = Renderer(scene)
         scene.set_pose(q_start)
@@ -78,7 +68,7 @@ class FieldView:
         for c, cam in enumerate(scene.cameras):
             depth = max(float(np.median(cam.depth(verts))), 0.5)
             margin = int(np.ceil(margin_m * cam.fx / depth))
-            window = region_of_interest(targets[c], plates[c], margin, model_masks[c])
+            window = region_of_interest(targets[c], plates[c], margin, model_masks[c], shadows=shadows)
             box = crop_box(window) if crop else (0, 0, cam.size[0], cam.size[1])
             x, y, w, h = box
             sl = (slice(y, y + h), slice(x, x + w))
@@ -86,7 +76,7 @@ class FieldView:
             self.targets.append(np.ascontiguousarray(targets[c][sl]))
             self.windows.append(np.ascontiguousarray(window[sl]))
             fg = foreground(targets[c], plates[c], shadows=True)
-            self.fg.append(np.ascontiguousarray(_near(fg, model_masks[c], margin)[sl]))
+            self.fg.append(np.ascontiguousarray(near_mask(fg, model_masks[c], margin)[sl]))
         self.renderer = Renderer(scene, crops=self.crops)
         self._dist = None
         self._parts = None
@@ -175,7 +165,7 @@ class FieldView:
         sc.set_pose(self._q_start)
         sums = np.zeros((len(refs), 3))
         for c in range(len(sc.cameras)):
-            img, lab = r.image(c, spp=8, seed=77), r.labels(c)
+            img, lab = r.image(c, spp=16, seed=77), r.labels(c)
             ok = lab >= 0
             cls = part_class[lab[ok]]
             px = img[ok] / img[ok].sum(-1, keepdims=True).clip(1e-6)
@@ -184,7 +174,7 @@ class FieldView:
         counts = sums.sum(1, keepdims=True)
         refs = np.where(counts > 0, sums / counts.clip(1e-9), np.array(refs))
         target = []
-        for c, (t, fg) in enumerate(zip(self.targets, self.fg)):
+        for t, fg in zip(self.targets, self.fg):
             s = t.sum(-1)
             px = t / s[..., None].clip(1e-6)
             d = np.abs(px[..., None, :] - refs[None, None]).max(-1)  # (H, W, classes)

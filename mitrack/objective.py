@@ -67,13 +67,21 @@ class Objective:
         self.integrator = integrator
         self._targets_dr = None
         self.evaluations = 0  # forward pose evaluations (each renders every camera)
+        self._last = None  # (key, value) of the last forward score
 
     @property
     def renders(self) -> int:
         return self.renderer.renders
 
     def value(self, q: np.ndarray, seed: int = 0, spp: int | None = None) -> float:
-        """Forward score of pose ``q`` (mean over cameras)."""
+        """Forward score of pose ``q`` (mean over cameras).
+
+        Renders are deterministic for a seed, so the last pose's score is remembered: asking
+        again for the same ``(q, seed, spp)`` renders nothing and counts no evaluation.
+        """
+        key = (np.asarray(q, float).tobytes(), int(seed), spp)
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
         self.scene.set_pose(q, self.segments)
         self.evaluations += 1
         vals = []
@@ -81,7 +89,8 @@ class Objective:
             img = self.renderer.image(c, spp=spp or self.spp, seed=seed, integrator=self.integrator)
             mask = self._mask(c)
             vals.append(score_view(img, self.targets[c], mask, self.settings))
-        return float(np.mean(vals))
+        self._last = (key, float(np.mean(vals)))
+        return self._last[1]
 
     def _mask(self, c: int):
         if self.settings.region == "masked":

@@ -58,6 +58,7 @@ class OptimResult:
     gradient_evaluations: int = 0
     improved: bool = False
     history: list = field(default_factory=list)
+    inverse_hessian: np.ndarray | None = None
 
 
 @dataclass(kw_only=True)
@@ -190,19 +191,30 @@ def bound_around(q_prev, max_change, lower, upper):
     return np.maximum(q - mc, lower), np.minimum(q + mc, upper)
 
 
-def fd_gradient(f, q, idx, steps, seed, lower=None, upper=None):
-    """Central-difference gradient at a common seed, shape (m,), score per variable unit.
+def fd_gradient(f, q, idx, steps, seed, lower=None, upper=None, *, scheme="central"):
+    """Finite-difference gradient at a common seed, shape (m,), score per variable unit.
 
-    ``steps`` are the increments h; near a bound (default: none) the difference becomes
-    one-sided over the actual spacing. Costs 2 m evaluations. As the ``grad`` of
+    ``steps`` are the increments h. ``scheme="central"`` costs 2 m evaluations; near a
+    bound (default: none) the difference becomes one-sided over the actual spacing.
+    ``"forward"`` costs m + 1 (the centre once; one that ``f`` caches costs nothing), with
+    an error of order h in the gradient: enough for a search direction whose final
+    accuracy comes from the quadratic refinement. As the ``grad`` of
     :func:`gradient_descent`: ``lambda q, i, s: (None, fd_gradient(f, q, i, h, s))``.
     """
+    if scheme not in ("central", "forward"):
+        raise ValueError(f"fd_gradient(): scheme must be 'central' or 'forward', got {scheme!r}")
     lower = np.full(np.size(q), -np.inf) if lower is None else lower
     upper = np.full(np.size(q), np.inf) if upper is None else upper
     q, idx, lo, hi, steps = _check("fd_gradient", q, idx, lower, upper, steps)
     q = _with(q, idx, np.clip(q[idx], lo, hi))
     g = np.zeros(idx.size)
+    f0 = f(q, seed) if scheme == "forward" else None
     for k, j in enumerate(idx):
+        if scheme == "forward":
+            x = q[j] + steps[k] if q[j] + steps[k] <= hi[k] else q[j] - steps[k]
+            if lo[k] <= x <= hi[k] and x != q[j]:
+                g[k] = (f(_with(q, [j], x), seed) - f0) / (x - q[j])
+            continue
         xm, xp = max(q[j] - steps[k], lo[k]), min(q[j] + steps[k], hi[k])
         if xp > xm:  # a fixed variable keeps a zero gradient
             g[k] = (f(_with(q, [j], xp), seed) - f(_with(q, [j], xm), seed)) / (xp - xm)
@@ -301,7 +313,7 @@ def line_search(f, q, direction, idx, lower, upper, seed, f0=None, initial_step=
 
 
 def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, *, f0=None,
-                     method="bfgs", max_line_evals=8, min_step=1e-3):  # fmt: skip
+                     method="bfgs", max_line_evals=8, min_step=1e-3, inverse_hessian=None):  # fmt: skip
     """Multi-variable descent along preconditioned gradient directions with line searches.
 
     The gradient serves as a direction only (AD magnitudes may be off by a factor 0.5-2
@@ -325,11 +337,17 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
         Bracketing evaluations per line search.
     min_step : float
         Stop after an accepted move below ``min_step`` steps (of the variable moving most).
+    inverse_hessian : ndarray, shape (m, m), optional
+        A BFGS estimate to start from (variable units), e.g. ``inverse_hessian`` of an
+        earlier descent of the same variables at a coarser resolution: its directions
+        follow the coupled valleys from the first step. Only its shape matters (the line
+        search sets the length).
 
     Returns
     -------
     OptimResult
-        A ``phase="gradient"`` record per line search, ``step`` the move in steps.
+        A ``phase="gradient"`` record per line search, ``step`` the move in steps;
+        ``inverse_hessian`` the final BFGS estimate (None for other methods).
     """
     fname = "gradient_descent"
     q, idx, lo, hi, steps = _check(fname, q, idx, lower, upper, steps)
@@ -340,6 +358,8 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
     start = fq
     hist, ngrad, t, P = [], 0, 1.0, np.diag(steps**2)
     Hinv = prev = None  # BFGS inverse-Hessian estimate; (x, g, z, d) of the last step
+    if inverse_hessian is not None and method == "bfgs":
+        Hinv = _vec(fname, "inverse_hessian", inverse_hessian, idx.size**2).reshape(idx.size, idx.size)
     for _ in range(int(iterations)):
         out = grad(q, idx, seed)
         ngrad += 1
@@ -364,6 +384,8 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
                 V = np.eye(idx.size) - np.outer(s, y) / sy
                 Hinv = V @ Hinv @ V.T + np.outer(s, s) / sy
             d = -Hinv @ g if Hinv is not None else d
+        elif method == "bfgs" and Hinv is not None:  # a carried-over estimate
+            d = -Hinv @ g
         elif method == "cg" and prev is not None and prev[2] @ prev[1] > 0:
             d = -z + max(0.0, z @ (g - prev[1]) / (prev[2] @ prev[1])) * prev[3]
         ls = None
@@ -386,7 +408,7 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
         if t < min_step:
             break
     return OptimResult(q=q, score=fq, evaluations=fc.n, gradient_evaluations=ngrad,
-                       improved=fq < start, history=hist)  # fmt: skip
+                       improved=fq < start, history=hist, inverse_hessian=Hinv)  # fmt: skip
 
 
 # ---------------------------------------------------------------------------------------------

@@ -231,13 +231,32 @@ def foreground(target: np.ndarray, plate: np.ndarray, min_threshold: float = 0.1
     return fg
 
 
+def near_mask(fg: np.ndarray, mask: np.ndarray, margin_px: int) -> np.ndarray:
+    """The connected regions of ``fg`` (H, W bool) that come within ``margin_px`` of ``mask``:
+    the body's own pixels, not its shadow on a floor or wall away from the start pose."""
+    import cv2
+
+    k = 2 * int(margin_px) + 1
+    near = cv2.dilate(np.asarray(mask, np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))) > 0
+    n, labels = cv2.connectedComponents(np.asarray(fg, np.uint8), connectivity=8)
+    keep = np.zeros(n, bool)
+    keep[np.unique(labels[fg & near])] = True
+    keep[0] = False
+    return keep[labels]
+
+
 def region_of_interest(target: np.ndarray, plate: np.ndarray, margin_px: int,
-                       model_mask: np.ndarray | None = None, min_threshold: float = 0.1):  # fmt: skip
+                       model_mask: np.ndarray | None = None, min_threshold: float = 0.1,
+                       shadows: bool = True):  # fmt: skip
     """Fixed scoring window of one view: where the body is or may move to.
 
-    Pixels whose colour differs from the empty-studio ``plate`` (foreground: the body and
-    its shadow) by more than a robust noise threshold, joined with the
-    model's mask at the start pose, then dilated by ``margin_px``.
+    Pixels whose colour differs from the empty-studio ``plate`` (foreground) by more than a
+    robust noise threshold, joined with the model's mask at the start pose, then dilated by
+    ``margin_px``. With ``shadows = False`` (and a ``model_mask``) only the foreground
+    regions within ``margin_px`` of the model count: the body, not its cast shadow on the
+    floor a metre away. That halves the rendered area, but the shadow carries the body's
+    height: on the half-twist, windows without it left 8 mm errors in pelvis height that
+    windows with it did not.
 
     Parameters
     ----------
@@ -253,9 +272,10 @@ def region_of_interest(target: np.ndarray, plate: np.ndarray, margin_px: int,
     """
     import cv2
 
-    fg = foreground(target, plate, min_threshold).astype(np.uint8)
+    fg = foreground(target, plate, min_threshold)
     if model_mask is not None:
-        fg |= np.asarray(model_mask, np.uint8)
+        fg = (fg if shadows else near_mask(fg, model_mask, margin_px)) | np.asarray(model_mask, bool)
+    fg = fg.astype(np.uint8)
     if margin_px > 0:
         k = 2 * int(margin_px) + 1
         fg = cv2.dilate(fg, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))

@@ -57,10 +57,18 @@ class TrackConfig:
         Samples per pixel of forward scores, of AD renders, and of the render that gives
         the L1 signs for AD.
     passes : int
-        Passes over the stage plan; increments halve from pass to pass.
-    gradient_iterations, joint_iterations, refine_rounds : int
-        Gradient evaluations per stage of the first pass and per later (joint) pass;
-        quadratic-refinement rounds of the later passes (the first pass refines once).
+        1 + the number of joint passes at ``scale`` (the first pass is the hierarchy at
+        ``coarse_scale``); increments halve from pass to pass.
+    gradient_iterations : int
+        Colour-score gradient steps per stage of the hierarchy (the paper's colour stages).
+        Default 0: the part-colour silhouettes place each stage, and colour starts with
+        the whole body (on the half-twist, the colour stages cost ~200 coarse evaluations
+        per field and their result was superseded by the whole-body passes).
+    coarse_iterations : int
+        Gradient steps of the joint pass at ``coarse_scale`` (0: none), then one round of
+        quadratic refinement.
+    joint_iterations, refine_rounds : int
+        Gradient steps and quadratic-refinement rounds of each joint pass at ``scale``.
     step_m, step_deg : float
         Increments of positions (m) and angles (deg) in the first pass.
     max_angle_change_deg, max_position_change_m : float
@@ -69,9 +77,15 @@ class TrackConfig:
         How far the search may go from the previous field's value (arms move up to 70 deg
         between the half-twist's frames).
     silhouette : bool
-        Before the colour phases of the first pass, align each stage's silhouette with the
-        target's foreground (one-sided chamfer distance, downhill stepping on masks only:
-        cheap and with a wide basin, for the large inter-field motions).
+        Place each stage of the hierarchy, then the whole body, on the *part-colour
+        silhouettes* (:meth:`mitrack.fieldview.FieldView.part_silhouette`: chamfer
+        distances between the model's and the target's torso-, skin- and leg-coloured
+        pixels; projected ellipsoids, ~2 ms per pose): a grid scan of each variable, then
+        downhill stepping. Their basin is as wide as a limb's reach; the colour score's is
+        a limb's width.
+    scan_deg, scan_step_deg, scan_m, scan_step_m : float
+        Half-width and spacing of the grid scans for angles (deg) and positions (m); a
+        half-width of 0 skips that kind (the grids stay inside the search bounds).
     region, w_rgb, w_norm : str, float, float
         Score variant and weights (see :mod:`mitrack.score`). The default ``window`` scores
         a fixed region around the body (foreground against the empty studio, dilated).
@@ -83,12 +97,16 @@ class TrackConfig:
     crop : bool
         Render only the windows' bounding boxes (same scores, a fraction of the cost).
     fd_kinds : tuple of str
-        Variable kinds whose gradients come from central finite differences of the forward
+        Variable kinds whose gradients come from finite differences of the forward
         score (common random numbers) instead of Dr.Jit AD; with the masked score every kind
         does (its AD misses the outline). Default: all kinds, because the projective AD
         integrator samples one lamp per path and its gradients of the low-noise ``studio``
         score were too noisy to point downhill (docs/tracking.md); ``fd_kinds = []``
         restores AD for every kind.
+    fd_scheme : str
+        ``central`` (2 evaluations per variable) or ``forward`` (1 + 1 per variable). On
+        the half-twist forward differences stalled the line searches of the fine pass
+        (the L1 score's kinks), so central is the default.
     seed : int
     save_images : bool
         Write model and target-through-mask images of every field and camera.
@@ -103,8 +121,8 @@ class TrackConfig:
     sign_spp: int = 32
     passes: int = 2
     gradient_iterations: int = 0
-    coarse_iterations: int = 6
-    joint_iterations: int = 6
+    coarse_iterations: int = 12
+    joint_iterations: int = 3
     refine_rounds: int = 2
     step_m: float = 0.01
     step_deg: float = 2.0
@@ -123,6 +141,7 @@ class TrackConfig:
     w_rgb: float = 1.0
     w_norm: float = 0.0
     fd_kinds: tuple = ("translation", "orientation", "joint")
+    fd_scheme: str = "central"
     seed: int = 0
     save_images: bool = True
 
@@ -164,6 +183,8 @@ class TrackConfig:
     def validate(self, where: str = "TrackConfig") -> None:
         if self.optimizer not in ("gradient", "stepping"):
             raise InputError(f"{where}.optimizer: {self.optimizer!r} is not gradient or stepping")
+        if self.fd_scheme not in ("central", "forward"):
+            raise InputError(f"{where}.fd_scheme: {self.fd_scheme!r} is not central or forward")
         if self.region not in ("masked", "full", "window"):
             raise InputError(f"{where}.region: {self.region!r} is not masked, full or window")
         if not 0 < self.scale <= 4 or not 0 <= self.coarse_scale <= 4:
@@ -209,6 +230,7 @@ class Tracker:
         self.log = log
         self._scenes: dict = {}
         self._targets: dict = {}
+        self._hinv = None
         lower, upper = self.V.lower, self.V.upper
         self.lower, self.upper = lower, upper
         ang = np.array([v.is_angle for v in self.V])
@@ -257,12 +279,19 @@ class Tracker:
             self._scenes[key] = [empty.image(c, spp=64, seed=4242) for c in range(len(self.spec.cameras))]
         return self._scenes[key]
 
-    def view(self, frame: int, scale: float, q_start: np.ndarray) -> FieldView:
-        """The field's targets, windows and crops at ``scale`` (cached for the field)."""
+    def view(self, frame: int, scale: float, q_window: np.ndarray) -> FieldView:
+        """The field's targets, windows and crops at ``scale`` (cached for the field).
+
+        ``q_window`` is the pose whose mask joins the windows (the field's start estimate).
+        """
+        cfg = self.config
         key = (frame, scale, "view")
         if key not in self._targets:
+            # the cast shadows (body height) only in the final scale's windows: the coarse
+            # passes need the basin, not the last millimetres, and render half the area
             self._targets[key] = FieldView(self.scene(scale), self.targets(frame, scale), self.plate(scale),
-                                           q_start, self.config.window_margin, crop=self.config.crop)  # fmt: skip
+                                           q_window, cfg.window_margin, crop=cfg.crop,
+                                           shadows=scale == cfg.scale)  # fmt: skip
         return self._targets[key]
 
     def objective(self, frame: int, scale: float, segments, q_start) -> Objective:
@@ -283,7 +312,7 @@ class Tracker:
                 g[ad_mask] = g_ad
             if (~ad_mask).any():
                 sub = idx[~ad_mask]
-                g[~ad_mask] = opt.fd_gradient(f, q, sub, 0.5 * self.base_steps[sub], seed)
+                g[~ad_mask] = opt.fd_gradient(f, q, sub, 0.5 * self.base_steps[sub], seed, scheme=cfg.fd_scheme)
             return value, g
 
         return grad
@@ -315,6 +344,7 @@ class Tracker:
             if sil(q_raw) < sil(q):
                 q = q_raw
         q_start = q.copy()
+        self._hinv = None  # BFGS curvature carried from pass to pass within the field
         history, se = [], {}
         evaluations = 0
         # ---- pass 0: the paper's hierarchy (torso, then limbs outward) at the coarse scale,
@@ -338,16 +368,16 @@ class Tracker:
             # torso's twist and position are pinned by the limbs now that they are in place.
             # Kept only if the colour score prefers it to the start estimate (monotone).
             obj = self.objective(frame, first, None, q_start)
-            q_parts = self._align_parts(frame, first, q_start, q, self.tracked, None, lo, hi,
-                                        cfg.seed + 1009 * frame + 97, None, history, "all")  # fmt: skip
             seed = cfg.seed + 1009 * frame + 97
-            keep = obj.value(q_parts, seed) < obj.value(q, seed) if cfg.gradient_iterations else True
-            if not cfg.gradient_iterations:  # nothing but silhouettes since the start estimate
-                keep = obj.value(q_parts, seed) < obj.value(q_start, seed)
-                q = q_parts if keep else q_start
-            elif keep:
-                q = q_parts
-            history[-1]["kept"] = bool(keep)
+            q_parts = self._align_parts(frame, first, q_start, q, self.tracked, None, lo, hi, seed, None,
+                                        history, "all")  # fmt: skip
+            # the colour score picks among the start estimate, the hierarchy's result and the
+            # whole body's (monotone; the part chamfer's own minimum can be centimetres off)
+            cands = [q_start, q, q_parts]
+            vals = [obj.value(c, seed) for c in cands]
+            best = int(np.argmin(vals))
+            q = cands[best]
+            history[-1]["kept"] = ["start", "stages", "all"][best]
             evaluations += obj.evaluations
         # ---- joint passes: all tracked variables together with the whole body drawn (the
         # limbs are estimated by now and carry much of the pose signal): one at the coarse
@@ -375,6 +405,7 @@ class Tracker:
         agrees (the stage stays monotone).
         """
         cfg = self.config
+        t0 = time.perf_counter()
         view = self.view(frame, scale, q_start)
         segs = None if s is None else self.stage_segments(s)
         f = view.part_silhouette(segs)
@@ -383,7 +414,10 @@ class Tracker:
             ang = np.array([self.V.variables[i].is_angle for i in idx])
             half = np.where(ang, math.radians(cfg.scan_deg), cfg.scan_m)
             step = np.where(ang, math.radians(cfg.scan_step_deg), cfg.scan_step_m)
-            sel = half > 0
+            # with the whole body drawn only the body's orientation is scanned (the torso-only
+            # stage cannot see its twist); a limb scanned there could jump to a far minimum
+            # where another limb hides it (one thigh over the other when the legs are together)
+            sel = (half > 0) & ((self.kinds[idx] == "orientation") if s is None else True)
             if sel.any():
                 sc = opt.grid_scan(f, cand, idx[sel], half[sel], step[sel], lo, hi, seed)
                 cand, n = sc.q, sc.evaluations
@@ -391,16 +425,21 @@ class Tracker:
         keep = True if check is None else check.value(st.q, seed) < check.value(q, seed)
         history.append({"pass": 0, "stage": name, "phase": "parts", "kept": bool(keep),
                         "chamfer_px": float(st.score), "evaluations": n + st.evaluations,
-                        "q": [float(x) for x in st.q[idx]]})  # fmt: skip
+                        "seconds": time.perf_counter() - t0, "q": [float(x) for x in st.q[idx]]})  # fmt: skip
         return st.q if keep else q
 
     def _optimise(self, obj, q, idx, shrink, lo, hi, seed, iterations, rounds, history, se, record):
         """Multi-variable phase then quadratic refinement of ``q[idx]`` (or stepping)."""
         cfg = self.config
+        t0 = time.perf_counter()
         steps = self.base_steps[idx] * shrink
         f = obj.value
         if cfg.optimizer == "gradient":
-            res = opt.gradient_descent(f, self._grad(obj, f), q, idx, steps, lo, hi, seed, iterations=iterations)
+            hinv = self._hinv if self._hinv is not None and self._hinv[0] == tuple(idx) else None
+            res = opt.gradient_descent(f, self._grad(obj, f), q, idx, steps, lo, hi, seed, iterations=iterations,
+                                       inverse_hessian=None if hinv is None else hinv[1])  # fmt: skip
+            # the next (finer) pass over the same variables starts from this curvature estimate
+            self._hinv = None if res.inverse_hessian is None else (tuple(idx), res.inverse_hessian)
             fin = opt.quadratic_refine(f, res.q, idx, steps, lo, hi, seed, f0=res.score, rounds=rounds)
         else:
             res = fin = opt.downhill_stepping(f, q, idx, steps, lo, hi, seed)
@@ -409,8 +448,8 @@ class Tracker:
                 v = self.V.variables[i]
                 se[v.name] = float(e * (180 / math.pi if v.is_angle else 1.0))
         history.append(dict(record, score=float(fin.score), multi_score=float(res.score),
-                            evaluations=obj.evaluations, q_multi=[float(x) for x in res.q[idx]],
-                            q=[float(x) for x in fin.q[idx]]))  # fmt: skip
+                            evaluations=obj.evaluations, seconds=time.perf_counter() - t0,
+                            q_multi=[float(x) for x in res.q[idx]], q=[float(x) for x in fin.q[idx]]))  # fmt: skip
         self.log(f"  field pass {record['pass'] + 1} {record['stage']:6s} score {fin.score:.5f}")
         return fin.q, obj.evaluations
 

@@ -175,6 +175,19 @@ def test_gradient_descent_converges_with_a_wrong_magnitude_gradient(kind_scale):
         assert step_error(r.q) < 1e-9 and r.gradient_evaluations <= 7  # n steps + the check
 
 
+def test_a_carried_inverse_hessian_follows_the_valley_from_the_first_step():
+    grad = lambda q, idx, s: (None, HESS @ (q - QSTAR))  # noqa: E731
+    coarse = op.gradient_descent(bowl, grad, Q0, IDX, STEPS, LO, HI, 0, iterations=4)
+    assert coarse.inverse_hessian.shape == (6, 6)
+    start = QSTAR + STEPS * np.array([-2.0, 1.5, 2.5, 1.0, -3.0, 2.0])  # the next, finer pass
+    cold = op.gradient_descent(bowl, grad, start, IDX, STEPS, LO, HI, 0, iterations=3)
+    warm = op.gradient_descent(bowl, grad, start, IDX, STEPS, LO, HI, 0, iterations=3,
+                               inverse_hessian=coarse.inverse_hessian)  # fmt: skip
+    assert warm.score < 0.1 * cold.score and warm.score <= bowl(start)
+    with pytest.raises(ValueError, match=r"gradient_descent\(\): inverse_hessian has length 4, expected 36"):
+        op.gradient_descent(bowl, grad, start, IDX, STEPS, LO, HI, 0, inverse_hessian=np.eye(2))
+
+
 def test_gradient_descent_with_finite_differences_and_noise_is_monotone():
     f = lambda q, s: bowl(q) + seeded_noise(q, s, 1e-4)  # noqa: E731
     grad = lambda q, idx, s: (None, op.fd_gradient(f, q, idx, 0.1 * STEPS, s))  # noqa: E731
@@ -239,6 +252,38 @@ def test_fd_gradient_is_exact_on_a_quadratic_and_one_sided_at_a_bound():
     assert g1[0] == pytest.approx((bowl(Q0 + e) - bowl(Q0)) / STEPS[0])
 
 
+def test_forward_fd_gradient_costs_m_plus_one_and_errs_by_half_the_curvature_step():
+    f = Counting(bowl)
+    g = op.fd_gradient(f, Q0, IDX, STEPS, 0, scheme="forward")
+    assert f.calls == 7  # the centre once, then one point per variable
+    np.testing.assert_allclose(g, HESS @ (Q0 - QSTAR) + 0.5 * np.diag(HESS) * STEPS, rtol=1e-7)
+    with pytest.raises(ValueError, match=r"fd_gradient\(\): scheme must be 'central' or 'forward', got 'back'"):
+        op.fd_gradient(bowl, Q0, IDX, STEPS, 0, scheme="back")
+
+
+def wells(q, seed=0):
+    """Two variables, each with a narrow global well far from a wide local one."""
+    return float(sum(0.3 * (1 - np.exp(-((x - 1.0) ** 2) / 0.5)) + 1 - np.exp(-((x + 1.2) ** 2) / 0.02)
+                     for x in q[:2]))  # fmt: skip
+
+
+def test_grid_scan_finds_wells_that_local_search_misses_and_is_monotone():
+    q0 = np.array([0.9, 1.1, 7.0])
+    lo, hi = np.full(3, -2.0), np.full(3, 2.0)
+    idx = np.array([0, 1])
+    local = op.downhill_stepping(wells, q0, idx, np.array([0.05, 0.05]), lo, hi, 0)
+    assert np.all(local.q[:2] > 0.5)  # stepping stays in the wide, shallow well
+    f = Counting(wells)
+    r = op.grid_scan(f, q0, idx, np.array([3.0, 3.0]), np.array([0.1, 0.1]), lo, hi, 0)
+    np.testing.assert_allclose(r.q[:2], -1.2, atol=0.02)  # grid point, then parabola vertex
+    assert r.q[2] == 7.0 and r.score < local.score and r.improved
+    assert np.all(np.abs(np.array(f.points)[:, :2]) <= 2.0 + 1e-12)  # the grid stays in bounds
+    assert r.evaluations == f.calls and r.history[-1]["phase"] == "scan"
+    # monotone: a start at the optimum stays there, whatever the grid
+    r2 = op.grid_scan(wells, r.q, idx, np.array([1.0, 1.0]), np.array([0.3, 0.3]), lo, hi, 0, f0=r.score)
+    assert r2.score <= r.score
+
+
 def test_score_noise():
     f = lambda q, s: seeded_noise(q, s, 0.2)  # noqa: E731
     assert op.score_noise(f, Q0, range(400)) == pytest.approx(0.2, rel=0.15)
@@ -273,6 +318,10 @@ def test_score_noise():
          r"extrapolate\(\): prev2 has length 2, expected 3"),
         (lambda: op.quadratic_refine(bowl, Q0, IDX, STEPS, LO, HI, 0, sigma_f=-1.0),
          r"quadratic_refine\(\): sigma_f must be >= 0, got -1.0"),
+        (lambda: op.grid_scan(bowl, Q0, IDX, STEPS, np.zeros(6), LO, HI, 0),
+         r"grid_scan\(\): steps must be > 0, got \[0.0"),
+        (lambda: op.grid_scan(bowl, Q0, IDX, STEPS[:2], STEPS, LO, HI, 0),
+         r"grid_scan\(\): half_range has length 2, expected 6"),
     ],
 )
 def test_bad_arguments_raise_value_error_naming_function_and_value(call, match):

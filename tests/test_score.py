@@ -110,3 +110,31 @@ def test_region_of_interest_finds_the_body_and_dilates(rng):
     extra = np.zeros((40, 50), bool)
     extra[30:33, 40:43] = True  # the model's start mask is always inside the window
     assert region_of_interest(target, plate, 0, extra)[31, 41]
+
+
+def test_foreground_drops_render_noise_and_keeps_a_thin_limb_on_a_dark_wall(rng):
+    from mitrack.score import foreground, near_mask
+
+    h, w = 120, 160
+    plate = np.full((h, w, 3), 0.03, np.float32)  # a dark back wall...
+    plate[80:] = 0.3  # ...and a lit floor
+    target = plate * (1 + rng.normal(0, 0.05, (h, w, 3))).astype(np.float32)  # path-tracing noise
+    speckle = rng.random((h, w)) < 0.003  # fireflies: isolated bright pixels
+    target[speckle] *= 3.0
+    target[20:60, 70:90] = [0.05, 0.08, 0.3]  # torso, dark blue against the dark wall
+    target[30:32, 30:70] = [0.06, 0.04, 0.03]  # a 2-px arm in shadow: 2x the wall's brightness
+    target[95:105, 100:140] *= 0.4  # the body's shadow on the floor, 0.6 m away
+    fg = foreground(target, plate)
+    assert fg[22:58, 72:88].all() and fg[30:32, 35:65].mean() > 0.9
+    objects = np.zeros((h, w), bool)
+    objects[18:62, 28:92] = objects[93:107, 98:142] = True
+    raw = foreground(target, plate, blur_px=0, min_area=0)  # no blur, no area filter
+    assert (raw & ~objects).mean() > 0.002  # the fireflies...
+    assert (fg & ~objects).mean() < 0.4 * (raw & ~objects).mean()  # ...mostly gone
+    assert fg[97:103, 105:135].mean() > 0.9  # shadows count by default...
+    no_sh = foreground(target, plate, shadows=False)
+    assert no_sh[97:103, 105:135].mean() < 0.1 and no_sh[22:58, 72:88].all()  # ...or not
+    model = np.zeros((h, w), bool)
+    model[25:55, 72:88] = True
+    near = near_mask(fg, model, 5)  # the regions touching the model: body and arm, not shadow
+    assert near[30:32, 35:65].mean() > 0.9 and near[95:105].sum() == 0
