@@ -5,12 +5,16 @@ For each field in order (Yeadon, Trewartha & Knight 2004):
 1. Start from the dataset's initial pose (field 1), the previous result (field 2), then the
    linear extrapolation of the previous two; every variable is bounded to within
    ``max_angle_change_deg`` / ``max_position_change_m`` of the previous field's value.
-2. Passes over the stage plan, each with halved increments (the first pass optionally at a
-   coarser resolution). A stage optimises its variables with only the segments of this and
-   earlier stages (plus their ancestors) in the model images: first the multi-variable
-   phase (Dr.Jit gradients as a direction plus a monotone line search, or the paper's
-   downhill stepping), then per-variable 3-point quadratic refinement at a fixed seed.
-3. The field's result, score, per-variable standard errors (from the refinement's
+2. Pass 0, at the coarse scale, follows the stage plan (the paper's hierarchy): each stage
+   places its variables on the part-colour silhouettes with only the segments of this and
+   earlier stages (plus their ancestors) drawn, by a grid scan and downhill stepping; then
+   the whole body does the same, the limb stages are repeated on the corrected torso
+   (``part_sweeps``), and the colour score picks the best of the candidates.
+3. Joint colour passes over all tracked variables, coarse then fine, with halved
+   increments: the multi-variable phase (gradient direction plus a monotone line search,
+   or the paper's downhill stepping), then per-variable 3-point quadratic refinement at a
+   fixed seed. Details and measurements: docs/tracking.md.
+4. The field's result, score, per-variable standard errors (from the refinement's
    curvature), timings and render counts are written at once: ``state.json`` (checkpoint)
    and ``track.csv`` are replaced atomically, so a killed run loses no finished field and
    ``--resume`` continues to the same result as an uninterrupted run.
@@ -21,176 +25,24 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from . import optimize as opt
-from .config import InputError, Table, load_toml
+from . import search
+from .config import InputError
 from .fieldview import FieldView
 from .io import atomic_write_text, encode_srgb8, write_png, write_table_csv
 from .objective import Objective
 from .render import Renderer, through_mask
 from .scene import Scene
-from .score import ScoreSettings
+from .track_config import TrackConfig
+
+__all__ = ["TrackConfig", "FieldResult", "Tracker", "failure_flags", "track"]
 
 STATE_FILE = "state.json"
-
-
-@dataclass(frozen=True)
-class TrackConfig:
-    """Settings of a tracking run (``[track]`` table of a config TOML; all optional).
-
-    Attributes
-    ----------
-    optimizer : str
-        ``gradient`` (Dr.Jit direction + line search, then quadratic refinement) or
-        ``stepping`` (the paper's derivative-free downhill stepping).
-    scale, coarse_scale : float
-        Render resolution relative to the images in the final passes and in the first pass
-        (``coarse_scale = 0`` renders every pass at ``scale``).
-    integrator : str
-        Integrator of forward scores: ``studio`` (every lamp sampled exactly: the score's
-        noise floor drops 3-4x against ``path`` at 4 spp) or any of the scene's.
-    spp, ad_spp, sign_spp : int
-        Samples per pixel of forward scores, of AD renders, and of the render that gives
-        the L1 signs for AD.
-    passes : int
-        1 + the number of joint passes at ``scale`` (the first pass is the hierarchy at
-        ``coarse_scale``); increments halve from pass to pass.
-    gradient_iterations : int
-        Colour-score gradient steps per stage of the hierarchy (the paper's colour stages).
-        Default 0: the part-colour silhouettes place each stage, and colour starts with
-        the whole body (on the half-twist, the colour stages cost ~200 coarse evaluations
-        per field and their result was superseded by the whole-body passes).
-    coarse_iterations : int
-        Gradient steps of the joint pass at ``coarse_scale`` (0: none), then one round of
-        quadratic refinement.
-    joint_iterations, refine_rounds : int
-        Gradient steps and quadratic-refinement rounds of each joint pass at ``scale``.
-    step_m, step_deg : float
-        Increments of positions (m) and angles (deg) in the first pass.
-    max_angle_change_deg, max_position_change_m : float
-        Bound on the *start estimate's* change from the previous field (the paper's 8 deg).
-    search_angle_deg, search_position_m : float
-        How far the search may go from the previous field's value (arms move up to 70 deg
-        between the half-twist's frames).
-    silhouette : bool
-        Place each stage of the hierarchy, then the whole body, on the *part-colour
-        silhouettes* (:meth:`mitrack.fieldview.FieldView.part_silhouette`: chamfer
-        distances between the model's and the target's torso-, skin- and leg-coloured
-        pixels; projected ellipsoids, ~2 ms per pose): a grid scan of each variable, then
-        downhill stepping. Their basin is as wide as a limb's reach; the colour score's is
-        a limb's width.
-    scan_deg, scan_step_deg, scan_m, scan_step_m : float
-        Half-width and spacing of the grid scans for angles (deg) and positions (m); a
-        half-width of 0 skips that kind (the grids stay inside the search bounds).
-    region, w_rgb, w_norm : str, float, float
-        Score variant and weights (see :mod:`mitrack.score`). The default ``window`` scores
-        a fixed region around the body (foreground against the empty studio, dilated).
-        Raw RGB only by default: on the synthetic half-twist the normalised-rgb term moved
-        the score's minimum 8-13 mm off the truth (dark, shadowed pixels); video with
-        changing illumination wants the paper's equal weights.
-    window_margin : float
-        Dilation of the window, metres at the body (converted to pixels per camera).
-    crop : bool
-        Render only the windows' bounding boxes (same scores, a fraction of the cost).
-    fd_kinds : tuple of str
-        Variable kinds whose gradients come from finite differences of the forward
-        score (common random numbers) instead of Dr.Jit AD; with the masked score every kind
-        does (its AD misses the outline). Default: all kinds, because the projective AD
-        integrator samples one lamp per path and its gradients of the low-noise ``studio``
-        score were too noisy to point downhill (docs/tracking.md); ``fd_kinds = []``
-        restores AD for every kind.
-    fd_scheme : str
-        ``central`` (2 evaluations per variable) or ``forward`` (1 + 1 per variable). On
-        the half-twist forward differences stalled the line searches of the fine pass
-        (the L1 score's kinks), so central is the default.
-    seed : int
-    save_images : bool
-        Write model and target-through-mask images of every field and camera.
-    """
-
-    optimizer: str = "gradient"
-    scale: float = 0.5
-    coarse_scale: float = 0.25
-    integrator: str = "studio"
-    spp: int = 4
-    ad_spp: int = 8
-    sign_spp: int = 32
-    passes: int = 2
-    gradient_iterations: int = 0
-    coarse_iterations: int = 12
-    joint_iterations: int = 3
-    refine_rounds: int = 2
-    step_m: float = 0.01
-    step_deg: float = 2.0
-    max_angle_change_deg: float = 8.0
-    max_position_change_m: float = 0.1
-    search_angle_deg: float = 90.0
-    search_position_m: float = 0.5
-    silhouette: bool = True
-    scan_deg: float = 90.0
-    scan_step_deg: float = 7.5
-    scan_m: float = 0.1
-    scan_step_m: float = 0.01
-    crop: bool = True
-    region: str = "window"
-    window_margin: float = 0.15
-    w_rgb: float = 1.0
-    w_norm: float = 0.0
-    fd_kinds: tuple = ("translation", "orientation", "joint")
-    fd_scheme: str = "central"
-    seed: int = 0
-    save_images: bool = True
-
-    @property
-    def score_settings(self) -> ScoreSettings:
-        return ScoreSettings(w_rgb=self.w_rgb, w_norm=self.w_norm, region=self.region)
-
-    @classmethod
-    def from_file(cls, path, base: "TrackConfig | None" = None) -> "TrackConfig":
-        """Read ``[track]`` of a TOML file over ``base`` (unknown keys are errors)."""
-        base = base or cls()
-        top = Table(load_toml(path), path)
-        top.check_keys(("track", "stage"))
-        t = top.sub("track", required=False)
-        names = [f.name for f in fields(cls)]
-        t.check_keys(names)
-        kw = {}
-        for f in fields(cls):
-            if not t.has(f.name):
-                continue
-            default = getattr(base, f.name)
-            if isinstance(default, bool):
-                kw[f.name] = t.bool(f.name)
-            elif isinstance(default, int):
-                kw[f.name] = t.int(f.name, minimum=0)
-            elif isinstance(default, float):
-                kw[f.name] = t.num(f.name, minimum=0.0)
-            elif isinstance(default, tuple):
-                v = t.get(f.name)
-                if not isinstance(v, list) or not all(k in ("translation", "orientation", "joint") for k in v):
-                    raise t.error(f.name, f"expected a list of variable kinds, got {v!r}")
-                kw[f.name] = tuple(v)
-            else:
-                kw[f.name] = t.str(f.name)
-        cfg = replace(base, **kw)
-        cfg.validate(f"{path}: track")
-        return cfg
-
-    def validate(self, where: str = "TrackConfig") -> None:
-        if self.optimizer not in ("gradient", "stepping"):
-            raise InputError(f"{where}.optimizer: {self.optimizer!r} is not gradient or stepping")
-        if self.fd_scheme not in ("central", "forward"):
-            raise InputError(f"{where}.fd_scheme: {self.fd_scheme!r} is not central or forward")
-        if self.region not in ("masked", "full", "window"):
-            raise InputError(f"{where}.region: {self.region!r} is not masked, full or window")
-        if not 0 < self.scale <= 4 or not 0 <= self.coarse_scale <= 4:
-            raise InputError(f"{where}.scale: must lie in (0, 4], got {self.scale}")
-        if min(self.spp, self.ad_spp, self.passes) < 1:
-            raise InputError(f"{where}: spp, ad_spp and passes must be >= 1")
 
 
 @dataclass
@@ -218,7 +70,8 @@ class Tracker:
         Overrides the dataset's stage plan.
     """
 
-    def __init__(self, dataset, config: TrackConfig = TrackConfig(), plan=None, log=print):
+    def __init__(self, dataset, config: TrackConfig | None = None, plan=None, log=print):
+        config = config or TrackConfig()
         config.validate()
         self.dataset = dataset
         self.config = config
@@ -371,6 +224,15 @@ class Tracker:
             seed = cfg.seed + 1009 * frame + 97
             q_parts = self._align_parts(frame, first, q_start, q, self.tracked, None, lo, hi, seed, None,
                                         history, "all")  # fmt: skip
+            for sweep in range(1, cfg.part_sweeps):
+                # the limb stages again, now on the whole body's torso: a limb scanned while
+                # the torso stage had the twist wrong (it cannot see it) compensated for it
+                for s, stage in enumerate(self.plan.stages[1:], start=1):
+                    idx = self.V.indices(stage.variables)
+                    q_parts = self._align_parts(frame, first, q_start, q_parts, idx, s, lo, hi,
+                                                seed + 13 * sweep + s, None, history, stage.name)  # fmt: skip
+                q_parts = self._align_parts(frame, first, q_start, q_parts, self.tracked, None, lo, hi,
+                                            seed + 13 * sweep, None, history, "all")  # fmt: skip
             # the colour score picks among the start estimate, the hierarchy's result and the
             # whole body's (monotone; the part chamfer's own minimum can be centimetres off)
             cands = [q_start, q, q_parts]
@@ -419,9 +281,9 @@ class Tracker:
             # where another limb hides it (one thigh over the other when the legs are together)
             sel = (half > 0) & ((self.kinds[idx] == "orientation") if s is None else True)
             if sel.any():
-                sc = opt.grid_scan(f, cand, idx[sel], half[sel], step[sel], lo, hi, seed)
+                sc = search.grid_scan(f, cand, idx[sel], half[sel], step[sel], lo, hi, seed)
                 cand, n = sc.q, sc.evaluations
-        st = opt.downhill_stepping(f, cand, idx, 4.0 * self.base_steps[idx], lo, hi, seed, levels=3, refine=False)
+        st = search.downhill_stepping(f, cand, idx, 4.0 * self.base_steps[idx], lo, hi, seed, levels=3, refine=False)
         keep = True if check is None else check.value(st.q, seed) < check.value(q, seed)
         history.append({"pass": 0, "stage": name, "phase": "parts", "kept": bool(keep),
                         "chamfer_px": float(st.score), "evaluations": n + st.evaluations,
@@ -442,7 +304,7 @@ class Tracker:
             self._hinv = None if res.inverse_hessian is None else (tuple(idx), res.inverse_hessian)
             fin = opt.quadratic_refine(f, res.q, idx, steps, lo, hi, seed, f0=res.score, rounds=rounds)
         else:
-            res = fin = opt.downhill_stepping(f, q, idx, steps, lo, hi, seed)
+            res = fin = search.downhill_stepping(f, q, idx, steps, lo, hi, seed)
         if getattr(fin, "se", None) is not None:
             for i, e in zip(idx, fin.se):
                 v = self.V.variables[i]
@@ -499,7 +361,7 @@ def failure_flags(scores: np.ndarray, factor: float = 1.6, window: int = 2) -> n
     return out
 
 
-def track(dataset, out, config: TrackConfig = TrackConfig(), plan=None, resume: bool = False,
+def track(dataset, out, config: TrackConfig | None = None, plan=None, resume: bool = False,
           progress: bool = True, stop_after: int | None = None) -> list:
     """Track every field of ``dataset`` into the folder ``out``.
 
@@ -509,6 +371,10 @@ def track(dataset, out, config: TrackConfig = TrackConfig(), plan=None, resume: 
     out : str or Path
         Run folder: ``track.csv``, ``run.json``, ``state.json`` (checkpoint) and
         ``images/<camera>/<frame>_{model,through_mask}.png``.
+    config : TrackConfig, optional
+        Default: ``TrackConfig()``.
+    plan : mitrack.dataset.StagePlan, optional
+        Overrides the dataset's stage plan.
     resume : bool
         Continue a run whose ``state.json`` exists (its config must match).
     stop_after : int, optional
@@ -522,6 +388,7 @@ def track(dataset, out, config: TrackConfig = TrackConfig(), plan=None, resume: 
 
     from . import backend
 
+    config = config or TrackConfig()
     out = Path(out)
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -1,4 +1,4 @@
-"""Tests for mitrack.optimize on cheap analytic scores, some with render-like seeded noise."""
+"""Tests for mitrack.optimize and mitrack.search on cheap analytic scores, some with render-like seeded noise."""
 
 import hashlib
 
@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from mitrack import optimize as op
+from mitrack import search as sr
 
 
 def seeded_noise(q, seed, sigma):
@@ -198,7 +199,7 @@ def test_gradient_descent_with_finite_differences_and_noise_is_monotone():
 
 
 def test_downhill_stepping_converges_but_costs_more_than_gradients():
-    ds = op.downhill_stepping(bowl, Q0, IDX, STEPS, LO, HI, 0, levels=10)
+    ds = sr.downhill_stepping(bowl, Q0, IDX, STEPS, LO, HI, 0, levels=10)
     assert step_error(ds.q) < 1e-3
     scale = np.repeat([0.5, 2.0], 3)
     grad = lambda q, idx, s: (None, scale * (HESS @ (q - QSTAR)))  # noqa: E731
@@ -213,7 +214,7 @@ def test_downhill_stepping_converges_but_costs_more_than_gradients():
 
 def test_downhill_stepping_is_monotone_on_a_noisy_score():
     f = lambda q, s: bowl(q) + seeded_noise(q, s, 0.01)  # noqa: E731
-    r = op.downhill_stepping(f, Q0, IDX, STEPS, LO, HI, 3, levels=4)
+    r = sr.downhill_stepping(f, Q0, IDX, STEPS, LO, HI, 3, levels=4)
     assert r.score <= f(Q0, 3) and r.score == f(r.q, 3)
     assert step_error(r.q) < 0.5
 
@@ -271,16 +272,16 @@ def test_grid_scan_finds_wells_that_local_search_misses_and_is_monotone():
     q0 = np.array([0.9, 1.1, 7.0])
     lo, hi = np.full(3, -2.0), np.full(3, 2.0)
     idx = np.array([0, 1])
-    local = op.downhill_stepping(wells, q0, idx, np.array([0.05, 0.05]), lo, hi, 0)
+    local = sr.downhill_stepping(wells, q0, idx, np.array([0.05, 0.05]), lo, hi, 0)
     assert np.all(local.q[:2] > 0.5)  # stepping stays in the wide, shallow well
     f = Counting(wells)
-    r = op.grid_scan(f, q0, idx, np.array([3.0, 3.0]), np.array([0.1, 0.1]), lo, hi, 0)
+    r = sr.grid_scan(f, q0, idx, np.array([3.0, 3.0]), np.array([0.1, 0.1]), lo, hi, 0)
     np.testing.assert_allclose(r.q[:2], -1.2, atol=0.02)  # grid point, then parabola vertex
     assert r.q[2] == 7.0 and r.score < local.score and r.improved
     assert np.all(np.abs(np.array(f.points)[:, :2]) <= 2.0 + 1e-12)  # the grid stays in bounds
     assert r.evaluations == f.calls and r.history[-1]["phase"] == "scan"
     # monotone: a start at the optimum stays there, whatever the grid
-    r2 = op.grid_scan(wells, r.q, idx, np.array([1.0, 1.0]), np.array([0.3, 0.3]), lo, hi, 0, f0=r.score)
+    r2 = sr.grid_scan(wells, r.q, idx, np.array([1.0, 1.0]), np.array([0.3, 0.3]), lo, hi, 0, f0=r.score)
     assert r2.score <= r.score
 
 
@@ -306,9 +307,9 @@ def test_score_noise():
          r"line_search\(\): direction has length 3, expected 6"),
         (lambda: op.line_search(bowl, Q0, np.ones(6), IDX, LO, HI, 0, initial_step=0),
          r"line_search\(\): need initial_step > 0.* got 0"),
-        (lambda: op.downhill_stepping(bowl, Q0, IDX, STEPS, LO[:4], HI, 0),
+        (lambda: sr.downhill_stepping(bowl, Q0, IDX, STEPS, LO[:4], HI, 0),
          r"downhill_stepping\(\): lower has length 4, expected 6"),
-        (lambda: op.downhill_stepping(bowl, Q0, np.array([0, 6]), STEPS[:2], LO, HI, 0),
+        (lambda: sr.downhill_stepping(bowl, Q0, np.array([0, 6]), STEPS[:2], LO, HI, 0),
          r"downhill_stepping\(\): idx \[0, 6\] must be distinct indices < 6"),
         (lambda: op.fd_gradient(bowl, Q0, IDX, np.zeros(6), 0),
          r"fd_gradient\(\): steps must be > 0, got \[0.0"),
@@ -318,9 +319,9 @@ def test_score_noise():
          r"extrapolate\(\): prev2 has length 2, expected 3"),
         (lambda: op.quadratic_refine(bowl, Q0, IDX, STEPS, LO, HI, 0, sigma_f=-1.0),
          r"quadratic_refine\(\): sigma_f must be >= 0, got -1.0"),
-        (lambda: op.grid_scan(bowl, Q0, IDX, STEPS, np.zeros(6), LO, HI, 0),
+        (lambda: sr.grid_scan(bowl, Q0, IDX, STEPS, np.zeros(6), LO, HI, 0),
          r"grid_scan\(\): steps must be > 0, got \[0.0"),
-        (lambda: op.grid_scan(bowl, Q0, IDX, STEPS[:2], STEPS, LO, HI, 0),
+        (lambda: sr.grid_scan(bowl, Q0, IDX, STEPS[:2], STEPS, LO, HI, 0),
          r"grid_scan\(\): half_range has length 2, expected 6"),
     ],
 )

@@ -6,7 +6,7 @@
 dataset: RMS and max error per variable (mm, deg), seconds, renders and score evaluations
 per field.
 
-    python tools/bench_track.py --out bench_track.json [--frames 11] [--dataset DIR]
+    python tools/bench_track.py --out bench_track.json [--frames 11] [--dataset DIR] [--config TRACK.toml]
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import argparse
 import json
 import tempfile
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 
@@ -25,6 +25,7 @@ def main(argv=None):
     ap.add_argument("--frames", type=int, default=11, help="frames to synthesise (without --dataset)")
     ap.add_argument("--dataset", default=None, help="existing half-twist dataset (default: synthesise one)")
     ap.add_argument("--optimizers", default="gradient,stepping")
+    ap.add_argument("--config", default=None, help="a TOML with a [track] table over the defaults")
     args = ap.parse_args(argv)
     from mitrack import backend
 
@@ -44,7 +45,8 @@ def main(argv=None):
     ds = Dataset.load(data)
     out = {"dataset": str(data), "frames": len(ds.frames), "backend": backend.describe(), "runs": {}}
     for name in args.optimizers.split(","):
-        cfg = TrackConfig(optimizer=name, save_images=False)
+        base = TrackConfig.from_file(args.config) if args.config else TrackConfig()
+        cfg = replace(base, optimizer=name, save_images=False)
         t = time.perf_counter()
         results = track(ds, work / f"run-{name}", cfg, progress=False)
         ev = evaluate(work / f"run-{name}", data / "truth.csv")

@@ -1,0 +1,176 @@
+"""Settings of a tracking run: :class:`TrackConfig`, the ``[track]`` table of a config TOML.
+
+All defaults live here, in one place; :mod:`mitrack.track` uses them. Every figure quoted in
+the attribute notes was measured on the synthetic half-twist (docs/tracking.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+
+from .config import InputError, Table, load_toml
+from .score import ScoreSettings
+
+
+@dataclass(frozen=True)
+class TrackConfig:
+    """Settings of a tracking run (``[track]`` table of a config TOML; all optional).
+
+    Attributes
+    ----------
+    optimizer : str
+        ``gradient`` (Dr.Jit direction + line search, then quadratic refinement) or
+        ``stepping`` (the paper's derivative-free downhill stepping).
+    scale, coarse_scale : float
+        Render resolution relative to the images in the final passes and in the first pass
+        (``coarse_scale = 0`` renders every pass at ``scale``).
+    integrator : str
+        Integrator of forward scores: ``studio`` (every lamp sampled exactly: the score's
+        noise floor drops 3-4x against ``path`` at 4 spp) or any of the scene's.
+    spp, ad_spp, sign_spp : int
+        Samples per pixel of forward scores, of AD renders, and of the render that gives
+        the L1 signs for AD.
+    passes : int
+        1 + the number of joint passes at ``scale`` (the first pass is the hierarchy at
+        ``coarse_scale``); increments halve from pass to pass.
+    gradient_iterations : int
+        Colour-score gradient steps per stage of the hierarchy (the paper's colour stages).
+        Default 0: the part-colour silhouettes place each stage, and colour starts with
+        the whole body (on the half-twist, the colour stages cost ~200 coarse evaluations
+        per field and their result was superseded by the whole-body passes).
+    coarse_iterations : int
+        Gradient steps of the joint pass at ``coarse_scale`` (0: none), then one round of
+        quadratic refinement.
+    joint_iterations, refine_rounds : int
+        Gradient steps and quadratic-refinement rounds of each joint pass at ``scale``.
+    step_m, step_deg : float
+        Increments of positions (m) and angles (deg) in the first pass.
+    max_angle_change_deg, max_position_change_m : float
+        Bound on the *start estimate's* change from the previous field (the paper's 8 deg).
+    search_angle_deg, search_position_m : float
+        How far the search may go from the previous field's value (arms move up to 70 deg
+        between the half-twist's frames).
+    silhouette : bool
+        Place each stage of the hierarchy, then the whole body, on the *part-colour
+        silhouettes* (:meth:`mitrack.fieldview.FieldView.part_silhouette`: chamfer
+        distances between the model's and the target's torso-, skin- and leg-coloured
+        pixels; projected ellipsoids, ~2 ms per pose): a grid scan of each variable, then
+        downhill stepping. Their basin is as wide as a limb's reach; the colour score's is
+        a limb's width.
+    part_sweeps : int
+        Sweeps of the part-silhouette phase: after the first (every stage, then the whole
+        body), each further sweep repeats the limb stages and the whole body on the
+        corrected torso. Measured on the half-twist: a second sweep rescued an arm that
+        had been scanned while the torso-only stage had the twist 60 deg wrong (28 deg off,
+        then 0.3), but over the 11 frames it changed the starts of the upright fields 1-3
+        enough for the coarse pass to stall in the pike valley (pelvis A-P RMS 12 mm
+        instead of 4), so the default is one sweep.
+    scan_deg, scan_step_deg, scan_m, scan_step_m : float
+        Half-width and spacing of the grid scans for angles (deg) and positions (m); a
+        half-width of 0 skips that kind (the grids stay inside the search bounds).
+    region, w_rgb, w_norm : str, float, float
+        Score variant and weights (see :mod:`mitrack.score`). The default ``window`` scores
+        a fixed region around the body (foreground against the empty studio, dilated).
+        Raw RGB only by default: on the synthetic half-twist the normalised-rgb term moved
+        the score's minimum 8-13 mm off the truth (dark, shadowed pixels); video with
+        changing illumination wants the paper's equal weights.
+    window_margin : float
+        Dilation of the window, metres at the body (converted to pixels per camera).
+    crop : bool
+        Render only the windows' bounding boxes (same scores, a fraction of the cost).
+    fd_kinds : tuple of str
+        Variable kinds whose gradients come from finite differences of the forward
+        score (common random numbers) instead of Dr.Jit AD; with the masked score every kind
+        does (its AD misses the outline). Default: all kinds, because the projective AD
+        integrator samples one lamp per path and its gradients of the low-noise ``studio``
+        score were too noisy to point downhill (docs/tracking.md); ``fd_kinds = []``
+        restores AD for every kind.
+    fd_scheme : str
+        ``central`` (2 evaluations per variable) or ``forward`` (1 + 1 per variable). On
+        the half-twist forward differences stalled the line searches of the fine pass
+        (the L1 score's kinks), so central is the default.
+    seed : int
+    save_images : bool
+        Write model and target-through-mask images of every field and camera.
+    """
+
+    optimizer: str = "gradient"
+    scale: float = 0.5
+    coarse_scale: float = 0.25
+    integrator: str = "studio"
+    spp: int = 4
+    ad_spp: int = 8
+    sign_spp: int = 32
+    passes: int = 2
+    gradient_iterations: int = 0
+    coarse_iterations: int = 12
+    joint_iterations: int = 3
+    refine_rounds: int = 2
+    step_m: float = 0.01
+    step_deg: float = 2.0
+    max_angle_change_deg: float = 8.0
+    max_position_change_m: float = 0.1
+    search_angle_deg: float = 90.0
+    search_position_m: float = 0.5
+    silhouette: bool = True
+    scan_deg: float = 90.0
+    scan_step_deg: float = 7.5
+    scan_m: float = 0.1
+    scan_step_m: float = 0.01
+    part_sweeps: int = 1
+    crop: bool = True
+    region: str = "window"
+    window_margin: float = 0.15
+    w_rgb: float = 1.0
+    w_norm: float = 0.0
+    fd_kinds: tuple = ("translation", "orientation", "joint")
+    fd_scheme: str = "central"
+    seed: int = 0
+    save_images: bool = True
+
+    @property
+    def score_settings(self) -> ScoreSettings:
+        return ScoreSettings(w_rgb=self.w_rgb, w_norm=self.w_norm, region=self.region)
+
+    @classmethod
+    def from_file(cls, path, base: "TrackConfig | None" = None) -> "TrackConfig":
+        """Read ``[track]`` of a TOML file over ``base`` (unknown keys are errors)."""
+        base = base or cls()
+        top = Table(load_toml(path), path)
+        top.check_keys(("track", "stage"))
+        t = top.sub("track", required=False)
+        names = [f.name for f in fields(cls)]
+        t.check_keys(names)
+        kw = {}
+        for f in fields(cls):
+            if not t.has(f.name):
+                continue
+            default = getattr(base, f.name)
+            if isinstance(default, bool):
+                kw[f.name] = t.bool(f.name)
+            elif isinstance(default, int):
+                kw[f.name] = t.int(f.name, minimum=0)
+            elif isinstance(default, float):
+                kw[f.name] = t.num(f.name, minimum=0.0)
+            elif isinstance(default, tuple):
+                v = t.get(f.name)
+                if not isinstance(v, list) or not all(k in ("translation", "orientation", "joint") for k in v):
+                    raise t.error(f.name, f"expected a list of variable kinds, got {v!r}")
+                kw[f.name] = tuple(v)
+            else:
+                kw[f.name] = t.str(f.name)
+        cfg = replace(base, **kw)
+        cfg.validate(f"{path}: track")
+        return cfg
+
+    def validate(self, where: str = "TrackConfig") -> None:
+        if self.optimizer not in ("gradient", "stepping"):
+            raise InputError(f"{where}.optimizer: {self.optimizer!r} is not gradient or stepping")
+        if self.fd_scheme not in ("central", "forward"):
+            raise InputError(f"{where}.fd_scheme: {self.fd_scheme!r} is not central or forward")
+        if self.region not in ("masked", "full", "window"):
+            raise InputError(f"{where}.region: {self.region!r} is not masked, full or window")
+        if not 0 < self.scale <= 4 or not 0 <= self.coarse_scale <= 4:
+            raise InputError(f"{where}.scale: must lie in (0, 4], got {self.scale}")
+        if min(self.spp, self.ad_spp, self.passes) < 1:
+            raise InputError(f"{where}: spp, ad_spp and passes must be >= 1")
