@@ -165,7 +165,7 @@ class Tracker:
                 g[ad_mask] = g_ad
             if (~ad_mask).any():
                 sub = idx[~ad_mask]
-                g[~ad_mask] = opt.fd_gradient(f, q, sub, 0.5 * self.base_steps[sub], seed, scheme=cfg.fd_scheme)
+                g[~ad_mask] = opt.fd_gradient(f, q, sub, cfg.fd_step * self.base_steps[sub], seed, scheme=cfg.fd_scheme)
             return value, g
 
         return grad

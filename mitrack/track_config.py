@@ -89,6 +89,11 @@ class TrackConfig:
         ``central`` (2 evaluations per variable) or ``forward`` (1 + 1 per variable). On
         the half-twist forward differences stalled the line searches of the fine pass
         (the L1 score's kinks), so central is the default.
+    fd_step : float
+        Finite-difference step as a fraction of the first pass's increments (0.25: 2.5 mm,
+        0.5 deg). Over the 11-frame half-twist 0.25 against 0.5 lowered the RMS errors of
+        somersault (0.70 against 1.30 deg), thighs (1.1 against 1.7 deg), pelvis height and
+        A-P, and raised pelvis lateral (3.3 against 1.6 mm).
     seed : int
     save_images : bool
         Write model and target-through-mask images of every field and camera.
@@ -125,6 +130,7 @@ class TrackConfig:
     w_norm: float = 0.0
     fd_kinds: tuple = ("translation", "orientation", "joint")
     fd_scheme: str = "central"
+    fd_step: float = 0.25
     seed: int = 0
     save_images: bool = True
 
@@ -166,6 +172,8 @@ class TrackConfig:
     def validate(self, where: str = "TrackConfig") -> None:
         if self.optimizer not in ("gradient", "stepping"):
             raise InputError(f"{where}.optimizer: {self.optimizer!r} is not gradient or stepping")
+        if not self.fd_step > 0:
+            raise InputError(f"{where}.fd_step: must be > 0, got {self.fd_step}")
         if self.fd_scheme not in ("central", "forward"):
             raise InputError(f"{where}.fd_scheme: {self.fd_scheme!r} is not central or forward")
         if self.region not in ("masked", "full", "window"):

@@ -112,6 +112,12 @@ def test_config_is_strict(tmp_path):
     p.write_text('[track]\noptimizer = "newton"\n')
     with pytest.raises(InputError, match="optimizer: 'newton' is not gradient or stepping"):
         TrackConfig.from_file(p)
+    p.write_text("[track]\nfd_step = 0.0\n")
+    with pytest.raises(InputError, match=r"t.toml: track.fd_step: must be > 0, got 0.0"):
+        TrackConfig.from_file(p)
+    p.write_text('[track]\nfd_scheme = "backward"\n')
+    with pytest.raises(InputError, match="fd_scheme: 'backward' is not central or forward"):
+        TrackConfig.from_file(p)
 
 
 def test_stage_plan_naming_an_unknown_variable_exits_2(data, tmp_path, capsys):

@@ -6,7 +6,7 @@ tracked with the ellipsoid body, with the paper's Table 1 printed beside ours an
 sheet of target / model / target-through-mask images. Each step resumes if interrupted.
 
 By default the first 5 of the 11 frames are tracked, to keep the run to a few minutes on
-2 cores (about 30 s per field); ``--frames 11`` tracks the whole flight, inverted and
+2 cores (22-40 s per field); ``--frames 11`` tracks the whole flight, inverted and
 twisting phase included (see docs/tracking.md for the measured errors).
 """
 
@@ -20,7 +20,7 @@ def add_parser(sub):
     p = sub.add_parser("demo", help="synthesise, track and evaluate the half-twist")
     p.add_argument("--out", default="demo-out", help="output folder (default: demo-out)")
     p.add_argument("--frames", type=int, default=5,
-                   help="frames of the 11-frame half-twist to track (default 5, ~3 min on 2 cores; 11: ~6 min)")
+                   help="frames of the 11-frame half-twist to track (default 5, 3-4 min on 2 cores; 11: 6-8 min)")
     p.add_argument("--optimizer", choices=("gradient", "stepping"), default="gradient")
     p.add_argument("--no-progress", action="store_true")
     return p
