@@ -104,19 +104,16 @@ def test_killed_run_resumes_to_the_same_result(data, tmp_path):
     assert (run / "track.csv").read_text() == (ref / "track.csv").read_text()
 
 
-def test_config_is_strict(tmp_path):
+@pytest.mark.parametrize("text, match", [
+    ("spp = 4\nsppp = 8", r"t.toml: track.sppp: unknown key"),
+    ('optimizer = "newton"', "optimizer: 'newton' is not gradient or stepping"),
+    ("fd_step = 0.0", r"t.toml: track.fd_step: must be > 0, got 0.0"),
+    ('fd_scheme = "backward"', "fd_scheme: 'backward' is not central or forward"),
+])  # fmt: skip
+def test_config_is_strict(tmp_path, text, match):
     p = tmp_path / "t.toml"
-    p.write_text("[track]\nspp = 4\nsppp = 8\n")
-    with pytest.raises(InputError, match=r"t.toml: track.sppp: unknown key"):
-        TrackConfig.from_file(p)
-    p.write_text('[track]\noptimizer = "newton"\n')
-    with pytest.raises(InputError, match="optimizer: 'newton' is not gradient or stepping"):
-        TrackConfig.from_file(p)
-    p.write_text("[track]\nfd_step = 0.0\n")
-    with pytest.raises(InputError, match=r"t.toml: track.fd_step: must be > 0, got 0.0"):
-        TrackConfig.from_file(p)
-    p.write_text('[track]\nfd_scheme = "backward"\n')
-    with pytest.raises(InputError, match="fd_scheme: 'backward' is not central or forward"):
+    p.write_text(f"[track]\n{text}\n")
+    with pytest.raises(InputError, match=match):
         TrackConfig.from_file(p)
 
 
