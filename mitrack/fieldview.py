@@ -1,9 +1,10 @@
 """One field's target images at one render scale, cropped to where the body is.
 
 A :class:`FieldView` holds, per camera: the decoded target image, the empty-studio plate,
-the foreground (target against plate, cast shadows left out), the fixed scoring window
-(foreground joined with the model's mask at the start pose, dilated by the largest expected
-motion), and a crop box around the window. Its renderer renders only the crop boxes, so a
+the foreground near the body (target against plate; regions away from the start pose,
+such as the cast shadow on the floor, left out), the fixed scoring window (foreground
+joined with the model's mask at the start pose, dilated by the largest expected motion),
+the target's part-colour classes, and a crop box around the window. Its renderer renders only the crop boxes, so a
 score costs a fraction of a full-frame render (at 384x288 a crop renders in about 10 ms
 instead of 35 ms), and every array it hands out has the crop's size.
 """
@@ -68,17 +69,16 @@ class FieldView:
         for c, cam in enumerate(scene.cameras):
             depth = max(float(np.median(cam.depth(verts))), 0.5)
             margin = int(np.ceil(margin_m * cam.fx / depth))
-            window = region_of_interest(targets[c], plates[c], margin, model_masks[c], shadows=shadows)
+            fg = foreground(targets[c], plates[c])
+            window = region_of_interest(targets[c], plates[c], margin, model_masks[c], shadows=shadows, fg=fg)
             box = crop_box(window) if crop else (0, 0, cam.size[0], cam.size[1])
             x, y, w, h = box
             sl = (slice(y, y + h), slice(x, x + w))
             self.crops.append(box)
             self.targets.append(np.ascontiguousarray(targets[c][sl]))
             self.windows.append(np.ascontiguousarray(window[sl]))
-            fg = foreground(targets[c], plates[c], shadows=True)
             self.fg.append(np.ascontiguousarray(near_mask(fg, model_masks[c], margin)[sl]))
         self.renderer = Renderer(scene, crops=self.crops)
-        self._dist = None
         self._parts = None
         self._q_start = np.array(q_start, float)
 
@@ -92,34 +92,6 @@ class FieldView:
         windows = self.windows if settings.region == "window" else None
         return Objective(self.scene, self.targets, settings, spp=spp, segments=segments,
                          renderer=self.renderer, windows=windows, integrator=integrator)  # fmt: skip
-
-    def silhouette(self):
-        """``f(q, seed)``: symmetric chamfer distance (px) between the whole model's mask
-        and the target's foreground, mean over cameras.
-
-        The whole body is drawn (limbs at their current values): the torso alone fits
-        inside the body's silhouette in many places, the whole body in one. Masks only (a
-        ray per pixel), so an evaluation costs a few milliseconds.
-        """
-        import cv2
-
-        if self._dist is None:
-            self._dist = [cv2.distanceTransform((~fg).astype(np.uint8), cv2.DIST_L2, 3) for fg in self.fg]
-        sc, r = self.scene, self.renderer
-
-        def f(q, seed=0):
-            sc.set_pose(q)
-            vals = []
-            for c in range(len(sc.cameras)):
-                m = r.mask(c)
-                if not m.any():
-                    return 1e3
-                dm = cv2.distanceTransform((~m).astype(np.uint8), cv2.DIST_L2, 3)
-                fg = self.fg[c]
-                vals.append(0.5 * float(self._dist[c][m].mean()) + 0.5 * float(dm[fg].mean() if fg.any() else 0.0))
-            return float(np.mean(vals))
-
-        return f
 
     # ------------------------------------------------------------------ part colours
     def part_classes(self):

@@ -247,7 +247,7 @@ def near_mask(fg: np.ndarray, mask: np.ndarray, margin_px: int) -> np.ndarray:
 
 def region_of_interest(target: np.ndarray, plate: np.ndarray, margin_px: int,
                        model_mask: np.ndarray | None = None, min_threshold: float = 0.1,
-                       shadows: bool = True):  # fmt: skip
+                       shadows: bool = True, fg: np.ndarray | None = None):  # fmt: skip
     """Fixed scoring window of one view: where the body is or may move to.
 
     Pixels whose colour differs from the empty-studio ``plate`` (foreground) by more than a
@@ -265,6 +265,8 @@ def region_of_interest(target: np.ndarray, plate: np.ndarray, margin_px: int,
     margin_px : int
         Dilation radius in pixels: the largest expected image motion of the body.
     model_mask : ndarray, (H, W) bool, optional
+    fg : ndarray, (H, W) bool, optional
+        ``foreground(target, plate, min_threshold)`` if the caller has it already.
 
     Returns
     -------
@@ -272,7 +274,7 @@ def region_of_interest(target: np.ndarray, plate: np.ndarray, margin_px: int,
     """
     import cv2
 
-    fg = foreground(target, plate, min_threshold)
+    fg = foreground(target, plate, min_threshold) if fg is None else np.asarray(fg, bool)
     if model_mask is not None:
         fg = (fg if shadows else near_mask(fg, model_mask, margin_px)) | np.asarray(model_mask, bool)
     fg = fg.astype(np.uint8)

@@ -117,8 +117,12 @@ def grid_scan(f, q, idx, half_range, spacing, lower, upper, seed, *, f0=None, sw
         One record per sweep (``phase`` ``"scan"``).
     """
     fname = "grid_scan"
-    q, idx, lo, hi, spacing = _check(fname, q, idx, lower, upper, spacing)
+    q, idx, lo, hi, _ = _check(fname, q, idx, lower, upper)
+    spacing = _vec(fname, "spacing", spacing, idx.size)
     half_range = _vec(fname, "half_range", half_range, idx.size)
+    if np.any(spacing <= 0) or np.any(half_range < 0):
+        raise ValueError(f"{fname}(): need spacing > 0 and half_range >= 0, got {spacing.tolist()}, "
+                         f"{half_range.tolist()}")  # fmt: skip
     fc = _Counted(f, seed)
     q, fq = _start(fc, q, idx, lo, hi, f0)
     start = fq

@@ -218,8 +218,7 @@ class Tracker:
                     evaluations += n
         if cfg.silhouette:
             # ---- the whole body's part silhouettes, all tracked variables together: the
-            # torso's twist and position are pinned by the limbs now that they are in place.
-            # Kept only if the colour score prefers it to the start estimate (monotone).
+            # torso's twist and position are pinned by the limbs now that they are in place
             obj = self.objective(frame, first, None, q_start)
             seed = cfg.seed + 1009 * frame + 97
             q_parts = self._align_parts(frame, first, q_start, q, self.tracked, None, lo, hi, seed, None,

@@ -172,6 +172,9 @@ class TrackConfig:
     def validate(self, where: str = "TrackConfig") -> None:
         if self.optimizer not in ("gradient", "stepping"):
             raise InputError(f"{where}.optimizer: {self.optimizer!r} is not gradient or stepping")
+        if (self.scan_deg > 0 and not self.scan_step_deg > 0) or (self.scan_m > 0 and not self.scan_step_m > 0):
+            raise InputError(f"{where}.scan_step_deg / scan_step_m: must be > 0 where scan_deg / scan_m is, "
+                             f"got {self.scan_step_deg}, {self.scan_step_m}")  # fmt: skip
         if not self.fd_step > 0:
             raise InputError(f"{where}.fd_step: must be > 0, got {self.fd_step}")
         if self.fd_scheme not in ("central", "forward"):

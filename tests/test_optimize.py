@@ -320,7 +320,7 @@ def test_score_noise():
         (lambda: op.quadratic_refine(bowl, Q0, IDX, STEPS, LO, HI, 0, sigma_f=-1.0),
          r"quadratic_refine\(\): sigma_f must be >= 0, got -1.0"),
         (lambda: sr.grid_scan(bowl, Q0, IDX, STEPS, np.zeros(6), LO, HI, 0),
-         r"grid_scan\(\): steps must be > 0, got \[0.0"),
+         r"grid_scan\(\): need spacing > 0 and half_range >= 0, got \[0.0"),
         (lambda: sr.grid_scan(bowl, Q0, IDX, STEPS[:2], STEPS, LO, HI, 0),
          r"grid_scan\(\): half_range has length 2, expected 6"),
     ],
