@@ -12,7 +12,15 @@ ambient light as ``albedo * ambient`` (a uniform white environment without occlu
 optionally one path-traced bounce of indirect light (``indirect = true``; noisy, but about a
 tenth of the direct light in the studios here). The only noise left is pixel antialiasing.
 It is meant for forward scores and masks of the tracking model; targets are rendered with
-``path`` at high spp, and gradients come from a projective integrator.
+``path`` at high spp.
+
+``studio_projective`` is its differentiable twin: Mitsuba's ``direct_projective`` (projective
+sampling of the body's silhouette edges, so that the outline's motion has a derivative) with
+the same shading, every lamp and the ambient term, in place of one sampled emitter. Its
+primal image equals ``studio``'s (without ``indirect``), so the AD gradient is the
+derivative of the forward score the tracker uses. Not differentiated: the motion of cast
+shadows (``sppi = 0``: indirect visibility of delta lamps is not sampled); the tracker's
+coarse windows leave the shadows out.
 
 Registered with Mitsuba by :func:`register` (called by :class:`mitrack.scene.Scene`).
 """
@@ -77,4 +85,41 @@ def register() -> None:
             return f"StudioIntegrator[ambient={self.ambient}, indirect={self.indirect}]"
 
     mi.register_integrator("studio", lambda props: StudioIntegrator(props))
+    mi.register_integrator("studio_projective", _projective_class(lamps))
     _registered = True
+
+
+def _projective_class(lamps):
+    """``studio_projective``: ``direct_projective`` with the ``studio`` shading."""
+    import drjit as dr
+    import mitsuba as mi
+    from mitsuba.python.ad.integrators.direct_projective import DirectProjectiveIntegrator
+
+    class StudioProjective(DirectProjectiveIntegrator):
+        def __init__(self, props):
+            super().__init__(props)
+            self.ambient = float(props.get("ambient", 0.0))
+            self.sppi = 0  # shadow (indirect) edges of delta lamps: not sampled
+
+        def sample(self, mode, scene, sampler, ray, depth, δL, state_in, active,
+                   project=False, si_shade=None, **kwargs):  # fmt: skip
+            primal = mode == dr.ADMode.Primal
+            active = mi.Bool(active)
+            with dr.resume_grad(when=not primal):
+                if si_shade is not None:
+                    si = si_shade
+                else:
+                    si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True, active=active)
+                valid = active & si.is_valid()
+                bsdf = si.bsdf(ray)
+                L = dr.select(active & ~valid, mi.Spectrum(self.ambient), mi.Spectrum(0.0))
+                L += lamps(scene, si, bsdf, mi.BSDFContext(), valid)
+                if self.ambient > 0:
+                    L += dr.select(valid, bsdf.eval_diffuse_reflectance(si, valid) * self.ambient, 0.0)
+            seed = [dr.detach(ray), mi.Bool(False)] if project else None
+            return L, active, [], seed
+
+        def to_string(self):
+            return f"StudioProjective[ambient={self.ambient}]"
+
+    return lambda props: StudioProjective(props)

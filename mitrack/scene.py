@@ -23,7 +23,8 @@ from .geometry import BodyMesh, body_mesh
 from .kinematics import Kinematics
 from .lighting import Spotlight, white_balance_gains
 
-INTEGRATORS = ("path", "direct", "prb", "direct_projective", "prb_projective", "studio", "studio_indirect")
+INTEGRATORS = ("path", "direct", "prb", "direct_projective", "prb_projective", "studio", "studio_indirect",
+               "studio_projective")
 
 
 @dataclass(frozen=True)
@@ -263,6 +264,7 @@ class Scene:
         self.normal_key = f"{self.BODY_KEY}.vertex_normals"
         self.sensors = [mi.load_dict(c.mitsuba_sensor(spp=spec.render.spp)) for c in self.cameras]
         self._integrators: dict = {}
+        self.crop_sensors: dict = {}  # (camera, width, height) -> [sensor, params, crop]: see Renderer.sensor
         self.pose = None
         self.visible = None
         if body is not None:
@@ -330,7 +332,9 @@ class Scene:
         key = (kind, depth)
         if key not in self._integrators:
             d = {"type": kind}
-            if kind.startswith("studio"):
+            if kind == "studio_projective":
+                d = {"type": kind, "ambient": float(self.spec.ambient)}
+            elif kind.startswith("studio"):
                 d = {"type": "studio", "ambient": float(self.spec.ambient),
                      "indirect": kind == "studio_indirect"}  # fmt: skip
             if kind in ("path", "prb", "prb_projective"):
