@@ -172,6 +172,29 @@ class Camera:
         )
 
     # ------------------------------------------------------------------ Mitsuba
+    def crop_parameters(self, crop: tuple[int, int, int, int]) -> dict:
+        """Mitsuba ``perspective`` parameters of the pixel window ``crop = (x, y, w, h)``.
+
+        The window is rendered as a camera of its own: ``w`` x ``h`` pixels, the same focal
+        length, the principal point moved by ``(-x, -y)``. Pixel ``(u, v)`` of the window is
+        pixel ``(x + u, y + v)`` of the image.
+
+        Returns
+        -------
+        dict
+            ``size`` (w, h) and the sensor keys ``x_fov`` (deg),
+            ``principal_point_offset_x`` and ``principal_point_offset_y`` (fractions of
+            the window).
+        """
+        K = np.asarray(self.matrix, float)
+        cx, cy, cw, ch = (int(v) for v in crop)
+        return {
+            "size": (cw, ch),
+            "x_fov": math.degrees(2.0 * math.atan(cw / (2.0 * K[0, 0]))),
+            "principal_point_offset_x": 0.5 - (K[0, 2] - cx + 0.5) / cw,
+            "principal_point_offset_y": 0.5 - (K[1, 2] - cy + 0.5) / ch,
+        }
+
     def mitsuba_sensor(
         self,
         spp: int = 4,
@@ -185,7 +208,12 @@ class Camera:
         spp : int
             Samples per pixel of the sensor's sampler.
         crop : (x, y, width, height), optional
-            Render only this pixel window of the image.
+            Render only this pixel window of the image: a film of the window's size, with
+            the field of view and principal point of the window (see
+            :meth:`crop_parameters`), not Mitsuba's film crop. The sensor's parameters are
+            made opaque, so moving the window (:meth:`crop_parameters` through
+            ``mi.traverse``) and other cameras with windows of the same size reuse the
+            compiled kernels; only a new window size compiles.
         sample_border : bool
             Needed by projective integrators for gradients at the image border.
 
@@ -217,16 +245,15 @@ class Camera:
             "pixel_format": "rgb",
             "sample_border": bool(sample_border),
         }
-        if crop is not None:
-            cx, cy, cw, ch = (int(v) for v in crop)
-            film.update(crop_offset_x=cx, crop_offset_y=cy, crop_width=cw, crop_height=ch)
+        window = self.crop_parameters(crop or (0, 0, w, h))
+        film.update(width=int(window["size"][0]), height=int(window["size"][1]))
         return {
             "type": "perspective",
             "to_world": mi.ScalarTransform4f(to_world.tolist()),
-            "fov": math.degrees(2.0 * math.atan(w / (2.0 * K[0, 0]))),
+            "fov": window["x_fov"],
             "fov_axis": "x",
-            "principal_point_offset_x": 0.5 - (K[0, 2] + 0.5) / w,
-            "principal_point_offset_y": 0.5 - (K[1, 2] + 0.5) / h,
+            "principal_point_offset_x": window["principal_point_offset_x"],
+            "principal_point_offset_y": window["principal_point_offset_y"],
             "near_clip": 0.01,
             "far_clip": 1000.0,
             "film": film,

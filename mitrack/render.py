@@ -51,7 +51,6 @@ class Renderer:
     def __init__(self, scene: Scene, crops=None):
         self.scene = scene
         self._rays: dict = {}
-        self._sensors: dict = {}
         self.crops = None
         self.renders = 0  # colour renders (one camera each) made by this renderer
         if crops is not None:
@@ -63,7 +62,8 @@ class Renderer:
         of the render resolution, or None for the whole image of camera ``c``.
 
         Images, masks and label maps then have the window's size. A new window costs one
-        sensor set-up (about 0.25 s); rendering cost falls with the pixel count.
+        sensor set-up (about 0.25 s) and a new window *size* compiles kernels (see
+        :meth:`sensor`); rendering cost falls with the pixel count.
         """
         self.crops = None if crops is None else [None if c is None else tuple(int(v) for v in c) for c in crops]
         self._rays = {}
@@ -75,17 +75,33 @@ class Renderer:
         return self.scene.cameras[cam].size
 
     def sensor(self, cam: int):
-        """The Mitsuba sensor of camera ``cam`` (with its crop window, if any)."""
+        """The Mitsuba sensor of camera ``cam`` (with its crop window, if any).
+
+        One sensor per camera and window size is kept by the scene and moved to the window
+        through its (opaque) parameters: moving a window compiles nothing, and windows of
+        the same size in any camera share their kernels.
+        """
         import mitsuba as mi
 
         crop = None if self.crops is None else self.crops[cam]
         if crop is None:
             return self.scene.sensors[cam]
-        key = (cam, crop)
-        if key not in self._sensors:
-            cam_ = self.scene.cameras[cam]
-            self._sensors[key] = mi.load_dict(cam_.mitsuba_sensor(spp=self.scene.spec.render.spp, crop=crop))
-        return self._sensors[key]
+        cam_ = self.scene.cameras[cam]
+        key = (cam, crop[2], crop[3])
+        cache = self.scene.crop_sensors
+        if key not in cache:
+            sensor = mi.load_dict(cam_.mitsuba_sensor(spp=self.scene.spec.render.spp, crop=crop))
+            params = mi.traverse(sensor)
+            params.update(dict(_opaque_keys(params)))  # makes the window's parameters opaque
+            cache[key] = [sensor, params, crop]
+        sensor, params, at = cache[key]
+        if at != crop:
+            window = cam_.crop_parameters(crop)
+            for k in ("principal_point_offset_x", "principal_point_offset_y"):
+                params[k] = window[k]
+            params.update()
+            cache[key][2] = crop
+        return sensor
 
     # ------------------------------------------------------------------ colour
     def image(self, cam: int, spp: int | None = None, seed: int | None = None,
@@ -170,6 +186,12 @@ class Renderer:
             [self.image(c, spp, seed, integrator) for c in cams],
             [self.labels(c) for c in cams],
         )
+
+
+def _opaque_keys(params):
+    """The window's parameters of a sensor, re-set to their values (marks them changed)."""
+    for k in ("x_fov", "principal_point_offset_x", "principal_point_offset_y"):
+        yield k, params[k]
 
 
 def through_mask(target: np.ndarray, mask: np.ndarray, background=0.0) -> np.ndarray:
