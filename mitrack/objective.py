@@ -124,6 +124,7 @@ class Objective:
         value : float
             The (differentiable render's) score.
         grad : ndarray, shape (len(indices),)
+            Rounded by :func:`quantise_gradient` (reproducible from run to run).
         """
         import drjit as dr
         import mitsuba as mi
@@ -150,12 +151,35 @@ class Objective:
                                           self.settings, signs.get(c))  # fmt: skip
         total = total / len(self.cameras)
         dr.backward(total)
-        grad = np.array(dr.grad(qd), dtype=float)[np.asarray(indices)]
+        grad = quantise_gradient(np.array(dr.grad(qd), dtype=float)[np.asarray(indices)])
         value = float(np.array(total).ravel()[0])
         self.evaluations += 1
         # leave the scene in a plain (non-AD) state
         self.scene.set_pose(q, self.segments)
         return value, grad
+
+
+#: Relative resolution of AD gradients (see :func:`quantise_gradient`).
+GRADIENT_QUANTUM_BITS = 10
+
+
+def quantise_gradient(g: np.ndarray, bits: int = GRADIENT_QUANTUM_BITS) -> np.ndarray:
+    """Round a gradient to multiples of ``2**(e - bits)``, ``2**e <= max |g| < 2**(e+1)``.
+
+    Dr.Jit's backward pass sums the contributions of many rays with atomic additions from
+    several threads, so the same render gives gradients that differ by about 1e-8
+    (relative) from run to run, and a search that takes them as directions would not be
+    reproducible (nor would ``--resume`` reproduce an uninterrupted run). Rounded to about
+    0.1 % of the largest component, with a power-of-two quantum that the 1e-8 cannot move,
+    two runs give the same directions unless a component lies within 1e-8 of a rounding
+    boundary (about one component in 1e5). A direction needs no more precision.
+    """
+    g = np.asarray(g, float)
+    top = np.max(np.abs(g), initial=0.0)
+    if not (top > 0 and np.isfinite(top)):
+        return g
+    quantum = 2.0 ** (np.floor(np.log2(top)) - bits)
+    return np.round(g / quantum) * quantum
 
 
 #: Band of AD/FD ratios within which AD is used as a search direction (full-image score,

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mitrack.objective import AD_RATIO_BAND, gradient_table
+from mitrack.objective import AD_RATIO_BAND, gradient_table, quantise_gradient
 
 TOOL = Path(__file__).resolve().parent.parent / "tools" / "check_gradients.py"
 
@@ -20,9 +20,10 @@ def _tool():
 
 
 @pytest.mark.slow
-def test_ad_matches_finite_differences_per_kind(mi):
+@pytest.mark.parametrize("integrator", ["direct_projective", "studio_projective"])
+def test_ad_matches_finite_differences_per_kind(mi, integrator):
     tool = _tool()
-    obj, q = tool.build("full")
+    obj, q = tool.build("full", integrator)
     rows = gradient_table(obj, q, ["pelvis_vertical", "somersault", "r_thigh_elevation"], tool.STEPS)
     assert {r["kind"] for r in rows} == {"translation", "orientation", "joint"}
     for r in rows:
@@ -41,3 +42,22 @@ def test_finite_difference_is_symmetric_and_seeded(mi):
     assert a[0] == b[0]  # common random numbers: same seed, same value
     assert a[0] > 0  # the perturbed pose is 2 cm too high: raising it makes things worse
     assert math.isfinite(obj.value(q, seed=1))
+
+
+def test_ad_gradients_are_reproducible(mi):
+    """Atomic sums make raw AD differ by ~1e-8 between runs; the quantised one does not."""
+    tool = _tool()
+    obj, q = tool.build("full", "studio_projective")
+    V = obj.scene.body.variables
+    idx = [V.index[n] for n in ("pelvis_vertical", "somersault", "l_arm_abduction")]
+    a = [obj.gradient_ad(q, idx, seed=3, spp=4)[1] for _ in range(3)]
+    assert np.all(a[0] != 0) and all(np.array_equal(a[0], b) for b in a[1:])
+
+
+def test_quantise_gradient_keeps_a_direction_to_a_thousandth():
+    g = np.array([3.0e-3, -1.234567e-4, 7.7e-7, 0.0])
+    qg = quantise_gradient(g)
+    assert np.all(np.abs(qg - g) <= 2.0**-10 * 2.0**-9)  # |g| max in [2^-9, 2^-8)
+    assert qg[0] == pytest.approx(g[0], rel=1e-3) and qg[3] == 0.0
+    assert np.array_equal(quantise_gradient(g * (1 + 1e-9)), qg)  # run-to-run jitter is absorbed
+    assert np.array_equal(quantise_gradient(np.zeros(3)), np.zeros(3))
