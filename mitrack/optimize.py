@@ -314,7 +314,8 @@ def line_search(f, q, direction, idx, lower, upper, seed, f0=None, initial_step=
 
 
 def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, *, f0=None,
-                     method="bfgs", max_line_evals=8, min_step=1e-3, inverse_hessian=None):  # fmt: skip
+                     method="bfgs", max_line_evals=8, min_step=1e-3, inverse_hessian=None,
+                     fallback=None):  # fmt: skip
     """Multi-variable descent along preconditioned gradient directions with line searches.
 
     The gradient serves as a direction only (AD magnitudes may be off by a factor 0.5-2
@@ -343,6 +344,11 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
         earlier descent of the same variables at a coarser resolution: its directions
         follow the coupled valleys from the first step. Only its shape matters (the line
         search sets the length).
+    fallback : callable, optional
+        A second gradient ``fallback(q, idx, seed) -> (value, gradient)`` (e.g. finite
+        differences behind a Dr.Jit ``grad``): where no line search along ``grad``'s
+        directions improves, its direction is tried before giving up, and the descent
+        goes on with ``grad``. Each use is a ``"fallback"`` record in the history.
 
     Returns
     -------
@@ -361,8 +367,10 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
     Hinv = prev = None  # BFGS inverse-Hessian estimate; (x, g, z, d) of the last step
     if inverse_hessian is not None and method == "bfgs":
         Hinv = _vec(fname, "inverse_hessian", inverse_hessian, idx.size**2).reshape(idx.size, idx.size)
+    rescue = False  # the next gradient comes from ``fallback``
+    scaled = False  # has Hinv been scaled to an observed curvature pair yet?
     for _ in range(int(iterations)):
-        out = grad(q, idx, seed)
+        out = (fallback if rescue else grad)(q, idx, seed)
         ngrad += 1
         if not (isinstance(out, tuple) and len(out) == 2):
             raise TypeError(f"{fname}(): grad must return (value, gradient), got {out!r}")
@@ -380,8 +388,9 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
         if method == "bfgs" and prev is not None:
             s, y = x - prev[0], g - prev[1]
             if (sy := s @ y) > 0:  # skip pairs that noise has made non-convex
-                if Hinv is None:  # scale the preconditioner to the observed curvature
-                    Hinv = P * (sy / (y @ P @ y))
+                if Hinv is None or not scaled:  # scale the first estimate to the observed curvature
+                    H0 = P if Hinv is None else Hinv
+                    Hinv, scaled = H0 * (sy / (y @ H0 @ y)), True
                 V = np.eye(idx.size) - np.outer(s, y) / sy
                 Hinv = V @ Hinv @ V.T + np.outer(s, s) / sy
             d = -Hinv @ g if Hinv is not None else d
@@ -393,20 +402,33 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
         for k, dk in enumerate([d, -z] if d @ g < 0 and not np.array_equal(d, -z) else [-z]):
             if not (scale := np.max(np.abs(dk / steps), initial=0.0)) > 0:
                 break
+            # a curvature-scaled BFGS direction proposes its own length (the quasi-Newton
+            # step, in steps); other directions start from the last accepted length
+            t0 = float(np.clip(scale, 0.05, 8.0)) if (k == 0 and scaled and method == "bfgs") else t
             # the rescue gets half the budget: near convergence it mostly confirms a stop
-            ls = line_search(f, q, dk / scale, idx, lower, upper, seed, f0=fq, initial_step=t,
+            ls = line_search(f, q, dk / scale, idx, lower, upper, seed, f0=fq, initial_step=t0,
                              max_evals=max(2, max_line_evals // (1 + k)))  # fmt: skip
             fc.n += ls.evaluations
             if ls.improved:
                 d, Hinv = dk, (None if k else Hinv)  # steepest had to rescue: forget
                 break
         if ls is None or not ls.improved:
+            if fallback is not None and not rescue:
+                rescue, prev = True, None  # another gradient's direction, no curvature pair
+                hist.append(dict(phase="fallback", evaluations=fc.n, score=fq, step=0.0))
+                continue
             hist.append(dict(phase="gradient", evaluations=fc.n, score=fq, step=0.0,
                              reason="no improvement"))  # fmt: skip
             break
         t, prev, q, fq = ls.history[-1]["step"], (x, g, z, d), ls.q, ls.score
-        hist.append(dict(phase="gradient", evaluations=fc.n, score=fq, step=t))
+        hist.append(dict(phase="gradient", evaluations=fc.n, score=fq, step=t, fallback=rescue))
+        if t < min_step and fallback is not None and not rescue:
+            rescue, prev = True, None  # a creeping main gradient: one step along the other
+            continue
+        if rescue:  # back to the main gradient; a pair of two gradients' values is no curvature
+            rescue, prev = False, None
         if t < min_step:
+            hist[-1]["reason"] = "small step"
             break
     return OptimResult(q=q, score=fq, evaluations=fc.n, gradient_evaluations=ngrad,
                        improved=fq < start, history=hist, inverse_hessian=Hinv)  # fmt: skip

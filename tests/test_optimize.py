@@ -189,6 +189,19 @@ def test_a_carried_inverse_hessian_follows_the_valley_from_the_first_step():
         op.gradient_descent(bowl, grad, start, IDX, STEPS, LO, HI, 0, inverse_hessian=np.eye(2))
 
 
+def test_a_fallback_gradient_rescues_a_descent_whose_gradient_points_uphill():
+    wrong = lambda q, idx, s: (None, -(HESS @ (q - QSTAR)))  # noqa: E731  (an uphill "gradient")
+    right = lambda q, idx, s: (None, HESS @ (q - QSTAR))  # noqa: E731
+    alone = op.gradient_descent(bowl, wrong, Q0, IDX, STEPS, LO, HI, 0, iterations=10)
+    assert not alone.improved and np.array_equal(alone.q, Q0)
+    helped = op.gradient_descent(bowl, wrong, Q0, IDX, STEPS, LO, HI, 0, iterations=10, fallback=right)
+    assert helped.score < 0.5 * bowl(Q0)
+    assert any(h["phase"] == "fallback" for h in helped.history)
+    assert any(h.get("fallback") for h in helped.history if h["phase"] == "gradient")
+    scores = [h["score"] for h in helped.history]
+    assert scores == sorted(scores, reverse=True)  # still monotone
+
+
 def test_gradient_descent_with_finite_differences_and_noise_is_monotone():
     f = lambda q, s: bowl(q) + seeded_noise(q, s, 1e-4)  # noqa: E731
     grad = lambda q, idx, s: (None, op.fd_gradient(f, q, idx, 0.1 * STEPS, s))  # noqa: E731
