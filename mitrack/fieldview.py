@@ -19,21 +19,81 @@ from .render import Renderer
 from .scene import Scene
 from .score import ScoreSettings, foreground, near_mask, region_of_interest
 
-CROP_ALIGN = 8  # px: crop sizes are rounded up to a multiple of this
+#: Crop widths and heights (px): multiples of 8 about 25 % apart. Every new window size
+#: compiles the render kernels (about 0.4 s forward, 1.5 s for a projective gradient; see
+#: Renderer.sensor), so sizes come from this ladder: over the 11-field half-twist the
+#: windows then use a handful of sizes per scale, and a window renders about 12 % more
+#: pixels than its bounding box on average.
+CROP_SIZES = tuple(sorted({8 * int(np.ceil(16 * 1.25**k / 8)) for k in range(24)}))
 
 
-def crop_box(window: np.ndarray, pad: int = 2, align: int = CROP_ALIGN) -> tuple[int, int, int, int]:
-    """Bounding box ``(x, y, width, height)`` of a mask, padded and size-aligned, in image."""
+def ladder_size(n: int, limit: int) -> int:
+    """The smallest :data:`CROP_SIZES` entry >= ``n`` px, or ``limit`` (the image) if smaller."""
+    for size in CROP_SIZES:
+        if size >= n:
+            return min(size, limit)
+    return limit
+
+
+def crop_box(window: np.ndarray, pad: int = 2) -> tuple[int, int, int, int]:
+    """Bounding box ``(x, y, width, height)`` of a mask, padded, its size on the
+    :data:`CROP_SIZES` ladder, inside the image."""
     h, w = window.shape
     ys, xs = np.nonzero(window)
     if len(xs) == 0:
         return 0, 0, w, h
     x0, x1 = max(xs.min() - pad, 0), min(xs.max() + 1 + pad, w)
     y0, y1 = max(ys.min() - pad, 0), min(ys.max() + 1 + pad, h)
-    cw = min(w, -(-(x1 - x0) // align) * align)
-    ch = min(h, -(-(y1 - y0) // align) * align)
+    cw, ch = ladder_size(x1 - x0, w), ladder_size(y1 - y0, h)
     x0, y0 = min(x0, w - cw), min(y0, h - ch)
     return int(x0), int(y0), int(cw), int(ch)
+
+
+def motion_metric(scene: Scene, q: np.ndarray, idx, steps, stride: int = 2, contour: float = 0.25) -> np.ndarray:
+    """Gauss-Newton metric of the outline's image motion at pose ``q``: ``H = sum w J^T J``.
+
+    A colour score sees a uniformly coloured body move only where its outline moves, and
+    an outline only across itself. For every ``stride``-th mesh vertex and every camera,
+    ``J`` is the derivative, with respect to ``q[idx]`` (central differences of
+    ``steps``), of the vertex's pixel motion along the image direction of its surface
+    normal; ``w = exp(-(cos / contour)^2)`` with ``cos`` the cosine between the normal and
+    the camera ray keeps the points near the occluding contour (occlusion ignored, ideal
+    pinhole). ``H[i, j]`` is how much outline motion variables ``i`` and ``j`` make together:
+    its inverse couples the variables the way the images do (a somersault about the
+    pelvis that swings the trunk is matched by a pelvis translation that holds it in
+    place), and starts the colour score's BFGS in :class:`mitrack.tracker.Tracker` (in the
+    half-twist's pike, steepest descent crossed such a valley instead of following it).
+
+    Returns
+    -------
+    ndarray, shape (len(idx), len(idx))
+        px^2 per (variable unit)^2, summed over points and cameras.
+    """
+    mesh, kin = scene.mesh, scene.kin
+    sel = slice(None, None, max(int(stride), 1))
+    pts, seg = mesh.vertices[sel], mesh.segment[sel]
+    q = np.asarray(q, float)
+    p = kin.transform_points(q, pts, seg)
+    n = kin.transform_points(q, pts + 1e-3 * mesh.normals[sel], seg) - p
+    n /= np.linalg.norm(n, axis=1, keepdims=True).clip(1e-12)
+    moved = []
+    for i, h in zip(idx, np.broadcast_to(steps, len(idx))):
+        qp, qm = q.copy(), q.copy()
+        qp[i] += h
+        qm[i] -= h
+        moved.append((kin.transform_points(qp, pts, seg), kin.transform_points(qm, pts, seg), 2 * h))
+    H = np.zeros((len(idx), len(idx)))
+    for cam in scene.cameras:
+        ray = p - cam.center
+        cos = np.einsum("ij,ij->i", n, ray) / np.linalg.norm(ray, axis=1).clip(1e-12)
+        w = np.exp(-((cos / contour) ** 2))
+        u = cam.project(p, distort=False)
+        nu = cam.project(p + 1e-3 * n, distort=False) - u
+        nu /= np.linalg.norm(nu, axis=1, keepdims=True).clip(1e-12)
+        J = np.stack([np.einsum("ij,ij->i", cam.project(a, distort=False) - cam.project(b, distort=False), nu) / d
+                      for a, b, d in moved], axis=1)  # fmt: skip
+        H += (J * w[:, None]).T @ J
+    return H
 
 
 class FieldView:

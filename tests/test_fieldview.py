@@ -1,11 +1,13 @@
 """Projected-ellipsoid label maps and the part-colour silhouettes of a field's view."""
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from mitrack.body import default_body_path, load_body
 from mitrack.config import scenes_dir
-from mitrack.fieldview import FieldView
+from mitrack.fieldview import CROP_SIZES, FieldView, crop_box, motion_metric
 from mitrack.raster import EllipsoidRaster
 from mitrack.render import Renderer
 from mitrack.scene import Scene, load_scene
@@ -89,3 +91,38 @@ def test_part_silhouette_is_lowest_at_the_true_pose_with_a_wide_basin(setup):
     torso = [i for i in range(len(body.segments)) if i not in limbs]
     g = view.part_silhouette(torso)
     assert g(q_true) < g(np.where(np.arange(len(q_true)) == i_z, q_true + 0.05, q_true))
+
+
+def test_motion_metric_is_a_symmetric_metric_of_outline_motion(setup):
+    body, spec, scene = setup
+    V = body.variables
+    names = ["pelvis_ap", "pelvis_vertical", "somersault", "twist", "l_arm_abduction", "l_thigh_elevation"]
+    idx = np.array([V.index[n] for n in names])
+    q = V.pack(POSE, display=True)
+    steps = np.array([0.01, 0.01, 0.03, 0.03, 0.03, 0.03])
+    H = motion_metric(scene, q, idx, steps)
+    assert H.shape == (6, 6) and np.allclose(H, H.T)
+    assert np.linalg.eigvalsh(H).min() > 0  # every variable moves the outline
+    # a derivative: halving the differencing step changes nothing that matters
+    assert np.allclose(motion_metric(scene, q, idx, steps / 2), H, rtol=0.02, atol=1e-6 * np.abs(H).max())
+    # image motion per unit: a metre of pelvis travel moves the outline far more than a
+    # radian of arm abduction, which moves one arm only
+    assert H[0, 0] > H[4, 4] and H[1, 1] > H[4, 4]
+    # a pure translation of the whole body along the first camera's optical axis moves
+    # the outline less in that camera than one across it
+    one = SimpleNamespace(mesh=scene.mesh, kin=scene.kin, cameras=scene.cameras[:1])
+    axis = one.cameras[0].R[2]  # optical axis in the world frame
+    across = one.cameras[0].R[0]
+    t_idx = np.array([V.index[n] for n in ("pelvis_ap", "pelvis_lateral", "pelvis_vertical")])
+    Ht = motion_metric(one, q, t_idx, np.full(3, 0.01))
+    assert axis @ Ht @ axis < 0.5 * (across @ Ht @ across)
+
+
+def test_crop_boxes_take_their_sizes_from_the_ladder():
+    window = np.zeros((144, 192), bool)
+    window[30:71, 50:99] = True  # 41 x 49 px
+    x, y, w, h = crop_box(window)
+    assert w in CROP_SIZES and h in CROP_SIZES and w >= 49 + 4 and h >= 41 + 4
+    assert x <= 48 and y <= 28 and x + w >= 101 and y + h >= 73  # pad of 2 px kept
+    window[:] = True
+    assert crop_box(window) == (0, 0, 192, 144)  # capped at the image

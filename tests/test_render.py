@@ -121,3 +121,34 @@ def test_studio_integrator_matches_path_tracing_with_less_noise(mi, tiny, body):
     noise_studio = np.abs(studio[0] - studio[1]).mean()
     noise_path = np.abs(path[0] - path[1]).mean()
     assert noise_studio < 0.3 * noise_path
+
+
+def test_studio_projective_renders_the_studio_image(mi, tiny, body):
+    """The AD integrator's primal image is the forward score's (same shading, same noise)."""
+    scene = Scene(tiny, body)
+    scene.set_pose(body.variables.pack({"pelvis_vertical": 1.0, "l_arm_abduction": 60}, display=True))
+    r = Renderer(scene)
+    a = r.image(0, spp=4, seed=3, integrator="studio")
+    b = r.image(0, spp=4, seed=3, integrator="studio_projective")
+    assert a.mean() > 0.01 and np.array_equal(a, b)
+
+
+def test_crop_windows_are_windows_of_the_full_image(mi, tiny, body):
+    scene = Scene(tiny, body)
+    scene.set_pose(body.variables.pack({"pelvis_vertical": 1.0, "twist": 40}, display=True))
+    full = Renderer(scene)
+    lab, img = full.labels(0), full.image(0, spp=64, seed=1, integrator="studio")
+    w, h = scene.cameras[0].size
+    boxes = [(10, 5, 40, 32), (w - 40, h - 32, 40, 32), (0, 0, 24, 40)]
+    sensors = []
+    for box in boxes:
+        x, y, cw, ch = box
+        r = Renderer(scene, crops=[box, None])
+        sl = (slice(y, y + ch), slice(x, x + cw))
+        assert np.array_equal(r.labels(0), lab[sl])  # the same rays through the pixel centres
+        part = r.image(0, spp=64, seed=1, integrator="studio")
+        assert part.shape == (ch, cw, 3)
+        assert np.abs(part - img[sl]).mean() < 0.05 * img[sl].mean() + 1e-4  # antialiasing noise only
+        sensors.append(r.sensor(0))
+    # windows of the same size share one (moved) sensor, so their kernels compile once
+    assert sensors[0] is sensors[1] and sensors[2] is not sensors[0]
