@@ -1,6 +1,6 @@
 """Settings of a tracking run: :class:`TrackConfig`, the ``[track]`` table of a config TOML.
 
-All defaults live here, in one place; :mod:`mitrack.track` uses them. Every figure quoted in
+All defaults live here, in one place; :mod:`mitrack.tracker` uses them. Every figure quoted in
 the attribute notes was measured on the synthetic half-twist (docs/tracking.md).
 """
 
@@ -29,7 +29,25 @@ class TrackConfig:
         noise floor drops 3-4x against ``path`` at 4 spp) or any of the scene's.
     spp, ad_spp, sign_spp : int
         Samples per pixel of forward scores, of AD renders, and of the render that gives
-        the L1 signs for AD.
+        the L1 signs for AD (0: the AD render's own signs; with ``studio_projective`` the
+        only noise is antialiasing, and on the half-twist the coarse AD gradient's cosine
+        with the central finite difference was 0.99 at ``ad_spp`` 4-16 without it). AD at
+        4 spp tracked the 11 fields as well as at 8, 13 % faster.
+    ad_integrator : str
+        Integrator of the Dr.Jit gradients: ``studio_projective`` (the ``studio``
+        shading with projective sampling of the silhouette edges: its primal image is the
+        forward score's, so AD is the derivative of the score being minimised) or any
+        projective integrator of the scene's.
+    coarse_gradient, fine_gradient : str
+        Where the search directions of the joint passes come from at ``coarse_scale`` and
+        at ``scale``: ``ad`` (one differentiable render per camera; variable kinds in
+        ``fd_kinds`` fall back to finite differences) or ``fd`` (central finite
+        differences of the forward score, 2 evaluations per variable). Default AD at
+        both: on the half-twist its cosine with the central differences was 0.99 at 0.25
+        scale and 0.98 at 0.5 (where the cast shadows' motion, not differentiated, is in
+        the windows), at 0.3 s against 0.8 s per 10-variable gradient (coarse), 1 s
+        against 1.7 s (fine), with 1 evaluation instead of 20; over the 11 fields AD in
+        the fine pass gave pelvis A-P 2.6 against 5.2 mm RMS and 20 % fewer renders.
     passes : int
         1 + the number of joint passes at ``scale`` (the first pass is the hierarchy at
         ``coarse_scale``); increments halve from pass to pass.
@@ -78,13 +96,14 @@ class TrackConfig:
         Dilation of the window, metres at the body (converted to pixels per camera).
     crop : bool
         Render only the windows' bounding boxes (same scores, a fraction of the cost).
+    metric : bool
+        Start each field's first gradient pass from the inverse of the image-motion metric
+        (:func:`mitrack.fieldview.motion_metric`) instead of the diagonal of squared
+        increments, so the first steps already follow the couplings of the variables.
     fd_kinds : tuple of str
         Variable kinds whose gradients come from finite differences of the forward
-        score (common random numbers) instead of Dr.Jit AD; with the masked score every kind
-        does (its AD misses the outline). Default: all kinds, because the projective AD
-        integrator samples one lamp per path and its gradients of the low-noise ``studio``
-        score were too noisy to point downhill (docs/tracking.md); ``fd_kinds = []``
-        restores AD for every kind.
+        score (common random numbers) in the passes that use AD; with the masked score
+        every kind does (its AD misses the outline). Default: none.
     fd_scheme : str
         ``central`` (2 evaluations per variable) or ``forward`` (1 + 1 per variable). On
         the half-twist forward differences stalled the line searches of the fine pass
@@ -104,8 +123,11 @@ class TrackConfig:
     coarse_scale: float = 0.25
     integrator: str = "studio"
     spp: int = 4
-    ad_spp: int = 8
-    sign_spp: int = 32
+    ad_spp: int = 4
+    sign_spp: int = 0
+    ad_integrator: str = "studio_projective"
+    coarse_gradient: str = "ad"
+    fine_gradient: str = "ad"
     passes: int = 2
     gradient_iterations: int = 0
     coarse_iterations: int = 12
@@ -128,7 +150,8 @@ class TrackConfig:
     window_margin: float = 0.15
     w_rgb: float = 1.0
     w_norm: float = 0.0
-    fd_kinds: tuple = ("translation", "orientation", "joint")
+    metric: bool = True
+    fd_kinds: tuple = ()
     fd_scheme: str = "central"
     fd_step: float = 0.25
     seed: int = 0
@@ -177,6 +200,11 @@ class TrackConfig:
                              f"got {self.scan_step_deg}, {self.scan_step_m}")  # fmt: skip
         if not self.fd_step > 0:
             raise InputError(f"{where}.fd_step: must be > 0, got {self.fd_step}")
+        for name in ("coarse_gradient", "fine_gradient"):
+            if getattr(self, name) not in ("ad", "fd"):
+                raise InputError(f"{where}.{name}: {getattr(self, name)!r} is not ad or fd")
+        if not self.ad_integrator.endswith("_projective"):
+            raise InputError(f"{where}.ad_integrator: {self.ad_integrator!r} is not a projective integrator")
         if self.fd_scheme not in ("central", "forward"):
             raise InputError(f"{where}.fd_scheme: {self.fd_scheme!r} is not central or forward")
         if self.region not in ("masked", "full", "window"):

@@ -1,0 +1,349 @@
+"""One field of a tracking run: :class:`Tracker` (start estimates, stage plan, bounds,
+the passes) and its :class:`FieldResult`.
+
+For each field (Yeadon, Trewartha & Knight 2004):
+
+1. Start from the dataset's initial pose (field 1), the previous result (field 2), then the
+   linear extrapolation of the previous two; every variable is bounded to within
+   ``max_angle_change_deg`` / ``max_position_change_m`` of the previous field's value.
+2. Pass 0, at the coarse scale, follows the stage plan (the paper's hierarchy): each stage
+   places its variables on the part-colour silhouettes with only the segments of this and
+   earlier stages (plus their ancestors) drawn, by a grid scan and downhill stepping; then
+   the whole body does the same, the limb stages are repeated on the corrected torso
+   (``part_sweeps``), and the colour score picks the best of the candidates.
+3. Joint colour passes over all tracked variables, coarse then fine, with halved
+   increments: the multi-variable phase (Dr.Jit gradient directions plus a monotone line
+   search, BFGS from the outline-motion metric, or the paper's downhill stepping), then
+   per-variable 3-point quadratic refinement at a fixed seed. Details and measurements:
+   docs/tracking.md.
+
+The run around it (checkpoints, ``track.csv``, ``--resume``) is :mod:`mitrack.track`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import optimize as opt
+from . import search
+from .fieldview import FieldView, motion_metric
+from .io import encode_srgb8, write_png
+from .objective import Objective
+from .render import Renderer, through_mask
+from .scene import Scene
+from .track_config import TrackConfig
+
+__all__ = ["FieldResult", "Tracker"]
+
+
+@dataclass
+class FieldResult:
+    """The outcome of one field (also the checkpoint record)."""
+
+    frame: int
+    q: list
+    score: float
+    se: dict
+    seconds: float
+    renders: int
+    evaluations: int
+    history: list = field(default_factory=list)
+
+
+class Tracker:
+    """Tracks a dataset field by field.
+
+    Parameters
+    ----------
+    dataset : mitrack.dataset.Dataset
+    config : TrackConfig
+    plan : mitrack.dataset.StagePlan, optional
+        Overrides the dataset's stage plan.
+    """
+
+    def __init__(self, dataset, config: TrackConfig | None = None, plan=None, log=print):
+        config = config or TrackConfig()
+        config.validate()
+        self.dataset = dataset
+        self.config = config
+        self.body = dataset.load_body()
+        self.spec = dataset.load_scene().with_render(ad_integrator=config.ad_integrator)
+        self.plan = plan or dataset.stages
+        self.V = self.body.variables
+        self.tracked = self.V.indices(self.plan.variables, "stage plan")
+        self.log = log
+        self._scenes: dict = {}
+        self._targets: dict = {}
+        self._hinv = None
+        lower, upper = self.V.lower, self.V.upper
+        self.lower, self.upper = lower, upper
+        ang = np.array([v.is_angle for v in self.V])
+        self.max_change = np.where(ang, math.radians(config.max_angle_change_deg), config.max_position_change_m)
+        self.search = np.where(ang, math.radians(config.search_angle_deg), config.search_position_m)
+        self.base_steps = np.where(ang, math.radians(config.step_deg), config.step_m)
+        self.kinds = np.array([v.kind for v in self.V])
+        fd = set(config.fd_kinds) | ({"translation", "orientation", "joint"} if config.region == "masked" else set())
+        self.fd_kinds = fd
+        for where, how in (("coarse", config.coarse_gradient), ("final", config.fine_gradient)):
+            if how == "fd" or fd:
+                kinds = "every kind" if how == "fd" else sorted(fd)
+                log(f"track: {where} scale: finite-difference gradients (common random numbers) for {kinds}")
+
+    # ------------------------------------------------------------------ plumbing
+    def scene(self, scale: float) -> Scene:
+        if scale not in self._scenes:
+            self._scenes[scale] = Scene(self.spec, self.body, scale=scale)
+        return self._scenes[scale]
+
+    def targets(self, frame: int, scale: float) -> list:
+        """Decoded linear targets of a field at a render scale (whole images)."""
+        key = (frame, scale)
+        if key not in self._targets:
+            self._targets = {k: v for k, v in self._targets.items() if k[0] == frame}  # one field cached
+            sc = self.scene(scale)
+            self._targets[key] = [self.dataset.target(frame, c, size=cam.size) for c, cam in enumerate(sc.cameras)]
+        return self._targets[key]
+
+    def stage_segments(self, k: int) -> list:
+        """Segments drawn at stage ``k`` (Yeadon et al. 2004: no limbs while the torso is
+        tracked): every segment whose chain from the root holds no variable that a *later*
+        stage tracks. Untracked segments (head, trunk, clavicles here) ride along."""
+        later = set(self.plan.variables) - set(self.plan.cumulative(k))
+        moved_later = {self.V[n].segment for n in later}
+        keep = []
+        for i in range(len(self.body.segments)):
+            chain = [i, *self.body.ancestors(i)]
+            if not any(self.body.segments[j].name in moved_later for j in chain):
+                keep.append(i)
+        return keep
+
+    def plate(self, scale: float) -> list:
+        """Renders of the empty studio (the background plates), per camera."""
+        key = ("plate", scale)
+        if key not in self._scenes:
+            empty = Renderer(Scene(self.spec, None, scale=scale))
+            self._scenes[key] = [empty.image(c, spp=64, seed=4242) for c in range(len(self.spec.cameras))]
+        return self._scenes[key]
+
+    def view(self, frame: int, scale: float, q_window: np.ndarray) -> FieldView:
+        """The field's targets, windows and crops at ``scale`` (cached for the field).
+
+        ``q_window`` is the pose whose mask joins the windows (the field's start estimate).
+        """
+        cfg = self.config
+        key = (frame, scale, "view")
+        if key not in self._targets:
+            # the cast shadows (body height) only in the final scale's windows: the coarse
+            # passes need the basin, not the last millimetres, and render half the area
+            self._targets[key] = FieldView(self.scene(scale), self.targets(frame, scale), self.plate(scale),
+                                           q_window, cfg.window_margin, crop=cfg.crop,
+                                           shadows=scale == cfg.scale)  # fmt: skip
+        return self._targets[key]
+
+    def objective(self, frame: int, scale: float, segments, q_start) -> Objective:
+        cfg = self.config
+        return self.view(frame, scale, q_start).objective(cfg.score_settings, cfg.spp, segments, cfg.integrator)
+
+    def _grad(self, obj: Objective, f, ad: bool):
+        """Gradient function for :func:`mitrack.optimize.gradient_descent`: Dr.Jit AD (kinds
+        in ``fd_kinds`` excepted) if ``ad``, else central finite differences."""
+        cfg = self.config
+
+        def grad(q, idx, seed):
+            kinds = self.kinds[idx]
+            ad_mask = np.array([ad and k not in self.fd_kinds for k in kinds])
+            g = np.zeros(len(idx))
+            value = float("nan")
+            if ad_mask.any():
+                value, g_ad = obj.gradient_ad(q, idx[ad_mask], seed=seed, spp=cfg.ad_spp,
+                                              sign_spp=cfg.sign_spp or None)  # fmt: skip
+                g[ad_mask] = g_ad
+            if (~ad_mask).any():
+                sub = idx[~ad_mask]
+                g[~ad_mask] = opt.fd_gradient(f, q, sub, cfg.fd_step * self.base_steps[sub], seed, scheme=cfg.fd_scheme)
+            return value, g
+
+        return grad
+
+    # ------------------------------------------------------------------ one field
+    def track_field(self, k: int, frame: int, previous: list) -> FieldResult:
+        """Track field ``frame`` (the ``k``-th), given the results of earlier fields."""
+        cfg = self.config
+        t0 = time.perf_counter()
+        renders0 = Renderer.total_renders
+        if k == 0:
+            q = self.dataset.initial_q(self.body)
+            ref = q
+        elif k == 1:
+            q = ref = np.array(previous[-1].q)
+        else:
+            ref = np.array(previous[-1].q)
+            q = opt.extrapolate(np.array(previous[-2].q), ref)
+        history = []
+        lo, hi = opt.bound_around(ref, self.max_change, self.lower, self.upper)
+        q_raw = q.copy()
+        q = np.clip(q, lo, hi)  # the start estimate stays near the previous field...
+        lo, hi = opt.bound_around(ref, self.search, self.lower, self.upper)
+        first = cfg.coarse_scale if (cfg.coarse_scale and cfg.passes > 1) else cfg.scale
+        if cfg.silhouette and k >= 2 and not np.allclose(q, q_raw):
+            # ...unless the unbounded extrapolation fits the target's silhouette better (arms
+            # move up to 63 deg between the half-twist's frames: far beyond the 8 deg bound)
+            q_raw = np.clip(q_raw, lo, hi)
+            sil = self.view(frame, first, q).part_silhouette()
+            if sil(q_raw) < sil(q):
+                q = q_raw
+                self._targets.pop((frame, first, "view"))  # its windows join the start's mask
+        q_start = q.copy()
+        history.append({"pass": 0, "stage": "start", "phase": "start", "q": [float(x) for x in q_start[self.tracked]]})
+        self._hinv = None  # BFGS curvature carried from pass to pass within the field
+        se = {}
+        evaluations = 0
+        # ---- pass 0: the paper's hierarchy (torso, then limbs outward) at the coarse scale,
+        # each stage drawing only its own and earlier stages' segments: part-colour
+        # silhouettes (grid scan, then stepping) give the wide basin, optionally followed by
+        # the colour score (``gradient_iterations`` > 0, the paper's colour stages)
+        for s, stage in enumerate(self.plan.stages):
+            for rep in range(stage.passes):
+                idx = self.V.indices(stage.variables)
+                seed = cfg.seed + 1009 * frame + 11 * s + rep
+                obj = self.objective(frame, first, self.stage_segments(s), q_start)
+                if cfg.silhouette and rep == 0:
+                    q = self._align_parts(frame, first, q_start, q, idx, s, lo, hi, seed,
+                                          obj if cfg.gradient_iterations else None, history, stage.name)  # fmt: skip
+                if cfg.gradient_iterations:
+                    q, n = self._optimise(obj, q, idx, 0.5**rep, lo, hi, seed, cfg.gradient_iterations, 1,
+                                          history, se, {"pass": 0, "stage": stage.name, "scale": first})
+                    evaluations += n
+        if cfg.silhouette:
+            # ---- the whole body's part silhouettes, all tracked variables together: the
+            # torso's twist and position are pinned by the limbs now that they are in place
+            obj = self.objective(frame, first, None, q_start)
+            seed = cfg.seed + 1009 * frame + 97
+            q_parts = self._align_parts(frame, first, q_start, q, self.tracked, None, lo, hi, seed, None,
+                                        history, "all")  # fmt: skip
+            for sweep in range(1, cfg.part_sweeps):
+                # the limb stages again, now on the whole body's torso: a limb scanned while
+                # the torso stage had the twist wrong (it cannot see it) compensated for it
+                for s, stage in enumerate(self.plan.stages[1:], start=1):
+                    idx = self.V.indices(stage.variables)
+                    q_parts = self._align_parts(frame, first, q_start, q_parts, idx, s, lo, hi,
+                                                seed + 13 * sweep + s, None, history, stage.name)  # fmt: skip
+                q_parts = self._align_parts(frame, first, q_start, q_parts, self.tracked, None, lo, hi,
+                                            seed + 13 * sweep, None, history, "all")  # fmt: skip
+            # the colour score picks among the start estimate, the hierarchy's result and the
+            # whole body's (monotone; the part chamfer's own minimum can be centimetres off)
+            cands = [q_start, q, q_parts]
+            vals = [obj.value(c, seed) for c in cands]
+            best = int(np.argmin(vals))
+            q = cands[best]
+            history[-1]["kept"] = ["start", "stages", "all"][best]
+            evaluations += obj.evaluations
+        # ---- joint passes: all tracked variables together with the whole body drawn (the
+        # limbs are estimated by now and carry much of the pose signal): one at the coarse
+        # scale, then ``passes - 1`` at ``scale``; increments halve from pass to pass
+        plan = ([(first, cfg.coarse_iterations, 1)] if cfg.coarse_iterations and first != cfg.scale else [])
+        plan += [(cfg.scale, cfg.joint_iterations, cfg.refine_rounds)] * (cfg.passes - 1)
+        for p, (scale, iterations, rounds) in enumerate(plan, start=1):
+            obj = self.objective(frame, scale, None, q_start)
+            seed = cfg.seed + 1009 * frame + 101 * p
+            q, n = self._optimise(obj, q, self.tracked, 0.5**p, lo, hi, seed, iterations, rounds,
+                                  history, se, {"pass": p, "stage": "all", "scale": scale})  # fmt: skip
+            evaluations += n
+        final = self.objective(frame, cfg.scale, None, q_start)
+        score = final.value(q, seed=cfg.seed + 1009 * frame + 7)
+        return FieldResult(frame, [float(x) for x in q], score, se, time.perf_counter() - t0,
+                           Renderer.total_renders - renders0, evaluations + 1, history)  # fmt: skip
+
+    def _align_parts(self, frame, scale, q_start, q, idx, s, lo, hi, seed, check, history, name):
+        """Wide-basin start of a stage: part-colour silhouettes, grid scan then stepping.
+
+        The stage's variables are scanned one at a time on a grid (``scan_deg`` /
+        ``scan_m`` either side, ``scan_step_*`` apart) and then refined by downhill stepping,
+        both on :meth:`FieldView.part_silhouette` with the stage's segments drawn (all with
+        ``s`` None). With a ``check`` objective the answer is kept only if its colour score
+        agrees (the stage stays monotone).
+        """
+        cfg = self.config
+        t0 = time.perf_counter()
+        view = self.view(frame, scale, q_start)
+        segs = None if s is None else self.stage_segments(s)
+        f = view.part_silhouette(segs)
+        cand, n = q, 0
+        if cfg.scan_deg > 0 or cfg.scan_m > 0:
+            ang = np.array([self.V.variables[i].is_angle for i in idx])
+            half = np.where(ang, math.radians(cfg.scan_deg), cfg.scan_m)
+            step = np.where(ang, math.radians(cfg.scan_step_deg), cfg.scan_step_m)
+            # with the whole body drawn only the body's orientation is scanned (the torso-only
+            # stage cannot see its twist); a limb scanned there could jump to a far minimum
+            # where another limb hides it (one thigh over the other when the legs are together)
+            sel = (half > 0) & ((self.kinds[idx] == "orientation") if s is None else True)
+            if sel.any():
+                sc = search.grid_scan(f, cand, idx[sel], half[sel], step[sel], lo, hi, seed)
+                cand, n = sc.q, sc.evaluations
+        st = search.downhill_stepping(f, cand, idx, 4.0 * self.base_steps[idx], lo, hi, seed, levels=3, refine=False)
+        keep = True if check is None else check.value(st.q, seed) < check.value(q, seed)
+        history.append({"pass": 0, "stage": name, "phase": "parts", "kept": bool(keep),
+                        "chamfer_px": float(st.score), "evaluations": n + st.evaluations,
+                        "seconds": time.perf_counter() - t0, "q": [float(x) for x in st.q[idx]]})  # fmt: skip
+        return st.q if keep else q
+
+    def _optimise(self, obj, q, idx, shrink, lo, hi, seed, iterations, rounds, history, se, record):
+        """Multi-variable phase then quadratic refinement of ``q[idx]`` (or stepping)."""
+        cfg = self.config
+        t0 = time.perf_counter()
+        steps = self.base_steps[idx] * shrink
+        f = obj.value
+        if cfg.optimizer == "gradient":
+            hinv = self._hinv if self._hinv is not None and self._hinv[0] == tuple(idx) else None
+            if hinv is None and cfg.metric:
+                hinv = (tuple(idx), self._metric_inverse(obj, q, idx, steps))
+            how = cfg.fine_gradient if record["scale"] == cfg.scale else cfg.coarse_gradient
+            # AD directions that fail their line search are retried along finite differences
+            fallback = self._grad(obj, f, False) if how == "ad" else None
+            res = opt.gradient_descent(f, self._grad(obj, f, how == "ad"), q, idx, steps, lo, hi, seed,
+                                       iterations=iterations, fallback=fallback,
+                                       inverse_hessian=None if hinv is None else hinv[1])  # fmt: skip
+            # the next (finer) pass over the same variables starts from this curvature estimate
+            self._hinv = None if res.inverse_hessian is None else (tuple(idx), res.inverse_hessian)
+            fin = opt.quadratic_refine(f, res.q, idx, steps, lo, hi, seed, f0=res.score, rounds=rounds)
+        else:
+            res = fin = search.downhill_stepping(f, q, idx, steps, lo, hi, seed)
+        if getattr(fin, "se", None) is not None:
+            for i, e in zip(idx, fin.se):
+                v = self.V.variables[i]
+                se[v.name] = float(e * (180 / math.pi if v.is_angle else 1.0))
+        steps_taken = [h for h in res.history if h.get("phase") == "gradient"]
+        if steps_taken:  # how the multi-variable phase ended: its last line search's outcome
+            record = dict(record, line_searches=len(steps_taken),
+                          fallbacks=sum(h.get("fallback", False) for h in steps_taken),
+                          stop=steps_taken[-1].get("reason", "iterations"))
+        history.append(dict(record, score=float(fin.score), multi_score=float(res.score),
+                            evaluations=obj.evaluations, seconds=time.perf_counter() - t0,
+                            q_multi=[float(x) for x in res.q[idx]], q=[float(x) for x in fin.q[idx]]))  # fmt: skip
+        self.log(f"  field pass {record['pass'] + 1} {record['stage']:6s} score {fin.score:.5f}")
+        return fin.q, obj.evaluations
+
+    def _metric_inverse(self, obj: Objective, q, idx, steps) -> np.ndarray:
+        """Inverse of the image-motion metric (:func:`mitrack.fieldview.motion_metric`), the first
+        BFGS estimate of a field (a small ridge keeps it invertible)."""
+        H = motion_metric(obj.scene, q, idx, steps)
+        ridge = 1e-6 * np.trace(H) / len(idx) + 1e-12
+        return np.linalg.inv(H + ridge * np.eye(len(idx)))
+
+    # ------------------------------------------------------------------ outputs
+    def save_images(self, out: Path, res: FieldResult) -> None:
+        sc = self.scene(self.config.scale)
+        r = Renderer(sc)
+        sc.set_pose(np.array(res.q))
+        tg = self.targets(res.frame, self.config.scale)
+        for c, cam in enumerate(sc.cameras):
+            img = r.image(c, spp=max(16, self.config.spp), seed=1)
+            mask = r.mask(c)
+            write_png(out / "images" / cam.name / f"{res.frame:04d}_model.png", encode_srgb8(img))
+            write_png(out / "images" / cam.name / f"{res.frame:04d}_through_mask.png",
+                      encode_srgb8(through_mask(tg[c], mask)))  # fmt: skip
