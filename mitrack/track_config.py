@@ -61,6 +61,9 @@ class TrackConfig:
         quadratic refinement.
     joint_iterations, refine_rounds : int
         Gradient steps and quadratic-refinement rounds of each joint pass at ``scale``.
+        Over the 11 fields, 8 coarse and 4 fine steps against 12 and 3: somersault 0.36
+        against 0.41 deg, right arm 0.39 against 0.44, pelvis A-P 2.8 against 3.1 mm, 539
+        against 648 renders per field, in about the same time.
     step_m, step_deg : float
         Increments of positions (m) and angles (deg) in the first pass.
     max_angle_change_deg, max_position_change_m : float
@@ -130,8 +133,8 @@ class TrackConfig:
     fine_gradient: str = "ad"
     passes: int = 2
     gradient_iterations: int = 0
-    coarse_iterations: int = 12
-    joint_iterations: int = 3
+    coarse_iterations: int = 8
+    joint_iterations: int = 4
     refine_rounds: int = 2
     step_m: float = 0.01
     step_deg: float = 2.0
