@@ -325,7 +325,8 @@ class Tracker:
         history.append(dict(record, score=float(fin.score), multi_score=float(res.score),
                             evaluations=obj.evaluations, seconds=time.perf_counter() - t0,
                             q_multi=[float(x) for x in res.q[idx]], q=[float(x) for x in fin.q[idx]]))  # fmt: skip
-        self.log(f"  field pass {record['pass'] + 1} {record['stage']:6s} score {fin.score:.5f}")
+        fallback = f", {record['fallbacks']} step(s) along finite differences" if record.get("fallbacks") else ""
+        self.log(f"  field pass {record['pass'] + 1} {record['stage']:6s} score {fin.score:.5f}{fallback}")
         return fin.q, obj.evaluations
 
     def _metric_inverse(self, obj: Objective, q, idx, steps) -> np.ndarray:
