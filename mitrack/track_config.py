@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 
 from .config import InputError, Table, load_toml
+from .scene import INTEGRATORS
 from .score import ScoreSettings
 
 
@@ -206,8 +207,10 @@ class TrackConfig:
         for name in ("coarse_gradient", "fine_gradient"):
             if getattr(self, name) not in ("ad", "fd"):
                 raise InputError(f"{where}.{name}: {getattr(self, name)!r} is not ad or fd")
-        if not self.ad_integrator.endswith("_projective"):
-            raise InputError(f"{where}.ad_integrator: {self.ad_integrator!r} is not a projective integrator")
+        projective = [k for k in INTEGRATORS if k.endswith("_projective")]
+        if self.ad_integrator not in projective:
+            raise InputError(f"{where}.ad_integrator: {self.ad_integrator!r} is not one of the projective "
+                             f"integrators {projective}")  # fmt: skip
         if self.fd_scheme not in ("central", "forward"):
             raise InputError(f"{where}.fd_scheme: {self.fd_scheme!r} is not central or forward")
         if self.region not in ("masked", "full", "window"):

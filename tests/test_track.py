@@ -111,7 +111,8 @@ def test_killed_run_resumes_to_the_same_result(data, tmp_path):
     ('fd_scheme = "backward"', "fd_scheme: 'backward' is not central or forward"),
     ("scan_step_deg = 0.0", r"t.toml: track.scan_step_deg / scan_step_m: must be > 0 where scan_deg"),
     ('coarse_gradient = "adjoint"', "coarse_gradient: 'adjoint' is not ad or fd"),
-    ('ad_integrator = "studio"', "ad_integrator: 'studio' is not a projective integrator"),
+    ('ad_integrator = "studio"', "ad_integrator: 'studio' is not one of the projective integrators"),
+    ('ad_integrator = "studio_projectiv"', "ad_integrator: 'studio_projectiv' is not one of the projective"),
 ])  # fmt: skip
 def test_config_is_strict(tmp_path, text, match):
     p = tmp_path / "t.toml"
