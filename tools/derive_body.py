@@ -5,10 +5,13 @@ Writes two bodies of the same person, with identical segments, joint centres, ma
 pose variables:
 
 * ``NAME.toml``: the tracking model, 18 segments and 33 ellipsoids (Yeadon, Trewartha &
-  Knight 2004). Each ellipsoid replaces a stretch of Yeadon's stadium solids: its long
-  semi-axis spans the stretch (times an overlap factor, so that neighbours meet), its
-  cross-section has the stretch's mean width/depth ratio, and its volume equals the
-  stretch's volume.
+  Knight 2004). Each ellipsoid replaces a stretch of Yeadon's stadium solids. By default
+  (``--ellipsoids volume``) its long semi-axis spans the stretch (times an overlap factor,
+  so that neighbours meet), its cross-section has the stretch's mean width/depth ratio,
+  and its volume equals the stretch's volume. With ``--ellipsoids outline`` the ellipsoids
+  of each chain (trunk and head, each arm, each leg) are fitted together so that their
+  union has the outline of the stadium solids seen from the front, the side and at 45 deg
+  (:func:`fit_chain`); see docs/model.md for why that is not the default.
 * ``NAME-smooth.toml``: a smooth "truth" body lofted through the same stadium cross-sections
   (for synthetic data that is *not* rendered with the tracking model).
 
@@ -42,8 +45,10 @@ HAIR = [0.10, 0.06, 0.03]
 TIGHTS = [0.55, 0.55, 0.60]
 SOCKS = [0.85, 0.85, 0.85]
 
+# Long semi-axis of a volume-matched limb ellipsoid over its stretch's half-length, so that
+# neighbours meet.
 OVERLAP_LIMB = 1.3
-OVERLAP_TRUNK = 1.08
+
 
 # name, parent, group of the 18 segments (parents first)
 SEGMENTS = [
@@ -180,19 +185,128 @@ def chain_stations(solids, top_down: bool):
     return rows
 
 
-def ellipsoid_for(profile, s0, s1, overlap, direction, origin_world, segment_origin, name, segment, colour):
-    """An ellipsoid over the profile stretch [s0, s1] (chain coordinate)."""
-    vol, hx, hy = profile.piece(s0, s1)
-    c = 0.5 * (s1 - s0) * overlap
-    ab = 3.0 * vol / (4.0 * np.pi * c)
-    ratio = hx / hy
-    a = np.sqrt(ab * ratio)  # x (depth)
-    b = np.sqrt(ab / ratio)  # y (width)
-    mid = origin_world + direction * 0.5 * (s0 + s1)
+# Directions (rad from the depth axis x) in which each cross-section's outline is matched.
+FIT_DIRECTIONS = np.radians([0.0, 45.0, 90.0])
+FIT_STEP = 0.0025  # m between matched stations
+FIT_MARGIN = 0.04  # m beyond a chain's ends where the outline must be empty
+
+
+def stadium_support(hx, hy, theta):
+    """Half-extent (m) of stadium sections ``(hx, hy)`` seen across direction ``theta`` (rad).
+
+    The support function of a stadium: ``r + (hx - r)|cos| + (hy - r)|sin|`` with
+    ``r = min(hx, hy)``.
+    """
+    r = np.minimum(hx, hy)
+    return r + (hx - r) * np.abs(np.cos(theta)) + (hy - r) * np.abs(np.sin(theta))
+
+
+def fit_chain(profile, stretches, lo, hi):
+    """Fit coaxial ellipsoids to a chain so that their union has the chain's outline.
+
+    Parameters
+    ----------
+    profile : Profile
+        Stadium sections along the chain coordinate ``s`` (m).
+    stretches : list of (float, float)
+        Initial ``(s0, s1)`` of each ellipsoid (m along the chain).
+    lo, hi : float
+        Where the body's surface starts and ends on the chain (m).
+
+    Returns
+    -------
+    list of (mid, a, b, c)
+        Centre on the chain and semi-axes (depth x, width y, along the chain), m.
+
+    Notes
+    -----
+    For coaxial ellipsoids seen perpendicular to the chain, the outline at ``s`` is the
+    largest of their cross-sections' support functions there, so matching the outline in
+    the directions ``FIT_DIRECTIONS`` matches the silhouettes of side, front and oblique
+    views. Beyond ``[lo, hi]`` the outline must be empty (``FIT_MARGIN``). Centres may move
+    by a quarter of their stretch, lengths vary from 0.5 to 1.6 times it, and cross-sections
+    stay within 1.1 times the stretch's largest (its middle half).
+    """
+    from scipy.optimize import least_squares
+
+    s = np.arange(lo - FIT_MARGIN, hi + FIT_MARGIN + 1e-9, FIT_STEP)
+    hx, hy = profile.at(s)
+    inside = (s >= lo) & (s <= hi)
+    target = np.where(inside[:, None], stadium_support(hx[:, None], hy[:, None], FIT_DIRECTIONS), 0.0)
+    cos2, sin2 = np.cos(FIT_DIRECTIONS) ** 2, np.sin(FIT_DIRECTIONS) ** 2
+
+    def outline(p):
+        mid, a, b, c = p.reshape(-1, 4).T
+        u = (s[:, None] - mid) / c
+        along = np.sqrt(np.clip(1.0 - u**2, 0.0, None))  # (S, n)
+        across = np.sqrt(a[:, None] ** 2 * cos2 + b[:, None] ** 2 * sin2)  # (n, D)
+        return (along[:, :, None] * across[None]).max(axis=1)  # (S, D)
+
+    x0, lower, upper = [], [], []
+    for s0, s1 in stretches:
+        half = 0.5 * (s1 - s0)
+        # An ellipsoid is no thicker than the middle of its stretch (the ends may lie in the
+        # neighbour's), so that it does not take over a neighbour's girth.
+        ax, ay = profile.at(np.linspace(s0 + 0.5 * half, s1 - 0.5 * half, 20))
+        x0 += [0.5 * (s0 + s1), ax.max(), ay.max(), 1.15 * half]
+        lower += [0.5 * (s0 + s1) - 0.5 * half, 0.005, 0.005, 0.5 * half]
+        upper += [0.5 * (s0 + s1) + 0.5 * half, 1.1 * ax.max(), 1.1 * ay.max(), 1.6 * half]
+    x0 = np.clip(x0, lower, upper)
+    fit = least_squares(lambda p: (outline(p) - target).ravel(), x0, bounds=(lower, upper),
+                        diff_step=1e-4, x_scale=0.01)  # fmt: skip
+    return [tuple(row) for row in fit.x.reshape(-1, 4)]
+
+
+def outline_error(profile, shapes, lo, hi):
+    """RMS outline errors (m) of coaxial ellipsoids against the stadium profile over [lo, hi].
+
+    Returns ``(depth, width)``: front-to-back (seen from the side) and side-to-side (seen
+    from the front) half-extents of the union of ``shapes`` (``(mid, a, b, c)``) minus the
+    profile's.
+    """
+    s = np.arange(lo, hi + 1e-9, FIT_STEP)
+    hx, hy = profile.at(s)
+    out = []
+    for k, truth in ((0, hx), (1, hy)):
+        union = np.zeros_like(s)
+        for mid, a, b, c in shapes:
+            union = np.maximum(union, (a, b)[k] * np.sqrt(np.clip(1.0 - ((s - mid) / c) ** 2, 0.0, None)))
+        out.append(float(np.sqrt(np.mean((union - truth) ** 2))))
+    return tuple(out)
+
+
+def volume_chain(stretches):
+    """Volume-matched ellipsoids, one per stretch (``--ellipsoids volume``).
+
+    Parameters
+    ----------
+    stretches : list of (Profile, float, float, float)
+        ``(profile, s0, s1, overlap)``: each ellipsoid's long semi-axis spans its stretch
+        times ``overlap``, its cross-section has the stretch's mean depth/width ratio, and its
+        volume equals the stretch's stadium volume.
+
+    Returns
+    -------
+    list of (mid, a, b, c)
+        As :func:`fit_chain`.
+    """
+    out = []
+    for prof, s0, s1, overlap in stretches:
+        vol, hx, hy = prof.piece(s0, s1)
+        c = 0.5 * (s1 - s0) * overlap
+        ab = 3.0 * vol / (4.0 * np.pi * c)
+        ratio = hx / hy
+        out.append((0.5 * (s0 + s1), np.sqrt(ab * ratio), np.sqrt(ab / ratio), c))
+    return out
+
+
+def ellipsoid_at(mid, a, b, c, direction, origin_world, segment_origin, name, segment, colour):
+    """An ellipsoid dict centred ``mid`` m along ``direction`` from ``origin_world``."""
+    centre = origin_world + direction * mid
     return {
         "name": name,
         "segment": segment,
-        "centre": _r(mid - segment_origin),
+        "centre": _r(centre - segment_origin),
         "semi_axes": _r([a, b, c]),
         "rotation": [0.0, 0.0, 0.0],
         "colour": colour,
@@ -203,7 +317,7 @@ def _r(v, nd=5):
     return [round(float(x), nd) for x in np.asarray(v).ravel()]
 
 
-def derive(meas_path: Path):
+def derive(meas_path: Path, method: str = "volume"):
     import yeadon
 
     with open(meas_path, "rb") as f:
@@ -295,21 +409,39 @@ def derive(meas_path: Path):
 
     up, down = np.array([0, 0, 1.0]), np.array([0, 0, -1.0])
     E = []
+    errors = {}  # chain -> RMS outline errors (depth, width), m
 
-    def add_trunk(name, segname, s0, s1, colour, prof=trunk_p, overlap=OVERLAP_TRUNK):
-        E.append(ellipsoid_for(prof, s0, s1, overlap, up, np.zeros(3), origins[segname], name, segname, colour))
+    def add_chain(chain, prof, pieces, lo, hi, direction, origin_world):
+        """Shape one chain's ellipsoids (``method``) and append them to ``E``.
 
-    # Overlapping stretches: each ellipsoid's volume equals the stadium volume of its own
-    # stretch, so overlaps smooth the silhouette without shrinking cross-sections.
-    add_trunk("pelvis_hips", "pelvis", -0.10, 0.10, LEOTARD, overlap=1.0)
-    add_trunk("pelvis_waist", "pelvis", 0.03, z["s2"] + 0.03, LEOTARD, overlap=1.0)
-    add_trunk("abdomen", "abdomen", z["s2"] - 0.03, z["s3"] + 0.03, LEOTARD, overlap=1.0)
-    add_trunk("thorax_chest", "thorax", z["s3"] - 0.04, z["s4"] + 0.01, LEOTARD, overlap=1.0)
-    add_trunk("thorax_upper", "thorax", z["s4"] - 0.08, z["s5"] + 0.02, LEOTARD, overlap=1.0)
-    add_trunk("thorax_shoulders", "thorax", z["s4"] - 0.03, z["s5"] + 0.03, LEOTARD, overlap=1.0)
-    add_trunk("head_neck", "head", z["s5"] - 0.01, z["s5"] + 0.09, SKIN, head_p, 1.0)
-    add_trunk("head_face", "head", z["s5"] + 0.07, z["s7"], SKIN, head_p, 1.05)
-    add_trunk("head_cranium", "head", z["s6"], z["s8"], HAIR, head_p, 1.0)
+        ``pieces``: ``(name, segment, s0, s1, colour, overlap, volume_profile)``; the last two
+        are used by the volume method only.
+        """
+        if method == "outline":
+            shapes = fit_chain(prof, [(p[2], p[3]) for p in pieces], lo, hi)
+        else:
+            shapes = volume_chain([(p[6], p[2], p[3], p[5]) for p in pieces])
+        for (name, segname, _, _, colour, _, _), (mid, a, b, c) in zip(pieces, shapes):
+            E.append(ellipsoid_at(mid, a, b, c, direction, origin_world, origins[segname], name, segname, colour))
+        errors[chain] = outline_error(prof, shapes, lo, hi)
+
+    # Trunk and head form one chain: the neck joins them, so their outlines are fitted together.
+    # The shoulders end at s5, where the neck steps in (0.1 mm later).
+    trunk_head_p = Profile([r for r in zip(trunk_p.s, trunk_p.hx, trunk_p.hy) if r[0] <= z["s5"]]
+                           + [(max(s, z["s5"] + 1e-4), hx, hy) for s, hx, hy in zip(head_p.s, head_p.hx, head_p.hy)
+                              if s >= z["s5"]])  # fmt: skip
+    T, H, L_ = trunk_p, head_p, OVERLAP_LIMB
+    add_chain("trunk+head", trunk_head_p, [
+        ("pelvis_hips", "pelvis", -0.10, 0.10, LEOTARD, 1.0, T),
+        ("pelvis_waist", "pelvis", 0.03, z["s2"] + 0.03, LEOTARD, 1.0, T),
+        ("abdomen", "abdomen", z["s2"] - 0.03, z["s3"] + 0.03, LEOTARD, 1.0, T),
+        ("thorax_chest", "thorax", z["s3"] - 0.04, z["s4"] + 0.01, LEOTARD, 1.0, T),
+        ("thorax_upper", "thorax", z["s4"] - 0.08, z["s5"] + 0.02, LEOTARD, 1.0, T),
+        ("thorax_shoulders", "thorax", z["s4"] - 0.03, z["s5"] + 0.03, LEOTARD, 1.0, T),
+        ("head_neck", "head", z["s5"] - 0.01, z["s5"] + 0.09, SKIN, 1.0, H),
+        ("head_face", "head", z["s5"] + 0.07, z["s7"], SKIN, 1.05, H),
+        ("head_cranium", "head", z["s6"], z["s8"], HAIR, 1.0, H),
+    ], -0.08, z["s8"], up, np.zeros(3))  # fmt: skip
     for side, sign in (("l", 1.0), ("r", -1.0)):
         sh = origins[f"{side}_upper_arm"]
         cl = origins[f"{side}_clavicle"]
@@ -321,32 +453,26 @@ def derive(meas_path: Path):
         })  # fmt: skip
         a = arm[side]
         la = {"La2L": m["La2L" if side == "l" else "Lb2L"], "La4L": m["La4L" if side == "l" else "Lb4L"]}
-        hand_len = a.s[-1] - la["La4L"]
         wrist_mid = 0.5 * (la["La2L"] + la["La4L"])
-        pieces = [
-            (f"{side}_upper_arm_proximal", f"{side}_upper_arm", -0.02, 0.5 * la["La2L"], SKIN),
-            (f"{side}_upper_arm_distal", f"{side}_upper_arm", 0.5 * la["La2L"], la["La2L"], SKIN),
-            (f"{side}_forearm_proximal", f"{side}_forearm", la["La2L"], wrist_mid, SKIN),
-            (f"{side}_forearm_distal", f"{side}_forearm", wrist_mid, la["La4L"], SKIN),
-            (f"{side}_hand", f"{side}_hand", la["La4L"], la["La4L"] + hand_len, SKIN),
-        ]
-        for name, segname, s0, s1, col in pieces:
-            E.append(ellipsoid_for(a, s0, s1, OVERLAP_LIMB, down, sh, origins[segname], name, segname, col))
+        add_chain(f"{side} arm", a, [
+            (f"{side}_upper_arm_proximal", f"{side}_upper_arm", -0.02, 0.5 * la["La2L"], SKIN, L_, a),
+            (f"{side}_upper_arm_distal", f"{side}_upper_arm", 0.5 * la["La2L"], la["La2L"], SKIN, L_, a),
+            (f"{side}_forearm_proximal", f"{side}_forearm", la["La2L"], wrist_mid, SKIN, L_, a),
+            (f"{side}_forearm_distal", f"{side}_forearm", wrist_mid, la["La4L"], SKIN, L_, a),
+            (f"{side}_hand", f"{side}_hand", la["La4L"], a.s[-1], SKIN, L_, a),
+        ], -0.03, a.s[-1], down, sh)  # fmt: skip
         g = leg[side]
-        hip = origins[f"{side}_thigh"]
         knee = -origins[f"{side}_calf"][2]
         ankle = -origins[f"{side}_foot"][2]
         arch = 0.5 * (ankle + g.s[-1])
-        pieces = [
-            (f"{side}_thigh_proximal", f"{side}_thigh", 0.0, 0.5 * knee, TIGHTS),
-            (f"{side}_thigh_distal", f"{side}_thigh", 0.5 * knee, knee, TIGHTS),
-            (f"{side}_calf_proximal", f"{side}_calf", knee, 0.5 * (knee + ankle) - 0.02, TIGHTS),
-            (f"{side}_calf_distal", f"{side}_calf", 0.5 * (knee + ankle) - 0.02, ankle, TIGHTS),
-            (f"{side}_foot_rear", f"{side}_foot", ankle - 0.01, arch, SOCKS),
-            (f"{side}_foot_front", f"{side}_foot", arch, g.s[-1], SOCKS),
-        ]
-        for name, segname, s0, s1, col in pieces:
-            E.append(ellipsoid_for(g, s0, s1, OVERLAP_LIMB, down, hip, origins[segname], name, segname, col))
+        add_chain(f"{side} leg", g, [
+            (f"{side}_thigh_proximal", f"{side}_thigh", 0.0, 0.5 * knee, TIGHTS, L_, g),
+            (f"{side}_thigh_distal", f"{side}_thigh", 0.5 * knee, knee, TIGHTS, L_, g),
+            (f"{side}_calf_proximal", f"{side}_calf", knee, 0.5 * (knee + ankle) - 0.02, TIGHTS, L_, g),
+            (f"{side}_calf_distal", f"{side}_calf", 0.5 * (knee + ankle) - 0.02, ankle, TIGHTS, L_, g),
+            (f"{side}_foot_rear", f"{side}_foot", ankle - 0.01, arch, SOCKS, L_, g),
+            (f"{side}_foot_front", f"{side}_foot", arch, g.s[-1], SOCKS, L_, g),
+        ], -0.02, g.s[-1], down, origins[f"{side}_thigh"])  # fmt: skip
 
     # ---- lofts of the smooth body, one per segment (none for the clavicles)
     def loft(segname, prof, s0, s1, world_start, direction, colour):
@@ -404,15 +530,17 @@ def derive(meas_path: Path):
             variables.append({"name": full, "segment": name, "kind": "joint",
                               "axis": [float(v) for v in ax], "lower": lo, "upper": hi,
                               "group": group, "description": desc})  # fmt: skip
-    return doc, segments, E, L, variables, human.mass
+    return doc, segments, E, L, variables, human.mass, errors
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("measurements", type=Path)
     ap.add_argument("--out", type=Path, required=True, help="ellipsoid body file to write")
+    ap.add_argument("--ellipsoids", choices=("volume", "outline"), default="volume",
+                    help="volume-matched stretches (default) or fitted to the stadium solids' outline")  # fmt: skip
     args = ap.parse_args(argv)
-    doc, segments, E, L, variables, total = derive(args.measurements)
+    doc, segments, E, L, variables, total, errors = derive(args.measurements, args.ellipsoids)
     name = doc.get("subject", {}).get("name", args.out.stem)
     header = (
         f"# Generated by tools/derive_body.py from {args.measurements.as_posix()}; do not edit by\n"
@@ -420,8 +548,11 @@ def main(argv=None):
         "# Frames: x forward, y left, z up; segment frames parallel to the lab at the zero pose.\n"
     )
     base = {"name": name, "mass": round(total, 3), "measurements": args.measurements.as_posix()}
+    described = "Tracking model: 18 segments, 33 ellipsoids (Yeadon et al. 2004)."
+    if args.ellipsoids == "outline":
+        described += " Ellipsoids fitted to the outline of the stadium solids."
     track = {
-        "body": dict(base, description="Tracking model: 18 segments, 33 ellipsoids (Yeadon et al. 2004)."),
+        "body": dict(base, description=described),
         "segment": segments, "ellipsoid": E, "variable": variables,
     }  # fmt: skip
     smooth = {
@@ -432,6 +563,9 @@ def main(argv=None):
     atomic_write_text(args.out, header + tomli_w.dumps(track))
     smooth_path = args.out.with_name(args.out.stem + "-smooth.toml")
     atomic_write_text(smooth_path, header + tomli_w.dumps(smooth))
+    print(f"{args.ellipsoids} ellipsoids, RMS outline error against the stadium solids (mm, depth / width):")
+    for chain, (d, w) in errors.items():
+        print(f"  {chain:10s} {1000 * d:5.1f} / {1000 * w:5.1f}")
     print(f"wrote {args.out} ({len(segments)} segments, {len(E)} ellipsoids, "
           f"{len(variables)} variables, {total:.2f} kg) and {smooth_path}")  # fmt: skip
 
