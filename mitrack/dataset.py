@@ -29,7 +29,7 @@ TRANSFERS = ("sRGB", "BT.709", "linear")
 #: Groups of body variables in the order a default stage plan adds them (paper: outward).
 STAGE_GROUPS = ("pelvis", "trunk", "head", "arms", "legs")
 _DATASET_KEYS = ("name", "description", "format_version", "fps", "frames", "first_frame",
-                 "image_pattern", "cameras", "image_size", "transfer", "scene", "body", "truth")
+                 "image_pattern", "cameras", "image_size", "transfer", "scene", "body", "truth", "flight")
 _SYNTH_KEYS = ("motion", "body_truth", "spp", "scale", "noise", "noise_space", "seed",
                "integrator", "max_depth", "iou_mean", "iou_min", "seconds_per_frame",
                "mitrack_version")  # fmt: skip
@@ -194,6 +194,10 @@ class Dataset:
     camera_sizes : tuple of (int, int)
         The scene cameras' ``(width, height)``; the images are these or a uniformly scaled
         copy (e.g. ``mitrack synth --scale 0.5``). Empty: same as ``image_sizes``.
+    flight : tuple of (int, int) or None
+        First and last frame (inclusive) in which the performer is airborne (key
+        ``flight``): there the mass centre follows a parabola under gravity, which the
+        tracker's start estimates use. None: unknown (linear extrapolation throughout).
     """
 
     root: Path
@@ -213,6 +217,7 @@ class Dataset:
     description: str = ""
     synthesis: dict = field(default_factory=dict)
     camera_sizes: tuple = ()
+    flight: tuple | None = None
 
     # ------------------------------------------------------------------ reading
     @classmethod
@@ -292,11 +297,20 @@ class Dataset:
                                                   f"{list(stages.variables)}, got {tv!r}")  # fmt: skip
         synth = top.sub("synthesis", required=False)
         synth.check_keys(_SYNTH_KEYS)
-        ds = cls(root, d.str("name"), d.num("fps", positive=True), d.int("frames", minimum=1),
-                 d.int("first_frame", 0), tuple(cams), tuple(tuple(s) for s in sizes), pattern,
+        n_frames, first = d.int("frames", minimum=1), d.int("first_frame", 0)
+        flight = None
+        if d.has("flight"):
+            fl = d.get("flight")
+            last = first + n_frames - 1
+            if (not isinstance(fl, list) or len(fl) != 2 or not all(isinstance(x, int) for x in fl)
+                    or not first <= fl[0] <= fl[1] <= last):  # fmt: skip
+                raise d.error("flight", f"expected [first, last] frame numbers within {first}..{last}, got {fl!r}")
+            flight = (fl[0], fl[1])
+        ds = cls(root, d.str("name"), d.num("fps", positive=True), n_frames,
+                 first, tuple(cams), tuple(tuple(s) for s in sizes), pattern,
                  d.str("transfer", "sRGB", choices=TRANSFERS), scene_ref, body_ref, truth,
                  initial, stages, d.str("description", ""), dict(synth.data),
-                 tuple(camera_sizes))  # fmt: skip
+                 tuple(camera_sizes), flight)  # fmt: skip
         if check_images:
             ds.check_images()
         return ds
@@ -323,6 +337,10 @@ class Dataset:
     def frames(self) -> np.ndarray:
         """Frame numbers, shape (n_frames,)."""
         return np.arange(self.first_frame, self.first_frame + self.n_frames)
+
+    def in_flight(self, frame: int) -> bool:
+        """Whether the performer is airborne in ``frame`` (see ``flight``)."""
+        return self.flight is not None and self.flight[0] <= frame <= self.flight[1]
 
     def time(self, frame: int) -> float:
         """Seconds since the first frame."""
@@ -446,6 +464,8 @@ class Dataset:
         }  # fmt: skip
         if self.truth_file is not None:
             d["truth"] = self.truth_file
+        if self.flight is not None:
+            d["flight"] = [int(f) for f in self.flight]
         out = {"dataset": d, "initial_pose": {k: float(v) for k, v in self.initial_pose.items()},
                "tracking": {"variables": list(self.stages.variables)},
                "stage": self.stages.to_toml()}  # fmt: skip

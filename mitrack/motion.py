@@ -34,10 +34,9 @@ from typing import Mapping
 import numpy as np
 
 from .config import InputError
+from .flight import G
 from .pose import VariableTable
 
-#: Gravitational acceleration, m/s^2 (acts along lab -Z).
-G = 9.81
 SHAPES = ("minjerk", "cosine", "linear")
 TRANSLATIONS = ("pelvis_ap", "pelvis_lateral", "pelvis_vertical")
 

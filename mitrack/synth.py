@@ -333,7 +333,9 @@ def synthesise(motion_source, scene, out, body_truth=None, body_track=None,
                  portable_path(spec.path, out), portable_path(track_body.path, out), TRUTH_FILE,
                  track_body.variables.unpack(motion.q[0], display=True),
                  StagePlan.default(motion.moving() or ["pelvis_ap"], track_body),
-                 camera_sizes=tuple(tuple(c.size) for c in spec.cameras))  # fmt: skip
+                 camera_sizes=tuple(tuple(c.size) for c in spec.cameras),
+                 # a generated motion is airborne throughout: its mass centre is on a parabola
+                 flight=None if motion.com is None else (int(motion.frames[0]), int(motion.frames[-1])))  # fmt: skip
     from .render import Renderer
 
     rend = Renderer(rscene)

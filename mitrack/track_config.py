@@ -22,6 +22,11 @@ class TrackConfig:
     optimizer : str
         ``gradient`` (Dr.Jit direction + line search, then quadratic refinement) or
         ``stepping`` (the paper's derivative-free downhill stepping).
+    ballistic : bool
+        In the dataset's flight frames (``flight`` in ``dataset.toml``), start estimates
+        put the mass centre on the parabola through the two previous fields' mass centres
+        (:func:`mitrack.flight.extrapolate_flight`) instead of extrapolating the pelvis
+        linearly, which in flight is ``g dt^2`` too high (53 mm per field at 13.6 fields/s).
     scale, coarse_scale : float
         Render resolution relative to the images in the final passes and in the first pass
         (``coarse_scale = 0`` renders every pass at ``scale``).
@@ -123,6 +128,7 @@ class TrackConfig:
     """
 
     optimizer: str = "gradient"
+    ballistic: bool = True
     scale: float = 0.5
     coarse_scale: float = 0.25
     integrator: str = "studio"

@@ -32,7 +32,9 @@ import numpy as np
 from . import optimize as opt
 from . import search
 from .fieldview import FieldView, motion_metric
+from .flight import extrapolate_flight
 from .io import encode_srgb8, write_png
+from .kinematics import Kinematics
 from .objective import Objective
 from .render import Renderer, through_mask
 from .scene import Scene
@@ -89,6 +91,14 @@ class Tracker:
         self.kinds = np.array([v.kind for v in self.V])
         fd = set(config.fd_kinds) | ({"translation", "orientation", "joint"} if config.region == "masked" else set())
         self.fd_kinds = fd
+        self.kin = None  # mass centres for start estimates in flight
+        if config.ballistic and dataset.flight is not None:
+            if self.body.mass > 0:
+                self.kin = Kinematics(self.body)
+                log(f"track: frames {dataset.flight[0]}-{dataset.flight[1]} airborne: start estimates "
+                    "extrapolate the mass centre under gravity")  # fmt: skip
+            else:
+                log(f"track: body {self.body.name!r} has no segment masses: linear start estimates in flight")
         for where, how in (("coarse", config.coarse_gradient), ("final", config.fine_gradient)):
             if how == "fd" or fd:
                 kinds = "every kind" if how == "fd" else sorted(fd)
@@ -183,7 +193,13 @@ class Tracker:
             q = ref = np.array(previous[-1].q)
         else:
             ref = np.array(previous[-1].q)
-            q = opt.extrapolate(np.array(previous[-2].q), ref)
+            prev2 = np.array(previous[-2].q)
+            ds = self.dataset
+            if self.kin is not None and all(ds.in_flight(f) for f in (frame, previous[-1].frame, previous[-2].frame)):
+                moving = [i for i in self.tracked if self.kinds[i] == "translation"]
+                q = extrapolate_flight(self.kin, prev2, ref, (frame - previous[-1].frame) / ds.fps, moving)
+            else:
+                q = opt.extrapolate(prev2, ref)
         history = []
         lo, hi = opt.bound_around(ref, self.max_change, self.lower, self.upper)
         q_raw = q.copy()

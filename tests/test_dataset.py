@@ -101,6 +101,9 @@ def test_target_is_decoded_linear_at_render_scale(tmp_path):
      r"tracking\.variables: must list exactly the stages' variables"),
     (('scene = "scenes/tiny-test.toml"', 'scene = "no-such-scene.toml"'),
      r"no-such-scene\.toml: file does not exist"),
+    (("first_frame = 10", "first_frame = 10\nflight = [9, 11]"),
+     r"dataset\.flight: expected \[first, last\] frame numbers within 10\.\.11, got \[9, 11\]"),
+    (("first_frame = 10", "first_frame = 10\nflight = 10"), r"dataset\.flight: expected \[first, last\]"),
 ])  # fmt: skip
 def test_bad_dataset_toml_names_file_and_field(tmp_path, edit, match):
     old, new = edit
@@ -145,3 +148,12 @@ def test_stage_plan_default_groups_outward(body):
                                         "somersault", "tilt", "twist")  # fmt: skip
     assert plan.cumulative(1)[-1] == "head_flexion"
     assert list(plan.indices(body, 2)) == [body.variables.index["l_arm_abduction"]]
+
+
+def test_flight_frames_round_trip(tmp_path):
+    root = _make(tmp_path / "ds", HAND_WRITTEN.replace("first_frame = 10", "first_frame = 10\nflight = [11, 11]"))
+    ds = Dataset.load(root)
+    assert ds.flight == (11, 11) and ds.in_flight(11) and not ds.in_flight(10)
+    ds.save()
+    assert Dataset.load(root) == ds
+    assert Dataset.load(_make(tmp_path / "ground")).flight is None

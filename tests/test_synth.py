@@ -67,6 +67,7 @@ def test_small_synth_writes_a_loadable_dataset(tiny, bodies):
     assert ds.image_sizes == ((120, 90), (120, 90)) and ds.transfer == "sRGB"
     assert (tiny / "ds" / "contact_sheet.png").is_file()
     assert ds.body_path == default_body_path()
+    assert ds.flight is None  # a motion CSV says nothing of flight (generated movements: all airborne)
     assert 0.8 < ds.synthesis["iou_mean"] < 0.97
     truth = ds.truth()
     want = read_motion_csv(tiny / "tiny.csv", bodies[1])
