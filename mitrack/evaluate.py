@@ -52,7 +52,9 @@ def evaluate(run: str | Path, truth: str | Path, variables: list[str] | None = N
     -------
     dict
         ``{"frames": N, "variables": {NAME: {"unit", "range", "max_error", "rms_error"}},
-        "seconds_per_frame": x, "renders_per_frame": x}`` (mm or deg).
+        "seconds_per_frame": x, "renders_per_frame": x}`` (mm or deg). When the run folder
+        has a flight fit (``run.json`` ``flight_fit``), also ``"flight_fit": {"file",
+        "residual_rms_mm", "variables": {NAME: ...}}`` for the translations it moved.
     """
     run = Path(run)
     track_csv = run / "track.csv" if run.is_dir() else run
@@ -62,6 +64,24 @@ def evaluate(run: str | Path, truth: str | Path, variables: list[str] | None = N
     rh, rrows = _read(track_csv)
     if variables is None:
         variables = info.get("tracked") or [c[:-3] for c in rh if c.endswith("_se_m") or c.endswith("_se_deg")]
+    errors, n = _errors(track_csv, rh, rrows, truth, th, trows, variables)
+    result = {
+        "frames": n,
+        "variables": errors,
+        "seconds_per_frame": info.get("seconds_per_field"),
+        "renders_per_frame": info.get("renders_per_field"),
+    }
+    fit = info.get("flight_fit")
+    if run.is_dir() and fit and (run / fit["file"]).is_file():
+        fh, frows = _read(run / fit["file"])
+        moved = [n for n in variables if f"{n}_m" in rh]  # the fit moves translations only
+        errors, _ = _errors(run / fit["file"], fh, frows, truth, th, trows, moved)
+        result["flight_fit"] = {"file": fit["file"], "residual_rms_mm": fit["residual_rms_mm"], "variables": errors}
+    return result
+
+
+def _errors(track_csv, rh, rrows, truth, th, trows, variables) -> tuple[dict, int]:
+    """Range, max and RMS error (mm, deg) of ``variables``, and the number of frames compared."""
     tmap = {int(r["frame"]): r for r in trows}
     frames = [int(r["frame"]) for r in rrows if int(r["frame"]) in tmap]
     if not frames:
@@ -77,22 +97,23 @@ def evaluate(run: str | Path, truth: str | Path, variables: list[str] | None = N
         e = tr - tv
         out[name] = {"unit": unit, "range": float(np.ptp(tv)), "max_error": float(np.abs(e).max()),
                      "rms_error": float(math.sqrt(np.mean(e**2)))}  # fmt: skip
-    return {
-        "frames": len(frames),
-        "variables": out,
-        "seconds_per_frame": info.get("seconds_per_field"),
-        "renders_per_frame": info.get("renders_per_field"),
-    }
+    return out, len(frames)
 
 
 def table(result: dict, paper: bool = True) -> str:
     """The evaluation as a text table, beside the paper's Table 1 where it has the variable."""
+    fit = result.get("flight_fit", {}).get("variables", {})
     head = f"{'variable':20s} {'unit':4s} {'range':>8s} {'max err':>8s} {'RMS err':>8s}"
+    if fit:
+        head += f" {'flight fit':>11s}"
     if paper:
         head += f"  | paper: {'range':>6s} {'max':>5s} {'RMS':>5s}"
     lines = [head, "-" * len(head)]
     for name, v in result["variables"].items():
         line = f"{name:20s} {v['unit']:4s} {v['range']:8.1f} {v['max_error']:8.2f} {v['rms_error']:8.2f}"
+        if fit:
+            f = fit.get(name)
+            line += f" {f['max_error']:5.2f}/{f['rms_error']:5.2f}" if f else " " * 12
         if paper and name in PAPER_TABLE1:
             r, m, s = PAPER_TABLE1[name]
             line += f"  |        {r:6g} {m:5g} {s:5g}"
@@ -100,4 +121,8 @@ def table(result: dict, paper: bool = True) -> str:
     spf, rpf = result.get("seconds_per_frame"), result.get("renders_per_frame")
     if spf is not None:
         lines.append(f"{result['frames']} frames; {spf:.1f} s and {rpf:.0f} renders (one camera each) per frame")
+    if fit:
+        r = result["flight_fit"]["residual_rms_mm"]
+        lines.append(f"flight fit (max/RMS error, {result['flight_fit']['file']}): the airborne fields moved onto "
+                     f"one mass-centre parabola; its residuals {r[0]:.1f} / {r[1]:.1f} / {r[2]:.1f} mm (x / y / z)")
     return "\n".join(lines)

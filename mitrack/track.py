@@ -5,14 +5,15 @@ colour passes; docs/tracking.md). The field's result, score, per-variable standa
 (from the refinement's curvature), timings and render counts are written at once:
 ``state.json`` (checkpoint) and ``track.csv`` are replaced atomically, so a killed run
 loses no finished field and ``--resume`` continues to the same result as an uninterrupted
-run.
+run. After the last field, if the dataset says which frames are airborne, ``track-flight.csv``
+holds the same poses moved onto one mass-centre parabola (:mod:`mitrack.flight`).
 """
 
 from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,8 @@ from .tracker import FieldResult, Tracker
 __all__ = ["TrackConfig", "FieldResult", "Tracker", "failure_flags", "track"]
 
 STATE_FILE = "state.json"
+#: The airborne fields moved onto one mass-centre parabola (:func:`mitrack.flight.fit_flight`).
+FLIGHT_CSV = "track-flight.csv"
 
 
 # ---------------------------------------------------------------------------- a whole run
@@ -43,6 +46,31 @@ def _csv(tracker: Tracker, results: list, path: Path) -> None:
                      float(r.score), int(flags[k]),
                      *[float(r.se.get(n, float("nan"))) for n in names]])  # fmt: skip
     write_table_csv(path, header, rows)
+
+
+def _flight_fit(tracker: Tracker, results: list, out: Path, log) -> dict | None:
+    """Write ``track-flight.csv``: the airborne fields moved onto one mass-centre parabola.
+
+    Only with ``TrackConfig.ballistic``, a ``flight`` in the dataset and at least three
+    tracked fields in flight; ``track.csv`` stays the tracker's own result.
+    """
+    from .flight import fit_flight
+
+    ds = tracker.dataset
+    idx = [k for k, r in enumerate(results) if ds.in_flight(r.frame)]
+    if tracker.kin is None or len(idx) < 3:
+        return None
+    moving = [i for i in tracker.tracked if tracker.kinds[i] == "translation"]
+    poses, resid = fit_flight(tracker.kin, np.array([results[k].q for k in idx]),
+                              np.array([ds.time(results[k].frame) for k in idx]), moving)  # fmt: skip
+    moved = list(results)
+    for k, q in zip(idx, poses):
+        moved[k] = replace(results[k], q=[float(x) for x in q])
+    _csv(tracker, moved, out / FLIGHT_CSV)
+    resid_mm = [round(1000 * float(x), 3) for x in resid]
+    log(f"flight fit: {len(idx)} fields, mass-centre residuals {resid_mm} mm (x, y, z) -> {FLIGHT_CSV}")
+    return {"file": FLIGHT_CSV, "frames": [results[idx[0]].frame, results[idx[-1]].frame],
+            "residual_rms_mm": resid_mm}  # fmt: skip
 
 
 def failure_flags(scores: np.ndarray, factor: float = 1.6, window: int = 2) -> np.ndarray:
@@ -132,6 +160,7 @@ def track(dataset, out, config: TrackConfig | None = None, plan=None, resume: bo
                         score=f"{res.score:.4f}")  # fmt: skip
         bar.update(1)
     bar.close()
+    flight = _flight_fit(tracker, results, out, log)
     run = {
         "dataset": str(dataset.root),
         "config": _jsonable(asdict(config)),
@@ -146,6 +175,8 @@ def track(dataset, out, config: TrackConfig | None = None, plan=None, resume: bo
         "renders_per_field": float(np.mean([r.renders for r in results])) if results else None,
         "wall_seconds_this_session": time.perf_counter() - t_run,
     }
+    if flight is not None:
+        run["flight_fit"] = flight
     atomic_write_text(out / "run.json", json.dumps(run, indent=1))
     return results
 

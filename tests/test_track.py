@@ -13,7 +13,7 @@ import pytest
 from mitrack.cli import main
 from mitrack.config import InputError
 from mitrack.dataset import Dataset, StagePlan
-from mitrack.evaluate import evaluate
+from mitrack.evaluate import evaluate, table
 from mitrack.track import TrackConfig, Tracker, failure_flags, track
 
 #: Three fields of a slow drift with a twist, inside the tiny-test cameras.
@@ -165,3 +165,44 @@ def test_stage_segments_follow_the_paper(data):
 def test_failure_flags_mark_score_jumps():
     s = np.array([0.02, 0.021, 0.019, 0.05, 0.02, 0.022])
     np.testing.assert_array_equal(failure_flags(s), [0, 0, 0, 1, 0, 0])
+
+
+def test_airborne_fields_get_a_flight_fit(data, tmp_path, rng):
+    import json
+    import shutil
+    from dataclasses import replace
+
+    from mitrack.track import FLIGHT_CSV, _flight_fit
+    from mitrack.tracker import FieldResult
+
+    root = tmp_path / "ds"
+    shutil.copytree(data / "ds", root)
+    text = (root / "dataset.toml").read_text().replace('truth = "truth.csv"', 'truth = "truth.csv"\nflight = [0, 2]')
+    (root / "dataset.toml").write_text(text)
+    ds = Dataset.load(root)
+    lines = []
+    tracker = Tracker(ds, _config(data), log=lines.append)
+    assert tracker.kin is not None and any("airborne" in line for line in lines)
+    assert Tracker(ds, replace(_config(data), ballistic=False), log=lines.append).kin is None
+    truth = ds.truth(tracker.body)
+    results = []
+    for f, q in zip(ds.frames, truth.q):
+        q = q.copy()
+        q[:3] += rng.normal(0, 0.004, 3)  # m: tracked position errors
+        results.append(FieldResult(int(f), [float(x) for x in q], 0.01, {}, 1.0, 10, 5))
+    out = tmp_path / "run"
+    out.mkdir()
+    fit = _flight_fit(tracker, results, out, lines.append)
+    assert fit["file"] == FLIGHT_CSV and fit["frames"] == [0, 2] and len(fit["residual_rms_mm"]) == 3
+    rows = list(csv.DictReader(open(out / FLIGHT_CSV)))
+    assert [int(r["frame"]) for r in rows] == [0, 1, 2]
+    # angles are kept, the translations moved (three fields: 2 parameters per axis fitted)
+    for r, res in zip(rows, results):
+        assert float(r["twist_deg"]) == pytest.approx(np.degrees(res.q[tracker.V.index["twist"]]))
+    (out / "track.csv").write_text((out / FLIGHT_CSV).read_text())  # stand-in for the run's own
+    (out / "run.json").write_text(json.dumps({"tracked": PELVIS, "flight_fit": fit}))
+    res = evaluate(out, root / "truth.csv")
+    assert set(res["flight_fit"]["variables"]) == {"pelvis_ap", "pelvis_lateral", "pelvis_vertical"}
+    assert "flight fit" in table(res)
+    # fewer than three airborne fields: no fit
+    assert _flight_fit(tracker, results[:2], tmp_path, lines.append) is None

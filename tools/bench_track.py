@@ -4,7 +4,7 @@
 ``gradient`` (gradient direction + line search, then quadratic refinement) and ``stepping``
 (the paper's derivative-free downhill stepping) run in the same process on the same
 dataset: RMS and max error per variable (mm, deg), seconds, renders and score evaluations
-per field.
+per field, and (``flight_fit``) the pelvis errors after the flight fit (``track-flight.csv``).
 
     python tools/bench_track.py --out bench_track.json [--frames 11] [--dataset DIR] [--config TRACK.toml]
 """
@@ -58,6 +58,8 @@ def main(argv=None):
             "evaluations_per_field": sum(r.evaluations for r in results) / len(results),
             "variables": ev["variables"],
         }
+        if "flight_fit" in ev:  # the airborne fields moved onto one mass-centre parabola
+            out["runs"][name]["flight_fit"] = ev["flight_fit"]
         print(name, json.dumps({k: v for k, v in out["runs"][name].items() if k != "config"}, indent=1))
         Path(args.out).write_text(json.dumps(out, indent=2))
     print(f"wrote {args.out}")
