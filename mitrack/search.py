@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .optimize import OptimResult, _check, _Counted, _parabola_vertex, _start, _vec, _with, quadratic_refine
+from .optimize import OptimResult, _check, _Counted, _parabola_vertex, _start, _vec, _with
+from .refine import quadratic_refine
 
 
 def _explore(fc, q, fq, idx, h, lo, hi):

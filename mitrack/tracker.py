@@ -36,6 +36,7 @@ from .flight import extrapolate_flight
 from .io import encode_srgb8, write_png
 from .kinematics import Kinematics
 from .objective import Objective
+from .refine import quadratic_refine
 from .render import Renderer, through_mask
 from .scene import Scene
 from .track_config import TrackConfig
@@ -326,7 +327,7 @@ class Tracker:
                                        inverse_hessian=None if hinv is None else hinv[1])  # fmt: skip
             # the next (finer) pass over the same variables starts from this curvature estimate
             self._hinv = None if res.inverse_hessian is None else (tuple(idx), res.inverse_hessian)
-            fin = opt.quadratic_refine(f, res.q, idx, steps, lo, hi, seed, f0=res.score, rounds=rounds)
+            fin = quadratic_refine(f, res.q, idx, steps, lo, hi, seed, f0=res.score, rounds=rounds)
         else:
             res = fin = search.downhill_stepping(f, q, idx, steps, lo, hi, seed)
         if getattr(fin, "se", None) is not None:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from mitrack import optimize as op
+from mitrack import refine as rf
 from mitrack import search as sr
 
 
@@ -58,7 +59,7 @@ def test_quadratic_step_finds_the_vertex_of_a_parabola():
     f = Counting(lambda q, s: float(np.sum(a * (q - centre) ** 2)) + 1.0)
     h = np.array([0.1, 0.1, 0.01])
     q0 = centre + np.array([0.07, -0.15, 0.004])  # all within max_step * h of the vertex
-    r = op.quadratic_refine(f, q0, np.arange(3), h, np.full(3, -1.0), np.full(3, 1.0), 7,
+    r = rf.quadratic_refine(f, q0, np.arange(3), h, np.full(3, -1.0), np.full(3, 1.0), 7,
                             rounds=1)  # fmt: skip
     np.testing.assert_array_less(np.abs(r.q - centre) / h, 1e-9)
     np.testing.assert_allclose(r.vertex, centre, atol=1e-9 * h.min())
@@ -73,17 +74,17 @@ def test_quadratic_step_finds_the_vertex_of_a_parabola():
 
 def test_quadratic_step_is_bounded_by_max_step_and_by_the_bounds():
     f = lambda q, s: float((q[0] - 1.0) ** 2)  # noqa: E731
-    r = op.quadratic_refine(f, np.array([0.0]), np.array([0]), np.array([0.1]), np.array([-2.0]),
+    r = rf.quadratic_refine(f, np.array([0.0]), np.array([0]), np.array([0.1]), np.array([-2.0]),
                             np.array([2.0]), 0, rounds=1, max_step=2.0)  # fmt: skip
     assert r.q[0] == pytest.approx(0.2)  # the vertex is 10 h away: the move stops at 2 h
     assert r.vertex[0] == pytest.approx(1.0)
     f = Counting(lambda q, s: float((q[0] - 1.0) ** 2))
-    r = op.quadratic_refine(f, np.array([0.45]), np.array([0]), np.array([0.1]),
+    r = rf.quadratic_refine(f, np.array([0.45]), np.array([0]), np.array([0.1]),
                             np.array([0.4]), np.array([0.5]), 0, rounds=3)  # fmt: skip
     assert r.q[0] == 0.5  # vertex beyond the upper bound: stop at the bound
     assert all(0.4 <= p[0] <= 0.5 for p in f.points)  # never evaluated out of bounds
     f = Counting(lambda q, s: float((q[0] - 1.0) ** 2 + q[1] ** 2))
-    r = op.quadratic_refine(f, np.array([0.0, 0.3]), np.array([0, 1]), np.array([0.1, 0.1]),
+    r = rf.quadratic_refine(f, np.array([0.0, 0.3]), np.array([0, 1]), np.array([0.1, 0.1]),
                             np.array([-1.0, 0.3]), np.array([0.0, 1.0]), 0, rounds=2)  # fmt: skip
     assert r.q.tolist() == [0.0, 0.3]  # both at a bound the score pushes against
     assert all(-1 <= p[0] <= 0 and 0.3 <= p[1] <= 1 for p in f.points)
@@ -92,7 +93,7 @@ def test_quadratic_step_is_bounded_by_max_step_and_by_the_bounds():
 
 def test_quadratic_takes_the_best_point_where_the_score_is_concave():
     f = lambda q, s: float(-((q[0] - 0.02) ** 2))  # noqa: E731
-    r = op.quadratic_refine(f, np.array([0.0]), np.array([0]), np.array([0.1]), np.array([-1.0]),
+    r = rf.quadratic_refine(f, np.array([0.0]), np.array([0]), np.array([0.1]), np.array([-1.0]),
                             np.array([1.0]), 0, rounds=1)  # fmt: skip
     assert r.q[0] == pytest.approx(-0.1) and r.curvature[0] < 0
     assert r.se[0] == np.inf and np.isnan(r.vertex[0])
@@ -101,7 +102,7 @@ def test_quadratic_takes_the_best_point_where_the_score_is_concave():
 def test_quadratic_curvature_and_standard_error_match_monte_carlo():
     sigma, k, xstar, h = 1e-4, 2.0, 0.31, 0.1
     f = lambda q, s: float(0.5 * k * (q[0] - xstar) ** 2 + seeded_noise(q, s, sigma))  # noqa: E731
-    runs = [op.quadratic_refine(f, np.array([xstar + 0.03]), np.array([0]), np.array([h]),
+    runs = [rf.quadratic_refine(f, np.array([xstar + 0.03]), np.array([0]), np.array([h]),
                                 np.array([-1.0]), np.array([1.0]), seed, rounds=1, **kw)
             for kw in ({"sigma_f": sigma}, {}) for seed in range(200)]  # fmt: skip
     given, estimated = runs[:200], runs[200:]
@@ -119,7 +120,7 @@ def test_quadratic_curvature_and_standard_error_match_monte_carlo():
     assert 1 / 1.5 < se_est / spread < 1.5
     np.testing.assert_allclose([r.curvature[0] for r in given], k, rtol=0.05)
     # after shrinking rounds the reported se (last round's fit) is not an underestimate
-    more = [op.quadratic_refine(f, np.array([xstar + 0.03]), np.array([0]), np.array([h]),
+    more = [rf.quadratic_refine(f, np.array([xstar + 0.03]), np.array([0]), np.array([h]),
                                 np.array([-1.0]), np.array([1.0]), seed, rounds=3, sigma_f=sigma)
             for seed in range(200)]  # fmt: skip
     assert np.std([r.q[0] for r in more]) < 1.5 * np.mean([r.se[0] for r in more])
@@ -217,7 +218,7 @@ def test_downhill_stepping_converges_but_costs_more_than_gradients():
     scale = np.repeat([0.5, 2.0], 3)
     grad = lambda q, idx, s: (None, scale * (HESS @ (q - QSTAR)))  # noqa: E731
     gd = op.gradient_descent(bowl, grad, Q0, IDX, STEPS, LO, HI, 0, iterations=12)
-    qr = op.quadratic_refine(bowl, gd.q, IDX, 0.1 * STEPS, LO, HI, 0, f0=gd.score, rounds=2)
+    qr = rf.quadratic_refine(bowl, gd.q, IDX, 0.1 * STEPS, LO, HI, 0, f0=gd.score, rounds=2)
     assert step_error(qr.q) < 1e-3
     # twice as many, even charging each gradient as 4 renders (forward + AD passes)
     assert ds.evaluations > 2 * (gd.evaluations + 4 * gd.gradient_evaluations + qr.evaluations)
@@ -300,17 +301,17 @@ def test_grid_scan_finds_wells_that_local_search_misses_and_is_monotone():
 
 def test_score_noise():
     f = lambda q, s: seeded_noise(q, s, 0.2)  # noqa: E731
-    assert op.score_noise(f, Q0, range(400)) == pytest.approx(0.2, rel=0.15)
+    assert rf.score_noise(f, Q0, range(400)) == pytest.approx(0.2, rel=0.15)
     with pytest.raises(ValueError, match=r"score_noise\(\): need at least 2 seeds"):
-        op.score_noise(f, Q0, [1])
+        rf.score_noise(f, Q0, [1])
 
 
 @pytest.mark.parametrize(
     "call, match",
     [
-        (lambda: op.quadratic_refine(bowl, Q0, IDX, STEPS[:5], LO, HI, 0),
+        (lambda: rf.quadratic_refine(bowl, Q0, IDX, STEPS[:5], LO, HI, 0),
          r"quadratic_refine\(\): steps has length 5, expected 6"),
-        (lambda: op.quadratic_refine(bowl, Q0, IDX, -STEPS, LO, HI, 0),
+        (lambda: rf.quadratic_refine(bowl, Q0, IDX, -STEPS, LO, HI, 0),
          r"quadratic_refine\(\): steps must be > 0, got \[-0.01"),
         (lambda: op.gradient_descent(bowl, None, Q0, IDX, STEPS, HI, LO, 0),
          r"gradient_descent\(\): lower > upper for variable 0: 1.1 > -0.9"),
@@ -330,7 +331,7 @@ def test_score_noise():
          r"bound_around\(\): max_change must be >= 0, got \[-0.1"),
         (lambda: op.extrapolate(np.zeros(2), np.zeros(3)),
          r"extrapolate\(\): prev2 has length 2, expected 3"),
-        (lambda: op.quadratic_refine(bowl, Q0, IDX, STEPS, LO, HI, 0, sigma_f=-1.0),
+        (lambda: rf.quadratic_refine(bowl, Q0, IDX, STEPS, LO, HI, 0, sigma_f=-1.0),
          r"quadratic_refine\(\): sigma_f must be >= 0, got -1.0"),
         (lambda: sr.grid_scan(bowl, Q0, IDX, STEPS, np.zeros(6), LO, HI, 0),
          r"grid_scan\(\): need spacing > 0 and half_range >= 0, got \[0.0"),
@@ -347,7 +348,7 @@ def test_a_start_outside_the_bounds_is_projected_and_rescored():
     f = Counting(lambda q, s: float(q[0] ** 2 + q[1] ** 2))
     q = np.array([2.0, 0.5])  # extrapolated beyond the per-field box
     lo, hi = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
-    r = op.quadratic_refine(f, q, np.array([0]), np.array([0.1]), lo, hi, 0, f0=4.25, rounds=1)
+    r = rf.quadratic_refine(f, q, np.array([0]), np.array([0.1]), lo, hi, 0, f0=4.25, rounds=1)
     assert f.points[0].tolist() == [1.0, 0.5]  # the given f0 belonged to another point
     assert r.q[0] < 1.0 and r.q[1] == 0.5 and r.score == f(r.q, 0)
 
