@@ -4,8 +4,10 @@ the passes) and its :class:`FieldResult`.
 For each field (Yeadon, Trewartha & Knight 2004):
 
 1. Start from the dataset's initial pose (field 1), the previous result (field 2), then the
-   linear extrapolation of the previous two; every variable is bounded to within
-   ``max_angle_change_deg`` / ``max_position_change_m`` of the previous field's value.
+   linear extrapolation of the previous two, in airborne frames with the mass centre moved
+   onto the parabola under gravity (:func:`mitrack.flight.extrapolate_flight`); every
+   variable is bounded to within ``max_angle_change_deg`` / ``max_position_change_m`` of the
+   previous field's value.
 2. Pass 0, at the coarse scale, follows the stage plan (the paper's hierarchy): each stage
    places its variables on the part-colour silhouettes with only the segments of this and
    earlier stages (plus their ancestors) drawn, by a grid scan and downhill stepping; then
