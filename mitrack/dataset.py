@@ -302,8 +302,8 @@ class Dataset:
         if d.has("flight"):
             fl = d.get("flight")
             last = first + n_frames - 1
-            if (not isinstance(fl, list) or len(fl) != 2 or not all(isinstance(x, int) for x in fl)
-                    or not first <= fl[0] <= fl[1] <= last):  # fmt: skip
+            ints = isinstance(fl, list) and all(isinstance(x, int) and not isinstance(x, bool) for x in fl)
+            if not ints or len(fl) != 2 or not first <= fl[0] <= fl[1] <= last:
                 raise d.error("flight", f"expected [first, last] frame numbers within {first}..{last}, got {fl!r}")
             flight = (fl[0], fl[1])
         ds = cls(root, d.str("name"), d.num("fps", positive=True), n_frames,

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .kinematics import Kinematics
+from .optimize import extrapolate
 
 #: Gravitational acceleration, m/s^2 (acts along lab -Z).
 G = 9.81
@@ -62,8 +63,7 @@ def extrapolate_flight(kin: Kinematics, prev2: np.ndarray, prev1: np.ndarray, dt
     -------
     ndarray, shape (n,)
     """
-    prev2, prev1 = np.asarray(prev2, float), np.asarray(prev1, float)
-    q = 2.0 * prev1 - prev2
+    q = extrapolate(prev2, prev1)
     want = 2.0 * kin.mass_centre(prev1) - kin.mass_centre(prev2) - np.array([0.0, 0.0, G * dt**2])
     _shift(kin, q, want - kin.mass_centre(q), translations)
     return q

@@ -104,6 +104,7 @@ def test_target_is_decoded_linear_at_render_scale(tmp_path):
     (("first_frame = 10", "first_frame = 10\nflight = [9, 11]"),
      r"dataset\.flight: expected \[first, last\] frame numbers within 10\.\.11, got \[9, 11\]"),
     (("first_frame = 10", "first_frame = 10\nflight = 10"), r"dataset\.flight: expected \[first, last\]"),
+    (("first_frame = 10", "first_frame = 10\nflight = [true, true]"), r"dataset\.flight: expected \[first, last\]"),
 ])  # fmt: skip
 def test_bad_dataset_toml_names_file_and_field(tmp_path, edit, match):
     old, new = edit

@@ -196,9 +196,16 @@ def test_airborne_fields_get_a_flight_fit(data, tmp_path, rng):
     assert fit["file"] == FLIGHT_CSV and fit["frames"] == [0, 2] and len(fit["residual_rms_mm"]) == 3
     rows = list(csv.DictReader(open(out / FLIGHT_CSV)))
     assert [int(r["frame"]) for r in rows] == [0, 1, 2]
-    # angles are kept, the translations moved (three fields: 2 parameters per axis fitted)
+    # angles are kept, the translations moved so that the mass centres fall with g
+    moved = []
     for r, res in zip(rows, results):
         assert float(r["twist_deg"]) == pytest.approx(np.degrees(res.q[tracker.V.index["twist"]]))
+        q = np.array(res.q)
+        q[:3] = [float(r[f"{n}_m"]) for n in ("pelvis_ap", "pelvis_lateral", "pelvis_vertical")]
+        moved.append(tracker.kin.mass_centre(q))
+    dt = 1.0 / ds.fps
+    second = (moved[2] - 2 * moved[1] + moved[0]) / dt**2  # m/s^2
+    np.testing.assert_allclose(second, [0.0, 0.0, -9.81], atol=1e-3)  # (4 mm noise: tens of m/s^2)
     (out / "track.csv").write_text((out / FLIGHT_CSV).read_text())  # stand-in for the run's own
     (out / "run.json").write_text(json.dumps({"tracked": PELVIS, "flight_fit": fit}))
     res = evaluate(out, root / "truth.csv")
