@@ -8,6 +8,9 @@ One :class:`Objective` binds a scene, its renderer, the target images of one fie
 * :meth:`Objective.gradient_ad`: the Dr.Jit derivative of the score w.r.t. chosen pose
   variables, through the scene's projective integrator; optionally with the signs of the
   L1 terms taken from a higher-spp forward render (removes most of the noise bias);
+* :meth:`Objective.gradient_vertices`: the same derivative w.r.t. every posed mesh vertex
+  (lab frame), for variables that move vertices other than the pose (body shape,
+  :mod:`mitrack.customise`);
 * :meth:`Objective.gradient_fd`: central finite differences at a common seed (common
   random numbers), the stand-in where AD is unreliable.
 
@@ -92,6 +95,10 @@ class Objective:
         self._last = (key, float(np.mean(vals)))
         return self._last[1]
 
+    def forget(self) -> None:
+        """Drop the remembered last score (call after changing the scene's geometry)."""
+        self._last = None
+
     def _mask(self, c: int):
         if self.settings.region == "masked":
             return self.renderer.mask(c)
@@ -157,6 +164,42 @@ class Objective:
         # leave the scene in a plain (non-AD) state
         self.scene.set_pose(q, self.segments)
         return value, grad
+
+
+    def gradient_vertices(self, q: np.ndarray, seed: int = 0, spp: int | None = None) -> tuple[float, np.ndarray]:
+        """Dr.Jit derivative of the score w.r.t. the posed mesh vertices.
+
+        Returns
+        -------
+        value : float
+            The differentiable render's score.
+        grad : ndarray, shape (n_vertices, 3)
+            d score / d vertex position, lab frame (per metre); not quantised. Hidden
+            segments' vertices (collapsed onto their origins) get whatever their zero-area
+            triangles receive, normally 0.
+        """
+        import drjit as dr
+        import mitsuba as mi
+
+        sc = self.scene
+        sc.set_pose(q, self.segments)
+        masks = {c: self._mask(c) for c in self.cameras}
+        if self._targets_dr is None:
+            self._targets_dr = [mi.TensorXf(t) for t in self.targets]
+        wd = mi.Float(sc.world_vertices(q, self.segments).astype(np.float32).ravel())
+        dr.enable_grad(wd)
+        sc.params[sc.vertex_key] = wd
+        sc.params.update()
+        total = 0.0
+        for c in self.cameras:
+            img = self.renderer.image_dr(c, spp=int(spp or self.spp), seed=seed)
+            total = total + score_view_dr(img, self._targets_dr[c], masks[c], self.settings)
+        total = total / len(self.cameras)
+        dr.backward(total)
+        grad = np.array(dr.grad(wd), dtype=float).reshape(-1, 3)
+        self.evaluations += 1
+        sc.set_pose(q, self.segments)  # leave the scene in a plain (non-AD) state
+        return float(np.array(total).ravel()[0]), grad
 
 
 #: Relative resolution of AD gradients (see :func:`quantise_gradient`).

@@ -253,9 +253,11 @@ class Scene:
         if spec.ambient > 0:
             d["ambient"] = {"type": "constant", "radiance": {"type": "rgb", "value": [spec.ambient] * 3}}
         self.mesh: BodyMesh | None = None
+        self.measured_mesh: BodyMesh | None = None
         self.kin: Kinematics | None = None
         if body is not None:
             self.mesh = body_mesh(body, spec.render.mesh)
+            self.measured_mesh = self.mesh  # the body file's geometry (set_mesh replaces self.mesh)
             self.kin = Kinematics(body)
             d[self.BODY_KEY] = self._make_mesh(mi, self.mesh)
         self.mi_scene = mi.load_dict(d)
@@ -284,6 +286,19 @@ class Scene:
         p.update()
         m.add_attribute("vertex_color", 3, mi.Float(mesh.colours.astype(np.float32).ravel()))
         return m
+
+    def set_mesh(self, mesh: BodyMesh) -> None:
+        """Replace the body's segment-local geometry by a mesh of the same topology.
+
+        Only vertex positions and normals change (the body's shape, e.g.
+        :mod:`mitrack.customise`), so nothing recompiles; the current pose is re-applied.
+        """
+        if (self.mesh is None or mesh.vertices.shape != self.mesh.vertices.shape
+                or not np.array_equal(mesh.faces, self.mesh.faces)):  # fmt: skip
+            raise ValueError("Scene.set_mesh(): the new mesh must have the body mesh's vertices and faces")
+        self.mesh = mesh
+        if self.pose is not None:
+            self.set_pose(self.pose, self.visible)
 
     # ------------------------------------------------------------------ posing
     def vertex_scale(self, segments=None) -> np.ndarray:
