@@ -17,7 +17,7 @@ from .objective import Objective
 from .raster import EllipsoidRaster
 from .render import Renderer
 from .scene import Scene
-from .score import ScoreSettings, foreground, near_mask, region_of_interest
+from .score import ScoreSettings, foreground, near_mask, region_of_interest, without_shadows
 
 #: Crop widths and heights (px): multiples of 8 about 25 % apart. Every new window size
 #: compiles the render kernels (about 0.4 s forward, 1.5 s for a projective gradient; see
@@ -137,7 +137,12 @@ class FieldView:
             self.crops.append(box)
             self.targets.append(np.ascontiguousarray(targets[c][sl]))
             self.windows.append(np.ascontiguousarray(window[sl]))
-            self.fg.append(np.ascontiguousarray(near_mask(fg, model_masks[c], margin)[sl]))
+            # the part classes take the body's pixels: away from the start pose's mask, pixels
+            # only darker than the plate with its colour are a cast shadow (at take-off it
+            # touches the feet, and is grey like the tights); close to it they may be the body
+            close = int(np.ceil(SHADOW_KEEP_M * cam.fx / depth))
+            body = without_shadows(fg, targets[c], plates[c], model_masks[c], close)
+            self.fg.append(np.ascontiguousarray(near_mask(body, model_masks[c], margin)[sl]))
         self.renderer = Renderer(scene, crops=self.crops)
         self._parts = None
         self._q_start = np.array(q_start, float)
@@ -269,6 +274,7 @@ class FieldView:
         return f
 
 
+SHADOW_KEEP_M = 0.05  # within this of the start pose's mask, shadow-like pixels count as body (m)
 CLASS_MERGE = 0.1  # chromaticity (r, g, b sum to 1): parts closer than this share a class
 CLASS_REJECT = 0.12  # target pixels farther than this from every class have none
 DARK = 0.01  # linear RGB sum below which a pixel's chromaticity is noise

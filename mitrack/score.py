@@ -231,6 +231,23 @@ def foreground(target: np.ndarray, plate: np.ndarray, min_threshold: float = 0.1
     return fg
 
 
+def without_shadows(fg: np.ndarray, target: np.ndarray, plate: np.ndarray, mask: np.ndarray,
+                    keep_px: int) -> np.ndarray:  # fmt: skip
+    """Foreground pixels (H, W bool) less the cast shadows away from the model's ``mask``.
+
+    A shadow pixel is only darker than the ``plate`` with its chromaticity
+    (:func:`foreground` with ``shadows = False``). Within ``keep_px`` of ``mask`` such pixels
+    are kept, since grey tights against a lit grey floor look the same; farther out they are
+    dropped: at a take-off the shadow touches the feet and would count as leg pixels.
+    """
+    import cv2
+
+    body = foreground(target, plate, shadows=False)
+    k = 2 * int(keep_px) + 1
+    near = cv2.dilate(np.asarray(mask, np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))) > 0
+    return np.asarray(fg, bool) & (body | near)
+
+
 def near_mask(fg: np.ndarray, mask: np.ndarray, margin_px: int) -> np.ndarray:
     """The connected regions of ``fg`` (H, W bool) that come within ``margin_px`` of ``mask``:
     the body's own pixels, not its shadow on a floor or wall away from the start pose."""

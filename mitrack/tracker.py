@@ -45,6 +45,9 @@ from .track_config import TrackConfig
 
 __all__ = ["FieldResult", "Tracker"]
 
+#: Variable groups whose later stages do not hide their segments (see Tracker.stage_segments).
+RIDE_ALONG = ("pelvis", "trunk", "head")
+
 
 @dataclass
 class FieldResult:
@@ -124,10 +127,13 @@ class Tracker:
 
     def stage_segments(self, k: int) -> list:
         """Segments drawn at stage ``k`` (Yeadon et al. 2004: no limbs while the torso is
-        tracked): every segment whose chain from the root holds no variable that a *later*
-        stage tracks. Untracked segments (head, trunk, clavicles here) ride along."""
+        tracked): every segment whose chain from the root holds no *limb* variable that a
+        later stage tracks. Untracked segments ride along, and so do the trunk and head
+        while a later stage tracks their joints (at their current values): with the
+        star jump's abdomen flexion in a later stage, the pelvis stage drew the pelvis
+        alone, whose torso-coloured pixels then fitted on the target's chest, 191 mm high."""
         later = set(self.plan.variables) - set(self.plan.cumulative(k))
-        moved_later = {self.V[n].segment for n in later}
+        moved_later = {self.V[n].segment for n in later if self.V[n].group not in RIDE_ALONG}
         keep = []
         for i in range(len(self.body.segments)):
             chain = [i, *self.body.ancestors(i)]

@@ -138,3 +138,25 @@ def test_foreground_drops_render_noise_and_keeps_a_thin_limb_on_a_dark_wall(rng)
     model[25:55, 72:88] = True
     near = near_mask(fg, model, 5)  # the regions touching the model: body and arm, not shadow
     assert near[30:32, 35:65].mean() > 0.9 and near[95:105].sum() == 0
+
+
+def test_shadow_touching_the_feet_is_not_body_but_grey_legs_on_the_floor_are(rng):
+    """At a take-off the cast shadow joins the feet (near_mask cannot drop it); the legs,
+    grey like the floor and darker than it, must stay where the model is."""
+    from mitrack.score import foreground, near_mask, without_shadows
+
+    h, w = 120, 160
+    plate = np.full((h, w, 3), 0.3, np.float32)  # a lit grey floor seen from above
+    plate[..., 2] = 0.28
+    target = plate * (1 + rng.normal(0, 0.02, (h, w, 3))).astype(np.float32)
+    target[40:80, 70:76] = plate[40:80, 70:76] * 0.6  # a grey leg, darker than the floor
+    target[80:84, 70:76] = [0.25, 0.22, 0.2]  # the foot
+    target[84:90, 60:150] = plate[84:90, 60:150] * 0.3  # the shadow, from the foot outwards
+    model = np.zeros((h, w), bool)
+    model[42:83, 69:77] = True  # the model's leg and foot, 2 px off
+    fg = foreground(target, plate)
+    assert fg[84:90, 80:150].mean() > 0.9  # the shadow is foreground...
+    assert near_mask(fg, model, 5)[84:90, 80:150].mean() > 0.9  # ...and touches the foot
+    body = without_shadows(fg, target, plate, model, 3)
+    assert body[84:90, 90:150].sum() == 0  # shadow beyond 3 px of the model: gone
+    assert body[40:80, 70:76].mean() > 0.95  # the leg (shadow-coloured, but on the model): kept

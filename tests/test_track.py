@@ -162,6 +162,20 @@ def test_stage_segments_follow_the_paper(data):
     assert len(tr.stage_segments(2)) == len(tr.body.segments)
 
 
+def test_a_later_trunk_stage_does_not_hide_the_torso(data):
+    """The star jump tracks abdomen flexion after the pelvis: the pelvis stage must still
+    draw the torso and head (at their current flexion), or the pelvis alone fits anywhere
+    on the target's torso colour (it went 191 mm up onto the chest)."""
+    from mitrack.dataset import Stage
+
+    plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("trunk", ("abdomen_flexion",)),
+                      Stage("arms", ("l_arm_abduction", "r_arm_abduction"))))  # fmt: skip
+    tr = Tracker(Dataset.load(data / "ds"), TrackConfig(), plan=plan, log=lambda *a: None)
+    names = {tr.body.segments[i].name for i in tr.stage_segments(0)}
+    assert {"pelvis", "abdomen", "thorax", "head", "l_clavicle", "l_thigh"} <= names
+    assert not names & {"l_upper_arm", "r_upper_arm", "l_forearm", "l_hand"}
+
+
 def test_failure_flags_mark_score_jumps():
     s = np.array([0.02, 0.021, 0.019, 0.05, 0.02, 0.022])
     np.testing.assert_array_equal(failure_flags(s), [0, 0, 0, 1, 0, 0])
