@@ -77,10 +77,6 @@ class ShapeModel:
         # unit-sphere coordinates of every vertex: v = c + R (s * u)
         self.u = np.einsum("nji,nj->ni", self.rot[p], mesh.vertices - self.centre[p]) / self.semi[p]
 
-    @property
-    def n(self) -> int:
-        return len(self.semi) * self.N_PER_ELLIPSOID
-
     def zeros(self) -> np.ndarray:
         return np.zeros((len(self.semi), self.N_PER_ELLIPSOID))
 
@@ -209,6 +205,10 @@ class _Joint:
         return g_theta, g_q
 
 
+#: Shape variables that :func:`fit_shape` can free (see its ``free``).
+FREE_KINDS = ("widths", "lengths", "offsets")
+
+
 def fit_shape(tracker, frames, poses, iterations: int = 30, prior_scale: float = 0.1,
               prior_offset_m: float = 0.01, prior_weight: float = 1e-3, spp: int | None = None,
               ad_spp: int | None = None, seed: int = 0, free=("widths", "lengths", "offsets"),
@@ -250,6 +250,9 @@ def fit_shape(tracker, frames, poses, iterations: int = 30, prior_scale: float =
     -------
     ShapeFit
     """
+    unknown = set(free) - set(FREE_KINDS)
+    if unknown:
+        raise ValueError(f"fit_shape(): free: unknown shape variables {sorted(unknown)}; choose from {FREE_KINDS}")
     cfg = tracker.config
     t0 = time.perf_counter()
     J = _Joint(tracker, frames, poses, spp or cfg.spp, ad_spp or cfg.ad_spp, seed)
@@ -316,10 +319,13 @@ def fit_shape(tracker, frames, poses, iterations: int = 30, prior_scale: float =
     x0 = np.zeros(n)
     res = opt.gradient_descent(f, grad, x0, idx, np.ones(idx.size), np.full(n, -bound), np.full(n, bound),
                                seed, iterations=iterations)  # fmt: skip
+
+    def score_at(x):  # gradient_descent has evaluated the start and its answer already
+        return last[x.tobytes()] if x.tobytes() in last else objective(x)[1]
+
+    score_start, score_end = score_at(x0), score_at(res.q)
     theta, Q = unpack(res.q)
-    J.set_shape(theta)
-    score_start = objective(x0)[1]
-    score_end = last.get(res.q.tobytes(), objective(res.q)[1])
+    J.set_shape(theta)  # the scene is left with the fitted shape
     log(f"customise: {len(J.frames)} fields, score {score_start:.6f} -> {score_end:.6f} "
         f"({res.gradient_evaluations} gradients, {res.evaluations} evaluations)")  # fmt: skip
     return ShapeFit(theta, Q, score_start, score_end, res.history, time.perf_counter() - t0)
@@ -343,6 +349,7 @@ def write_body(body_path: str | Path, shape: ShapeModel, theta: np.ndarray, out:
         row["semi_axes"] = [round(float(x), 6) for x in s[k]]
     doc["body"]["name"] = doc["body"].get("name", body_path.stem) + "-customised"
     doc["body"]["description"] = (doc["body"].get("description", "") + " " + note).strip()
-    header = f"# Written by mitrack customise from {body_path.as_posix()}: ellipsoids fitted to images.\n"
+    header = (f"# Written by mitrack.customise.write_body from {body_path.as_posix()}: ellipsoids fitted to\n"
+              "# images (tools/fit_body_shape.py). Format: docs/model.md.\n")
     atomic_write_text(out, header + tomli_w.dumps(doc))
     return out

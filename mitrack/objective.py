@@ -146,17 +146,10 @@ class Objective:
                     hi = self.renderer.image(c, spp=sign_spp, seed=seed + 104729,
                                              integrator=self.scene.spec.render.ad_integrator)  # fmt: skip
                     signs[c] = mi.TensorXf(hi)
-        if self._targets_dr is None:
-            self._targets_dr = [mi.TensorXf(t) for t in self.targets]
         qd = mi.Float64(np.asarray(q, float))
         dr.enable_grad(qd)
         self.scene.set_pose_dr(qd, self.segments)
-        total = 0.0
-        for c in self.cameras:
-            img = self.renderer.image_dr(c, spp=spp, seed=seed)
-            total = total + score_view_dr(img, self._targets_dr[c], masks.get(c),
-                                          self.settings, signs.get(c))  # fmt: skip
-        total = total / len(self.cameras)
+        total = self._score_dr(spp, seed, masks, signs)
         dr.backward(total)
         grad = quantise_gradient(np.array(dr.grad(qd), dtype=float)[np.asarray(indices)])
         value = float(np.array(total).ravel()[0])
@@ -165,6 +158,18 @@ class Objective:
         self.scene.set_pose(q, self.segments)
         return value, grad
 
+    def _score_dr(self, spp: int, seed: int, masks: dict, signs: dict | None = None):
+        """The differentiable mean score over cameras of the scene as posed (Dr.Jit Float)."""
+        import mitsuba as mi
+
+        if self._targets_dr is None:
+            self._targets_dr = [mi.TensorXf(t) for t in self.targets]
+        total = 0.0
+        for c in self.cameras:
+            img = self.renderer.image_dr(c, spp=spp, seed=seed)
+            total = total + score_view_dr(img, self._targets_dr[c], masks.get(c), self.settings,
+                                          (signs or {}).get(c))  # fmt: skip
+        return total / len(self.cameras)
 
     def gradient_vertices(self, q: np.ndarray, seed: int = 0, spp: int | None = None) -> tuple[float, np.ndarray]:
         """Dr.Jit derivative of the score w.r.t. the posed mesh vertices.
@@ -184,17 +189,11 @@ class Objective:
         sc = self.scene
         sc.set_pose(q, self.segments)
         masks = {c: self._mask(c) for c in self.cameras}
-        if self._targets_dr is None:
-            self._targets_dr = [mi.TensorXf(t) for t in self.targets]
         wd = mi.Float(sc.world_vertices(q, self.segments).astype(np.float32).ravel())
         dr.enable_grad(wd)
         sc.params[sc.vertex_key] = wd
         sc.params.update()
-        total = 0.0
-        for c in self.cameras:
-            img = self.renderer.image_dr(c, spp=int(spp or self.spp), seed=seed)
-            total = total + score_view_dr(img, self._targets_dr[c], masks[c], self.settings)
-        total = total / len(self.cameras)
+        total = self._score_dr(int(spp or self.spp), seed, masks)
         dr.backward(total)
         grad = np.array(dr.grad(wd), dtype=float).reshape(-1, 3)
         self.evaluations += 1

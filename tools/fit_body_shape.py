@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from mitrack import backend, customise
+from mitrack.config import InputError
 from mitrack.dataset import Dataset
 from mitrack.io import atomic_write_text, read_table_csv
 from mitrack.track import TrackConfig, Tracker
@@ -32,10 +33,22 @@ SHOWN = ("pelvis_ap", "pelvis_lateral", "pelvis_vertical", "somersault", "l_thig
 
 def tracked_poses(path: Path, V) -> tuple[list[int], np.ndarray, np.ndarray]:
     """Frames, times (s) and poses (internal units) of a ``track.csv``-like file."""
-    _, rows = read_table_csv(path)
-    frames = [int(float(r["frame"])) for r in rows]
-    Q = [V.pack({v.name: float(r[f"{v.name}_{v.display_unit}"]) for v in V}, display=True) for r in rows]
-    return frames, np.array([float(r["time_s"]) for r in rows]), np.array(Q)
+    header, rows = read_table_csv(path)
+    cols = ["frame", "time_s", *[f"{v.name}_{v.display_unit}" for v in V]]
+    absent = [c for c in cols if c not in header]
+    if absent or not rows:
+        raise InputError(f"{path}: " + (f"missing column {absent[0]!r}" if absent else "no rows"))
+    try:
+        num = np.array([[float(r[c]) for c in cols] for r in rows])
+    except ValueError as e:
+        raise InputError(f"{path}: a value is not a number ({e})") from None
+    Q = V.from_display(num[:, 2:])
+    return [int(f) for f in num[:, 0]], num[:, 1], Q
+
+
+def _fail(message: str) -> int:
+    print(f"fit_body_shape: {message}", file=sys.stderr)
+    return 2
 
 
 def main(argv=None) -> int:
@@ -53,22 +66,36 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, help="write the per-field pose errors before/after")
     a = ap.parse_args(argv)
     backend.init()
-    ds = Dataset.load(a.dataset)
-    tr = Tracker(ds, TrackConfig(save_images=False), log=lambda s: None)
+    try:
+        ds = Dataset.load(a.dataset)
+        start_file = a.run / ("track-flight.csv" if a.flight else "track.csv")
+        tr = Tracker(ds, TrackConfig(save_images=False), log=lambda s: None)
+        frames, times, Q = tracked_poses(start_file, tr.V)
+    except InputError as e:
+        return _fail(str(e))
     V = tr.V
-    frames, times, Q = tracked_poses(a.run / ("track-flight.csv" if a.flight else "track.csv"), V)
     if a.frames:
-        keep = [frames.index(int(f)) for f in a.frames.split(",")]
-        frames, times, Q = [frames[k] for k in keep], times[keep], Q[keep]
+        try:
+            wanted = [int(f) for f in a.frames.split(",")]
+        except ValueError:
+            return _fail(f"--frames: {a.frames!r} is not a comma-separated list of frame numbers")
+        missing = sorted(set(wanted) - set(frames))
+        if missing:
+            return _fail(f"--frames: {a.run}: frames {missing} were not tracked (tracked: {frames[0]}-{frames[-1]})")
+        keep = [frames.index(f) for f in wanted]
+        frames, times, Q = wanted, times[keep], Q[keep]
+    free = tuple(a.free.split(","))
+    if set(free) - set(customise.FREE_KINDS):
+        return _fail(f"--free: {a.free!r}: choose from {','.join(customise.FREE_KINDS)}")
     truth = None
     if ds.has_truth:
         t = ds.truth()
         truth = np.array([t.q[list(t.frames).index(f)] for f in frames])
     if a.at_truth and truth is None:
-        sys.exit(f"fit_body_shape: {a.dataset}: --at-truth needs a truth file")
+        return _fail(f"--at-truth: {a.dataset}: the dataset has no truth file (dataset.truth)")
     start = truth if a.at_truth else Q
     fit = customise.fit_shape(tr, frames, start, iterations=a.iterations, prior_weight=a.prior_weight,
-                              free=tuple(a.free.split(",")), fit_poses=not a.at_truth,
+                              free=free, fit_poses=not a.at_truth,
                               times=times if a.flight else None)  # fmt: skip
     shape = customise.ShapeModel(tr.body, tr.scene(tr.config.scale).measured_mesh)
     customise.write_body(ds.body_path, shape, fit.theta, a.out,
