@@ -69,7 +69,11 @@ class TrackConfig:
         Gradient steps and quadratic-refinement rounds of each joint pass at ``scale``.
         Over the 11 fields, 8 coarse and 4 fine steps against 12 and 3: somersault 0.36
         against 0.41 deg, right arm 0.39 against 0.44, pelvis A-P 2.8 against 3.1 mm, 539
-        against 648 renders per field, in about the same time.
+        against 648 renders per field, in about the same time. 8 fine steps against 4
+        (render seeds 0, 1, 2): pelvis A-P 2.5-2.7 against 4.9-5.3 mm RMS in seeds 0 and
+        1, and seed 1's lost field 9 (twist and right arm 6 deg off) tracked, for about
+        25 % more renders (with 6, seed 2 lost both arms of field 1 in the part
+        silhouettes, which the stage vetting of pass 0 now catches).
     step_m, step_deg : float
         Increments of positions (m) and angles (deg) in the first pass.
     max_angle_change_deg, max_position_change_m : float
@@ -141,7 +145,7 @@ class TrackConfig:
     passes: int = 2
     gradient_iterations: int = 0
     coarse_iterations: int = 8
-    joint_iterations: int = 4
+    joint_iterations: int = 8
     refine_rounds: int = 2
     step_m: float = 0.01
     step_deg: float = 2.0

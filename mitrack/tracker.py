@@ -267,6 +267,9 @@ class Tracker:
             best = int(np.argmin(vals))
             q = cands[best]
             history[-1]["kept"] = ["start", "stages", "all"][best]
+            q, swapped = self._vet_stages(obj, q, vals[best], cands, seed)
+            if swapped:
+                history[-1]["swapped"] = swapped
             evaluations += obj.evaluations
         # ---- joint passes: all tracked variables together with the whole body drawn (the
         # limbs are estimated by now and carry much of the pose signal): one at the coarse
@@ -283,6 +286,37 @@ class Tracker:
         score = final.value(q, seed=cfg.seed + 1009 * frame + 7)
         return FieldResult(frame, [float(x) for x in q], score, se, time.perf_counter() - t0,
                            Renderer.total_renders - renders0, evaluations + 1, history)  # fmt: skip
+
+    def _vet_stages(self, obj, q, value, cands, seed):
+        """Stage by stage, the colour score vets the chosen pose's variables against every
+        other candidate's values for them (start estimate, hierarchy, whole body).
+
+        The candidates are whole poses, so one wrong limb can ride along with a better
+        torso: in the half-twist's field 1 (render seed 2) the part silhouettes swung both
+        arms from 170 deg, where they were, to the 200 deg bound, and the whole-body pose
+        that carried them still scored best. A stage's variables are swapped in only where
+        that lowers the score (monotone); costs at most ``stages x 2`` evaluations.
+
+        Returns
+        -------
+        q : ndarray, shape (n,)
+        swapped : list of str
+            ``"STAGE<-CANDIDATE"`` for every swap kept.
+        """
+        names = ["start", "stages", "all"]
+        swapped = []
+        for stage in self.plan.stages:
+            sidx = self.V.indices(stage.variables)
+            for name, c in zip(names, cands):
+                if np.array_equal(c[sidx], q[sidx]):
+                    continue
+                trial = q.copy()
+                trial[sidx] = c[sidx]
+                v = obj.value(trial, seed)
+                if v < value:
+                    q, value = trial, v
+                    swapped.append(f"{stage.name}<-{name}")
+        return q, swapped
 
     def _align_parts(self, frame, scale, q_start, q, idx, s, lo, hi, seed, check, history, name):
         """Wide-basin start of a stage: part-colour silhouettes, grid scan then stepping.

@@ -176,6 +176,34 @@ def test_a_later_trunk_stage_does_not_hide_the_torso(data):
     assert not names & {"l_upper_arm", "r_upper_arm", "l_forearm", "l_hand"}
 
 
+def test_stage_vetting_keeps_each_stage_from_its_best_candidate(data):
+    """A wrong limb riding along with a better torso is swapped back, stage by stage, and
+    only where the score improves (half-twist field 1, seed 2: arms 30 deg off before)."""
+    from mitrack.dataset import Stage
+
+    plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("arms", ("l_arm_abduction", "r_arm_abduction"))))
+    tr = Tracker(Dataset.load(data / "ds"), TrackConfig(), plan=plan, log=lambda *a: None)
+    pel, arms = tr.V.indices(PELVIS), tr.V.indices(["l_arm_abduction", "r_arm_abduction"])
+    truth = np.zeros(len(tr.V.variables))
+    truth[arms] = 1.0
+
+    class Quadratic:  # stands in for the colour score: squared distance from the truth
+        def value(self, q, seed):
+            return float(np.sum((q - truth) ** 2))
+
+    start = truth.copy()
+    start[pel] += 0.3  # torso off, arms right
+    whole = truth.copy()
+    whole[arms] = 1.5  # torso right, arms swung away
+    worse = truth + 0.5
+    q, swapped = tr._vet_stages(Quadratic(), whole, Quadratic().value(whole, 0), [start, worse, whole], 0)
+    np.testing.assert_allclose(q, truth)
+    assert swapped == ["arms<-start"]
+    q, swapped = tr._vet_stages(Quadratic(), truth, 0.0, [start, worse, whole], 0)
+    np.testing.assert_allclose(q, truth)  # nothing better: unchanged
+    assert swapped == []
+
+
 def test_failure_flags_mark_score_jumps():
     s = np.array([0.02, 0.021, 0.019, 0.05, 0.02, 0.022])
     np.testing.assert_array_equal(failure_flags(s), [0, 0, 0, 1, 0, 0])
