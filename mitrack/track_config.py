@@ -126,6 +126,17 @@ class TrackConfig:
         0.5 deg). Over the 11-frame half-twist 0.25 against 0.5 lowered the RMS errors of
         somersault (0.70 against 1.30 deg), thighs (1.1 against 1.7 deg), pelvis height and
         A-P, and raised pelvis lateral (3.3 against 1.6 mm).
+    valley_directions : int
+        After the gradient steps of the final-scale passes, line searches (both senses)
+        along this many softest directions of the outline-motion metric at the current
+        pose: the couplings that move the outline least (the pike valley: pelvis height,
+        A-P, somersault and thighs together), which neither the BFGS steps nor the
+        coordinate-wise refinement follow far. In the half-twist's field 3 (seed 0) the
+        search had stopped 8.1 mm low at score 0.01480; two valley directions found 0.01469
+        at 1.6 mm high. Over the 11 fields (seeds 0-2; with the vetting narrowed to the limb
+        stages at the same time) pelvis height 5.17 / 3.76 / 3.97
+        against 6.05 / 5.83 / 5.63 mm RMS, A-P 2.2-2.9 against 3.8-4.0, for 6 % more
+        renders (20.9 against 19.4 s per field, seed 0). 0: none.
     seed : int
     save_images : bool
         Write model and target-through-mask images of every field and camera.
@@ -168,6 +179,7 @@ class TrackConfig:
     fd_kinds: tuple = ()
     fd_scheme: str = "central"
     fd_step: float = 0.25
+    valley_directions: int = 2
     seed: int = 0
     save_images: bool = True
 

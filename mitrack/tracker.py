@@ -288,14 +288,18 @@ class Tracker:
                            Renderer.total_renders - renders0, evaluations + 1, history)  # fmt: skip
 
     def _vet_stages(self, obj, q, value, cands, seed):
-        """Stage by stage, the colour score vets the chosen pose's variables against every
-        other candidate's values for them (start estimate, hierarchy, whole body).
+        """Limb stage by limb stage, the colour score vets the chosen pose's variables
+        against every other candidate's values for them (start estimate, hierarchy, whole
+        body).
 
         The candidates are whole poses, so one wrong limb can ride along with a better
         torso: in the half-twist's field 1 (render seed 2) the part silhouettes swung both
         arms from 170 deg, where they were, to the 200 deg bound, and the whole-body pose
         that carried them still scored best. A stage's variables are swapped in only where
-        that lowers the score (monotone); costs at most ``stages x 2`` evaluations.
+        that lowers the score (monotone); costs at most ``(stages - 1) x 2`` evaluations.
+        The first (torso) stage is not vetted: at the coarse scale the start estimate's
+        torso, its twist 17 deg off, once scored better there (field 7, seed 1), and the
+        fine passes could not bring it back (final score 0.0221 against 0.0175).
 
         Returns
         -------
@@ -305,7 +309,7 @@ class Tracker:
         """
         names = ["start", "stages", "all"]
         swapped = []
-        for stage in self.plan.stages:
+        for stage in self.plan.stages[1:]:
             sidx = self.V.indices(stage.variables)
             for name, c in zip(names, cands):
                 if np.array_equal(c[sidx], q[sidx]):
@@ -369,6 +373,8 @@ class Tracker:
                                        inverse_hessian=None if hinv is None else hinv[1])  # fmt: skip
             # the next (finer) pass over the same variables starts from this curvature estimate
             self._hinv = None if res.inverse_hessian is None else (tuple(idx), res.inverse_hessian)
+            if cfg.valley_directions and record["scale"] == cfg.scale:
+                res = self._valley_search(obj, res, idx, steps, lo, hi, seed)
             fin = quadratic_refine(f, res.q, idx, steps, lo, hi, seed, f0=res.score, rounds=rounds)
         else:
             res = fin = search.downhill_stepping(f, q, idx, steps, lo, hi, seed)
@@ -387,6 +393,27 @@ class Tracker:
         fallback = f", {record['fallbacks']} step(s) along finite differences" if record.get("fallbacks") else ""
         self.log(f"  field pass {record['pass'] + 1} {record['stage']:6s} score {fin.score:.5f}{fallback}")
         return fin.q, obj.evaluations
+
+    def _valley_search(self, obj: Objective, res, idx, steps, lo, hi, seed):
+        """Line searches along the softest directions of the outline-motion metric at
+        ``res.q`` (``valley_directions`` of them, both senses): the combinations of
+        variables that move the outline least (the pike valley: pelvis height, A-P,
+        somersault and thighs together), which coordinate-wise refinement cannot follow.
+        Monotone; returns an :class:`mitrack.optimize.OptimResult`."""
+        H = motion_metric(obj.scene, res.q, idx, steps)
+        w, U = np.linalg.eigh(H * np.outer(steps, steps))  # per squared increment
+        q, fq, n = res.q, res.score, 0
+        for j in range(min(self.config.valley_directions, len(idx))):
+            d = steps * U[:, j]
+            d /= np.abs(d / steps).max()
+            for sign in (1.0, -1.0):
+                ls = opt.line_search(obj.value, q, sign * d, idx, lo, hi, seed, f0=fq, initial_step=2.0, max_evals=6)
+                n += ls.evaluations
+                if ls.improved:
+                    q, fq = ls.q, ls.score
+                    break
+        return opt.OptimResult(q=q, score=fq, evaluations=res.evaluations + n, improved=fq < res.score,
+                               history=res.history, inverse_hessian=res.inverse_hessian)  # fmt: skip
 
     def _metric_inverse(self, obj: Objective, q, idx, steps) -> np.ndarray:
         """Inverse of the image-motion metric (:func:`mitrack.fieldview.motion_metric`), the first

@@ -177,8 +177,8 @@ def test_a_later_trunk_stage_does_not_hide_the_torso(data):
 
 
 def test_stage_vetting_keeps_each_stage_from_its_best_candidate(data):
-    """A wrong limb riding along with a better torso is swapped back, stage by stage, and
-    only where the score improves (half-twist field 1, seed 2: arms 30 deg off before)."""
+    """A wrong limb riding along with a better torso is swapped back, limb stage by limb
+    stage, and only where the score improves (half-twist field 1, seed 2: arms 30 deg off)."""
     from mitrack.dataset import Stage
 
     plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("arms", ("l_arm_abduction", "r_arm_abduction"))))
@@ -202,6 +202,48 @@ def test_stage_vetting_keeps_each_stage_from_its_best_candidate(data):
     q, swapped = tr._vet_stages(Quadratic(), truth, 0.0, [start, worse, whole], 0)
     np.testing.assert_allclose(q, truth)  # nothing better: unchanged
     assert swapped == []
+    # the torso stage is not vetted (the coarse score once preferred a start 17 deg off in twist)
+    q, swapped = tr._vet_stages(Quadratic(), start, Quadratic().value(start, 0), [start, worse, truth], 0)
+    np.testing.assert_allclose(q, start)
+    assert swapped == []
+
+
+def test_valley_search_follows_the_softest_outline_direction(data):
+    """A minimum displaced along the metric's softest direction (the pike valley, where
+    coordinate-wise refinement crawls) is reached by the valley line search, monotonely."""
+    from dataclasses import replace
+
+    from mitrack.fieldview import motion_metric
+    from mitrack.optimize import OptimResult
+
+    ds = Dataset.load(data / "ds")
+    tr = Tracker(ds, replace(TrackConfig(), valley_directions=2), log=lambda *a: None)
+    idx = tr.V.indices(PELVIS)
+    steps = tr.base_steps[idx]
+    sc = tr.scene(1.0)
+    q0 = ds.initial_q(tr.body)
+    M = motion_metric(sc, q0, idx, steps) * np.outer(steps, steps)  # per squared increment
+    w, U = np.linalg.eigh(M)
+    soft = steps * U[:, 0]
+    target = q0.copy()
+    target[idx] += 5.0 * soft / np.abs(soft / steps).max()
+
+    class Valley:  # the metric's own quadratic, centred off q0 along its softest direction
+        scene = sc
+
+        def value(self, q, seed):
+            z = (q - target)[idx] / steps
+            return float(z @ M @ z)
+
+    f0 = Valley().value(q0, 0)
+    res = tr._valley_search(Valley(), OptimResult(q=q0, score=f0, evaluations=0), idx, steps,
+                            tr.lower, tr.upper, 0)  # fmt: skip
+    assert res.improved and res.score < 0.05 * f0
+    assert np.abs((res.q - target)[idx] / steps).max() < 0.5  # within half an increment
+    same = tr._valley_search(Valley(), OptimResult(q=target, score=0.0, evaluations=0), idx, steps,
+                             tr.lower, tr.upper, 0)  # fmt: skip
+    np.testing.assert_array_equal(same.q, target)  # nothing better: unchanged
+    assert not same.improved
 
 
 def test_failure_flags_mark_score_jumps():
