@@ -134,9 +134,9 @@ class TrackConfig:
         coordinate-wise refinement follow far. In the half-twist's field 3 (seed 0) the
         search had stopped 8.1 mm low at score 0.01480; two valley directions found 0.01469
         at 1.6 mm high. Over the 11 fields (seeds 0-2; with the vetting narrowed to the limb
-        stages at the same time) pelvis height 5.17 / 3.76 / 3.97
-        against 6.05 / 5.83 / 5.63 mm RMS, A-P 2.2-2.9 against 3.8-4.0, for 6 % more
-        renders (20.9 against 19.4 s per field, seed 0). 0: none.
+        stages at the same time) pelvis height 5.17 / 3.76 / 3.97 against 6.05 / 5.83 /
+        5.63 mm RMS, A-P 2.2-2.9 against 3.8-4.0, for 6 % more renders (20.9 against 19.4 s
+        per field, seed 0). 0: none.
     seed : int
     save_images : bool
         Write model and target-through-mask images of every field and camera.
