@@ -383,6 +383,9 @@ class Tracker:
                 v = self.V.variables[i]
                 se[v.name] = float(e * (180 / math.pi if v.is_angle else 1.0))
         steps_taken = [h for h in res.history if h.get("phase") == "gradient"]
+        valley = [h["step"] for h in res.history if h.get("phase") == "valley"]
+        if valley:  # moves along the valley directions (increments; 0: none improved)
+            record = dict(record, valley_steps=[round(v, 3) for v in valley])
         if steps_taken:  # how the multi-variable phase ended: its last line search's outcome
             record = dict(record, line_searches=len(steps_taken),
                           fallbacks=sum(h.get("fallback", False) for h in steps_taken),
@@ -399,21 +402,26 @@ class Tracker:
         ``res.q`` (``valley_directions`` of them, both senses): the combinations of
         variables that move the outline least (the pike valley: pelvis height, A-P,
         somersault and thighs together), which coordinate-wise refinement cannot follow.
-        Monotone; returns an :class:`mitrack.optimize.OptimResult`."""
+        Monotone; returns an :class:`mitrack.optimize.OptimResult` whose history gains a
+        ``phase="valley"`` record per direction (``step``: the accepted move in increments,
+        signed; 0 if neither sense improved)."""
         H = motion_metric(obj.scene, res.q, idx, steps)
-        w, U = np.linalg.eigh(H * np.outer(steps, steps))  # per squared increment
-        q, fq, n = res.q, res.score, 0
+        _, U = np.linalg.eigh(H * np.outer(steps, steps))  # per squared increment, ascending
+        q, fq, n, hist = res.q, res.score, 0, list(res.history)
         for j in range(min(self.config.valley_directions, len(idx))):
             d = steps * U[:, j]
             d /= np.abs(d / steps).max()
+            move = 0.0
             for sign in (1.0, -1.0):
                 ls = opt.line_search(obj.value, q, sign * d, idx, lo, hi, seed, f0=fq, initial_step=2.0, max_evals=6)
                 n += ls.evaluations
                 if ls.improved:
-                    q, fq = ls.q, ls.score
+                    q, fq, move = ls.q, ls.score, sign * ls.history[-1]["step"]
                     break
+            hist.append(dict(phase="valley", direction=j, step=float(move), score=float(fq),
+                             evaluations=res.evaluations + n))  # fmt: skip
         return opt.OptimResult(q=q, score=fq, evaluations=res.evaluations + n, improved=fq < res.score,
-                               history=res.history, inverse_hessian=res.inverse_hessian)  # fmt: skip
+                               history=hist, inverse_hessian=res.inverse_hessian)  # fmt: skip
 
     def _metric_inverse(self, obj: Objective, q, idx, steps) -> np.ndarray:
         """Inverse of the image-motion metric (:func:`mitrack.fieldview.motion_metric`), the first

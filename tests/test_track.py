@@ -240,6 +240,8 @@ def test_valley_search_follows_the_softest_outline_direction(data):
                             tr.lower, tr.upper, 0)  # fmt: skip
     assert res.improved and res.score < 0.05 * f0
     assert np.abs((res.q - target)[idx] / steps).max() < 0.5  # within half an increment
+    moves = [h for h in res.history if h["phase"] == "valley"]
+    assert len(moves) == 2 and abs(abs(moves[0]["step"]) - 5.0) < 0.5 and moves[1]["step"] == 0.0
     same = tr._valley_search(Valley(), OptimResult(q=target, score=0.0, evaluations=0), idx, steps,
                              tr.lower, tr.upper, 0)  # fmt: skip
     np.testing.assert_array_equal(same.q, target)  # nothing better: unchanged
