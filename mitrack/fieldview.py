@@ -152,11 +152,12 @@ class FieldView:
         """Pixels rendered per evaluation (all cameras)."""
         return int(sum(w * h for _, _, w, h in self.crops))
 
-    def objective(self, settings: ScoreSettings, spp: int, segments=None, integrator: str | None = None) -> Objective:
+    def objective(self, settings: ScoreSettings, spp: int, segments=None, integrator: str | None = None,
+                  window_pixels: bool = True) -> Objective:  # fmt: skip
         """The colour score of poses against this view (a fresh evaluation counter)."""
         windows = self.windows if settings.region == "window" else None
-        return Objective(self.scene, self.targets, settings, spp=spp, segments=segments,
-                         renderer=self.renderer, windows=windows, integrator=integrator)  # fmt: skip
+        return Objective(self.scene, self.targets, settings, spp=spp, segments=segments, renderer=self.renderer,
+                         windows=windows, integrator=integrator, window_pixels=window_pixels)  # fmt: skip
 
     # ------------------------------------------------------------------ part colours
     def part_classes(self):

@@ -22,12 +22,20 @@ derivative of the forward score the tracker uses. Not differentiated: the motion
 shadows (``sppi = 0``: indirect visibility of delta lamps is not sampled); the tracker's
 coarse windows leave the shadows out.
 
+``edge_spp`` (default 0: the render's ``spp``) sets the silhouette samples per pixel of the
+projective (outline) term on its own. Mitsuba draws ``pixels x spp`` of them, although the
+outline is a curve whose length grows with the resolution, not its area. It was the
+costliest part of a gradient: on the half-twist at 0.5 scale (3 views, 4 spp) a gradient
+took 1.4-1.6 s with 4 outline samples per pixel and 0.54-0.66 s with 1, with the same
+cosine against central differences (0.99); at 0.25 scale, 0.27-0.35 s against 0.15-0.19 s.
+
 Registered with Mitsuba by :func:`register` (called by :class:`mitrack.scene.Scene`).
 """
 
 from __future__ import annotations
 
 _registered = False
+_EDGE = object()  # marks studio_projective's sppp: the outline term's spp is edge_spp
 
 
 def register() -> None:
@@ -99,7 +107,18 @@ def _projective_class(lamps):
         def __init__(self, props):
             super().__init__(props)
             self.ambient = float(props.get("ambient", 0.0))
+            self.edge_spp = int(props.get("edge_spp", 0))
+            if self.edge_spp < 0:
+                raise ValueError(f"studio_projective: edge_spp must be >= 0, got {self.edge_spp}")
             self.sppi = 0  # shadow (indirect) edges of delta lamps: not sampled
+            self.sppp = _EDGE  # primary outline samples: see override_spp
+
+        def override_spp(self, integrator_spp, runtime_spp, sampler_spp):
+            # Mitsuba lets the render's spp override sppp; the outline term takes edge_spp
+            if integrator_spp is _EDGE:
+                spp = runtime_spp or sampler_spp
+                return min(spp, self.edge_spp) if self.edge_spp else spp
+            return super().override_spp(integrator_spp, runtime_spp, sampler_spp)
 
         def sample(self, mode, scene, sampler, ray, depth, δL, state_in, active,
                    project=False, si_shade=None, **kwargs):  # fmt: skip
@@ -120,6 +139,6 @@ def _projective_class(lamps):
             return L, active, [], seed
 
         def to_string(self):
-            return f"StudioProjective[ambient={self.ambient}]"
+            return f"StudioProjective[ambient={self.ambient}, edge_spp={self.edge_spp}]"
 
     return lambda props: StudioProjective(props)

@@ -23,7 +23,7 @@ import numpy as np
 
 from .render import Renderer
 from .scene import Scene
-from .score import ScoreSettings, score_view, score_view_dr
+from .score import ScoreSettings, colour_difference_dr, pixel_difference_dr, region_mean, score_view_dr
 
 
 class Objective:
@@ -45,11 +45,15 @@ class Objective:
         Fixed regions of interest per camera, required by the ``window`` score.
     integrator : str, optional
         Integrator of forward scores (default: the scene's; ``studio`` is nearly noise-free).
+    window_pixels : bool
+        With the ``window`` score, render only the windows' pixels for forward scores
+        (the same estimator as the images; at the half-twist's 0.5 scale the windows fill
+        17-49 % of their bounding boxes). False renders the boxes.
     """
 
     def __init__(self, scene: Scene, targets, settings: ScoreSettings = ScoreSettings(),
                  spp: int = 16, segments=None, cameras=None, renderer: Renderer | None = None,
-                 windows=None, integrator: str | None = None):  # fmt: skip
+                 windows=None, integrator: str | None = None, window_pixels: bool = True):  # fmt: skip
         self.scene = scene
         self.renderer = renderer or Renderer(scene)
         self.targets = [np.asarray(t, np.float32) for t in targets]
@@ -69,6 +73,8 @@ class Objective:
         self.windows = windows
         self.integrator = integrator
         self._targets_dr = None
+        self._windows_dr = None
+        self.window_pixels = bool(window_pixels)
         self.evaluations = 0  # forward pose evaluations (each renders every camera)
         self._last = None  # (key, value) of the last forward score
 
@@ -87,13 +93,56 @@ class Objective:
             return self._last[1]
         self.scene.set_pose(q, self.segments)
         self.evaluations += 1
-        vals = []
-        for c in self.cameras:
-            img = self.renderer.image(c, spp=spp or self.spp, seed=seed, integrator=self.integrator)
-            mask = self._mask(c)
-            vals.append(score_view(img, self.targets[c], mask, self.settings))
+        spp = int(spp or self.spp)
+        if self.settings.region == "window" and self.window_pixels:
+            vals = self._window_values(spp, seed)
+        else:
+            vals = self._image_values(spp, seed)
         self._last = (key, float(np.mean(vals)))
         return self._last[1]
+
+    def _image_values(self, spp: int, seed: int) -> list:
+        """Per-camera scores from whole (cropped) images; differences in Dr.Jit, float64 mean."""
+        import drjit as dr
+
+        targets = self._targets_tensors()
+        diffs = []  # per-pixel differences (H, W): no colour image is copied to numpy
+        for c in self.cameras:
+            img = self.renderer.image_tensor(c, spp=spp, seed=seed, integrator=self.integrator)
+            diffs.append(pixel_difference_dr(img, targets[c], self.settings))
+        dr.eval(*diffs)
+        return [region_mean(np.array(d, np.float32).reshape(d.shape[:2]), self._mask(c), self.settings)
+                for c, d in zip(self.cameras, diffs)]  # fmt: skip
+
+    def _window_values(self, spp: int, seed: int) -> list:
+        """Per-camera window scores, rendering the windows' pixels only
+        (:meth:`mitrack.render.Renderer.pixel_samples`); every camera in one evaluation."""
+        import drjit as dr
+
+        from .render import pixel_means
+
+        sets = self._window_sets()
+        samples = [None if n == 0 else self.renderer.pixel_samples(c, xs, ys, spp, seed, self.integrator)
+                   for c, (xs, ys, _, n) in zip(self.cameras, sets)]  # fmt: skip
+        dr.eval(*[x for x in samples if x is not None])
+        diffs = [None if x is None else colour_difference_dr(pixel_means(x, spp), t, self.settings)
+                 for x, (_, _, t, _) in zip(samples, sets)]  # fmt: skip
+        dr.eval(*[d for d in diffs if d is not None])
+        return [float("inf") if d is None else float(np.array(d, np.float32).mean(dtype=np.float64)) for d in diffs]
+
+    def _window_sets(self) -> list:
+        """Per camera: the window's pixel columns and rows (``mi.UInt32``), the target at
+        them (``mi.Color3f``) and their number; made once."""
+        import mitsuba as mi
+
+        if self._windows_dr is None:
+            self._windows_dr = []
+            for c in self.cameras:
+                ys, xs = np.nonzero(self.windows[c])
+                t = self.targets[c][ys, xs].astype(np.float32)
+                self._windows_dr.append((mi.UInt32(xs.astype(np.uint32)), mi.UInt32(ys.astype(np.uint32)),
+                                         mi.Color3f(np.ascontiguousarray(t.T)), len(xs)))  # fmt: skip
+        return self._windows_dr
 
     def forget(self) -> None:
         """Drop the remembered last score (call after changing the scene's geometry)."""
@@ -158,16 +207,21 @@ class Objective:
         self.scene.set_pose(q, self.segments)
         return value, grad
 
-    def _score_dr(self, spp: int, seed: int, masks: dict, signs: dict | None = None):
-        """The differentiable mean score over cameras of the scene as posed (Dr.Jit Float)."""
+    def _targets_tensors(self) -> list:
+        """The targets as ``mi.TensorXf`` (H, W, 3), made once."""
         import mitsuba as mi
 
         if self._targets_dr is None:
-            self._targets_dr = [mi.TensorXf(t) for t in self.targets]
+            self._targets_dr = [None if t is None else mi.TensorXf(t) for t in self.targets]
+        return self._targets_dr
+
+    def _score_dr(self, spp: int, seed: int, masks: dict, signs: dict | None = None):
+        """The differentiable mean score over cameras of the scene as posed (Dr.Jit Float)."""
+        targets = self._targets_tensors()
         total = 0.0
         for c in self.cameras:
             img = self.renderer.image_dr(c, spp=spp, seed=seed)
-            total = total + score_view_dr(img, self._targets_dr[c], masks.get(c), self.settings,
+            total = total + score_view_dr(img, targets[c], masks.get(c), self.settings,
                                           (signs or {}).get(c))  # fmt: skip
         return total / len(self.cameras)
 

@@ -53,6 +53,7 @@ class Renderer:
         self._rays: dict = {}
         self.crops = None
         self.renders = 0  # colour renders (one camera each) made by this renderer
+        self._base_sampler = None
         if crops is not None:
             self.set_crops(crops)
 
@@ -107,6 +108,14 @@ class Renderer:
     def image(self, cam: int, spp: int | None = None, seed: int | None = None,
               integrator: str | None = None) -> np.ndarray:  # fmt: skip
         """Linear RGB model image of camera ``cam`` (H, W, 3) float32."""
+        img = self.image_tensor(cam, spp, seed, integrator)
+        return np.array(img, dtype=np.float32)
+
+    def image_tensor(self, cam: int, spp: int | None = None, seed: int | None = None,
+                     integrator: str | None = None):  # fmt: skip
+        """As :meth:`image`, but the lazy ``mi.TensorXf`` (H, W, 3), gains applied: a
+        caller that reduces it in Dr.Jit (:meth:`mitrack.objective.Objective.value`)
+        renders several cameras in one evaluation and copies no colour image to numpy."""
         import mitsuba as mi
 
         s = self.scene
@@ -116,7 +125,12 @@ class Renderer:
                         integrator=s.integrator(integrator))  # fmt: skip
         self.renders += 1
         Renderer.total_renders += 1
-        return (np.array(img, dtype=np.float32) * s.gains[cam]).astype(np.float32)
+        return img * self._gain(cam)
+
+    def _gain(self, cam: int):
+        import mitsuba as mi
+
+        return mi.TensorXf(np.asarray(self.scene.gains[cam], np.float32).reshape(1, 1, 3))
 
     def image_dr(self, cam: int, spp: int, seed: int, integrator: str | None = None):
         """Differentiable render (``mi.TensorXf`` (H, W, 3)) with gains applied.
@@ -132,8 +146,54 @@ class Renderer:
                         integrator=s.integrator(integrator or s.spec.render.ad_integrator))  # fmt: skip
         self.renders += 1
         Renderer.total_renders += 1
-        gain = mi.TensorXf(np.asarray(s.gains[cam], np.float32).reshape(1, 1, 3))
-        return img * gain
+        return img * self._gain(cam)
+
+    # ------------------------------------------------------------------ pixel lists
+    def pixel_samples(self, cam: int, xs, ys, spp: int, seed: int, integrator: str | None = None):
+        """Radiance samples of listed pixels of camera ``cam`` only (lazy ``mi.Color3f``).
+
+        The same estimator as :meth:`image` (box filter: ``spp`` uniform positions in each
+        pixel, the sensor's rays, the integrator's ``sample``), without a film: a score over
+        a window that covers 20-50 % of its bounding box renders only the window.
+
+        Parameters
+        ----------
+        xs, ys : mi.UInt32, shape (n,)
+            Pixel columns and rows in this renderer's images (crop coordinates).
+        spp, seed : int
+
+        Returns
+        -------
+        mi.Color3f, shape (n * spp,)
+            Gains applied, pixel-major: samples ``k * spp ... k * spp + spp - 1`` belong to
+            pixel ``k`` (:func:`pixel_means`).
+        """
+        import drjit as dr
+        import mitsuba as mi
+
+        s = self.scene
+        sensor = self.sensor(cam)
+        w, h = self.size(cam)
+        n = dr.width(xs)
+        sampler = self._sampler().clone()
+        sampler.set_sample_count(int(spp))
+        sampler.set_samples_per_wavefront(int(spp))
+        sampler.seed(int(seed), n * int(spp))
+        k = dr.arange(mi.UInt32, n * int(spp)) // dr.opaque(mi.UInt32, int(spp))
+        pos = mi.Point2f(mi.Float(dr.gather(mi.UInt32, xs, k)), mi.Float(dr.gather(mi.UInt32, ys, k)))
+        pos = (pos + sampler.next_2d()) * mi.ScalarPoint2f(1.0 / w, 1.0 / h)
+        ray, weight = sensor.sample_ray(sensor.shutter_open(), 0.0, pos, mi.Point2f(0.5))
+        L, _, _ = s.integrator(integrator).sample(s.mi_scene, sampler, ray, None, mi.Bool(True))
+        self.renders += 1
+        Renderer.total_renders += 1
+        return L * weight * mi.Color3f(*np.broadcast_to(np.asarray(s.gains[cam], float), 3).tolist())
+
+    def _sampler(self):
+        import mitsuba as mi
+
+        if self._base_sampler is None:
+            self._base_sampler = mi.load_dict({"type": "independent"})
+        return self._base_sampler
 
     # ------------------------------------------------------------------ masks
     def _pixel_rays(self, cam: int):
@@ -186,6 +246,15 @@ class Renderer:
             [self.image(c, spp, seed, integrator) for c in cams],
             [self.labels(c) for c in cams],
         )
+
+
+def pixel_means(samples, spp: int):
+    """Per-pixel means (``mi.Color3f``, shape (n,)) of :meth:`Renderer.pixel_samples`;
+    evaluate the samples first (one kernel), or each channel renders them again."""
+    import drjit as dr
+    import mitsuba as mi
+
+    return mi.Color3f(*[dr.block_reduce(dr.ReduceOp.Add, samples[i], int(spp)) / int(spp) for i in range(3)])
 
 
 def _opaque_keys(params):

@@ -49,6 +49,7 @@ class RenderSettings:
     integrator: str = "path"
     ad_integrator: str = "direct_projective"
     mesh: str = "normal"
+    edge_spp: int = 0  # outline samples per pixel of studio_projective (0: the render's spp)
 
 
 @dataclass(frozen=True)
@@ -144,7 +145,7 @@ def load_scene(path: str | os.PathLike) -> SceneSpec:
     for i, w in enumerate(env.subs("wall")):
         surfaces.append(_surface(w, f"wall{i}"))
     r = top.sub("render", required=False)
-    r.check_keys(("scale", "spp", "max_depth", "seed", "integrator", "ad_integrator", "mesh"))
+    r.check_keys(("scale", "spp", "max_depth", "seed", "integrator", "ad_integrator", "mesh", "edge_spp"))
     d = RenderSettings()
     settings = RenderSettings(
         scale=r.num("scale", d.scale, positive=True, maximum=4.0),
@@ -154,6 +155,7 @@ def load_scene(path: str | os.PathLike) -> SceneSpec:
         integrator=r.str("integrator", d.integrator, choices=INTEGRATORS),
         ad_integrator=r.str("ad_integrator", d.ad_integrator, choices=INTEGRATORS),
         mesh=r.str("mesh", d.mesh, choices=("coarse", "normal", "fine")),
+        edge_spp=r.int("edge_spp", d.edge_spp, minimum=0),
     )
     cameras, exposures = [], []
     for t in top.subs("camera"):
@@ -348,7 +350,7 @@ class Scene:
         if key not in self._integrators:
             d = {"type": kind}
             if kind == "studio_projective":
-                d = {"type": kind, "ambient": float(self.spec.ambient)}
+                d = {"type": kind, "ambient": float(self.spec.ambient), "edge_spp": int(self.spec.render.edge_spp)}
             elif kind.startswith("studio"):
                 d = {"type": "studio", "ambient": float(self.spec.ambient),
                      "indirect": kind == "studio_indirect"}  # fmt: skip

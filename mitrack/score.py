@@ -127,13 +127,19 @@ def score_view(model, target, mask=None, s: ScoreSettings = ScoreSettings()) -> 
 
     An empty mask scores ``inf`` (the model left the image: never a good pose).
     """
-    d = pixel_difference(model, target, s)
+    return region_mean(pixel_difference(model, target, s), mask, s)
+
+
+def region_mean(d: np.ndarray, mask=None, s: ScoreSettings = ScoreSettings()) -> float:
+    """Mean of a per-pixel difference ``d`` (H, W) over the score's region (float64 sum):
+    the whole image (``full``) or ``mask`` (H, W) bool; an empty mask gives ``inf``."""
+    d = np.asarray(d)
     if s.region == "full":
-        return float(d.mean())
+        return float(d.mean(dtype=np.float64))
     if mask is None:
-        raise ValueError(f"score.score_view(): the {s.region} score needs a mask")
+        raise ValueError(f"score.region_mean(): the {s.region} score needs a mask")
     n = int(np.count_nonzero(mask))
-    return float(d[mask].sum() / n) if n else float("inf")
+    return float(d[mask].sum(dtype=np.float64) / n) if n else float("inf")
 
 
 def score(models, targets, masks=None, s: ScoreSettings = ScoreSettings()) -> float:
@@ -171,6 +177,23 @@ def pixel_difference_dr(model, target, s: ScoreSettings, sign_model=None):
 
         sm = None if sign_model is None else norm(sign_model)
         d = d + s.w_norm * dr.mean(absdiff(norm(model), norm(target), sm), axis=2)
+    return d
+
+
+def colour_difference_dr(model, target, s: ScoreSettings):
+    """Per-pixel difference d of pixel lists (``mi.Color3f``, shape (n,)) -> ``mi.Float``
+    (n,): :func:`pixel_difference` for the pixels of a window (not differentiated)."""
+    import drjit as dr
+
+    def l1(a, b):
+        return (dr.abs(a.x - b.x) + dr.abs(a.y - b.y) + dr.abs(a.z - b.z)) / 3.0
+
+    d = 0.0
+    if s.w_rgb:
+        d = d + s.w_rgb * l1(model, target)
+    if s.w_norm:
+        d = d + s.w_norm * l1(model / (model.x + model.y + model.z + s.eps),
+                              target / (target.x + target.y + target.z + s.eps))  # fmt: skip
     return d
 
 

@@ -39,6 +39,11 @@ class TrackConfig:
         only noise is antialiasing, and on the half-twist the coarse AD gradient's cosine
         with the central finite difference was 0.99 at ``ad_spp`` 4-16 without it). AD at
         4 spp tracked the 11 fields as well as at 8, 13 % faster.
+    ad_edge_spp : int
+        Outline samples per pixel of ``studio_projective``'s projective term (0: ``ad_spp``).
+        Mitsuba draws them per pixel although the outline is a curve: with 1 instead of 4
+        a gradient at 0.5 scale took 0.54-0.66 s instead of 1.4-1.6 s (3 views, this
+        machine's 2 cores) with the same cosine against central differences (0.99).
     ad_integrator : str
         Integrator of the Dr.Jit gradients: ``studio_projective`` (the ``studio``
         shading with projective sampling of the silhouette edges: its primal image is the
@@ -109,6 +114,11 @@ class TrackConfig:
         Dilation of the window, metres at the body (converted to pixels per camera).
     crop : bool
         Render only the windows' bounding boxes (same scores, a fraction of the cost).
+    window_pixels : bool
+        Forward scores render only the windows' pixels, not their bounding boxes
+        (:meth:`mitrack.render.Renderer.pixel_samples`; the same estimator). At 0.5 scale
+        the half-twist's windows (body and cast shadows, dilated) fill 17-49 % of their
+        boxes.
     metric : bool
         Start each field's first gradient pass from the inverse of the image-motion metric
         (:func:`mitrack.fieldview.motion_metric`) instead of the diagonal of squared
@@ -151,6 +161,7 @@ class TrackConfig:
     ad_spp: int = 4
     sign_spp: int = 0
     ad_integrator: str = "studio_projective"
+    ad_edge_spp: int = 1
     coarse_gradient: str = "ad"
     fine_gradient: str = "ad"
     passes: int = 2
@@ -171,6 +182,7 @@ class TrackConfig:
     scan_step_m: float = 0.01
     part_sweeps: int = 1
     crop: bool = True
+    window_pixels: bool = True
     region: str = "window"
     window_margin: float = 0.15
     w_rgb: float = 1.0
@@ -241,3 +253,5 @@ class TrackConfig:
             raise InputError(f"{where}.scale: must lie in (0, 4], got {self.scale}")
         if min(self.spp, self.ad_spp, self.passes) < 1:
             raise InputError(f"{where}: spp, ad_spp and passes must be >= 1")
+        if self.ad_edge_spp < 0:
+            raise InputError(f"{where}.ad_edge_spp: must be >= 0, got {self.ad_edge_spp}")

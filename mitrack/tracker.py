@@ -80,7 +80,8 @@ class Tracker:
         self.dataset = dataset
         self.config = config
         self.body = dataset.load_body()
-        self.spec = dataset.load_scene().with_render(ad_integrator=config.ad_integrator)
+        self.spec = dataset.load_scene().with_render(ad_integrator=config.ad_integrator,
+                                                     edge_spp=config.ad_edge_spp)  # fmt: skip
         self.plan = plan or dataset.stages
         self.V = self.body.variables
         self.tracked = self.V.indices(self.plan.variables, "stage plan")
@@ -166,7 +167,8 @@ class Tracker:
 
     def objective(self, frame: int, scale: float, segments, q_start) -> Objective:
         cfg = self.config
-        return self.view(frame, scale, q_start).objective(cfg.score_settings, cfg.spp, segments, cfg.integrator)
+        return self.view(frame, scale, q_start).objective(cfg.score_settings, cfg.spp, segments, cfg.integrator,
+                                                          cfg.window_pixels)  # fmt: skip
 
     def _grad(self, obj: Objective, f, ad: bool):
         """Gradient function for :func:`mitrack.optimize.gradient_descent`: Dr.Jit AD (kinds

@@ -93,6 +93,35 @@ def test_part_silhouette_is_lowest_at_the_true_pose_with_a_wide_basin(setup):
     assert g(q_true) < g(np.where(np.arange(len(q_true)) == i_z, q_true + 0.05, q_true))
 
 
+def test_window_score_from_window_pixels_is_the_score_from_the_crops(setup):
+    """Rendering only the windows' pixels estimates the cropped images' window score: the
+    same mean over seeds, lowest at the true pose, and reproducible for a seed."""
+    from mitrack.score import ScoreSettings
+
+    body, spec, scene = setup
+    V = body.variables
+    q_true = V.pack(POSE, display=True)
+    empty = Renderer(Scene(spec, None, scale=1.0))
+    plates = [empty.image(c, spp=32, seed=3) for c in range(len(spec.cameras))]
+    scene.set_pose(q_true)
+    targets = [Renderer(scene).image(c, spp=32, seed=4, integrator="studio") for c in range(len(spec.cameras))]
+    view = FieldView(scene, targets, plates, q_true, margin_m=0.1)
+    assert any(w.mean() < 0.8 for w in view.windows)  # the windows leave part of their boxes out
+    settings = ScoreSettings(w_rgb=1.0, w_norm=0.0, region="window")
+    sparse = view.objective(settings, 4, integrator="studio", window_pixels=True)
+    boxes = view.objective(settings, 4, integrator="studio", window_pixels=False)
+    q_off = V.pack({**POSE, "pelvis_vertical": 1.13}, display=True)
+    for q in (q_true, q_off):
+        a = [sparse.value(q, seed=s) for s in range(6)]
+        b = [boxes.value(q, seed=s) for s in range(6)]
+        assert np.mean(a) == pytest.approx(np.mean(b), abs=3 * (np.std(a) + np.std(b)) / np.sqrt(6) + 1e-5)
+    assert sparse.value(q_off, seed=2) > sparse.value(q_true, seed=2)
+    sparse.forget()
+    first = sparse.value(q_off, seed=3)
+    sparse.forget()
+    assert sparse.value(q_off, seed=3) == first
+
+
 def test_motion_metric_is_a_symmetric_metric_of_outline_motion(setup):
     body, spec, scene = setup
     V = body.variables

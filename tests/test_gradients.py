@@ -54,6 +54,23 @@ def test_ad_gradients_are_reproducible(mi):
     assert np.all(a[0] != 0) and all(np.array_equal(a[0], b) for b in a[1:])
 
 
+def test_outline_samples_follow_edge_spp(mi):
+    """``edge_spp`` sets the outline term's samples per pixel on its own, and one sample
+    per pixel gives the gradient of four (the outline is a curve, not an area)."""
+    tool = _tool()
+    obj4, q = tool.build("full", "studio_projective")
+    obj1, _ = tool.build("full", "studio_projective", edge_spp=1)
+    integ = obj1.scene.integrator("studio_projective")
+    assert integ.override_spp(integ.sppp, 4, 16) == 1  # outline: edge_spp
+    assert integ.override_spp(integ.sppc, 4, 16) == 4  # interior: the render's spp
+    assert obj4.scene.integrator("studio_projective").override_spp(integ.sppp, 4, 16) == 4
+    V = obj1.scene.body.variables
+    idx = [V.index[n] for n in ("pelvis_vertical", "pelvis_ap", "somersault", "l_arm_abduction")]
+    g4 = np.mean([obj4.gradient_ad(q, idx, seed=s, spp=4)[1] for s in (1, 2)], axis=0)
+    g1 = np.mean([obj1.gradient_ad(q, idx, seed=s, spp=4)[1] for s in (1, 2)], axis=0)
+    assert g1 @ g4 / (np.linalg.norm(g1) * np.linalg.norm(g4)) > 0.97, (g1, g4)
+
+
 def test_quantise_gradient_keeps_a_direction_to_a_thousandth():
     g = np.array([3.0e-3, -1.234567e-4, 7.7e-7, 0.0])
     qg = quantise_gradient(g)

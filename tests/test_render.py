@@ -152,3 +152,33 @@ def test_crop_windows_are_windows_of_the_full_image(mi, tiny, body):
         sensors.append(r.sensor(0))
     # windows of the same size share one (moved) sensor, so their kernels compile once
     assert sensors[0] is sensors[1] and sensors[2] is not sensors[0]
+
+
+def test_pixel_samples_estimate_the_image_at_listed_pixels(mi, tiny, body):
+    """A pixel list renders what the image shows there (box filter, same integrator), in
+    a cropped window too, and the same seed gives the same samples."""
+    import drjit as dr
+
+    from mitrack.render import pixel_means
+
+    scene = Scene(tiny, body)
+    scene.set_pose(body.variables.pack({"pelvis_vertical": 1.0, "l_arm_abduction": 60}, display=True))
+    w, h = scene.cameras[0].size
+    box = (8, 4, w - 16, h - 8)
+    r = Renderer(scene, crops=[box, None])
+    img = r.image(0, spp=256, seed=1, integrator="studio")
+    lab = r.labels(0)
+    ys, xs = np.nonzero(np.ones(lab.shape, bool))
+    pick = np.flatnonzero((lab.ravel() >= 0) | (np.arange(lab.size) % 7 == 0))  # body and some floor
+    X, Y = mi.UInt32(xs[pick].astype(np.uint32)), mi.UInt32(ys[pick].astype(np.uint32))
+    samples = r.pixel_samples(0, X, Y, spp=256, seed=5, integrator="studio")
+    dr.eval(samples)
+    mean = np.array(pixel_means(samples, 256)).T  # (n, 3)
+    ref = img[ys[pick], xs[pick]]
+    assert mean.shape == ref.shape
+    assert np.abs(mean - ref).mean() < 0.03 * ref.mean()  # antialiasing noise only
+    on_body = lab.ravel()[pick] >= 0
+    assert np.abs(mean[on_body] - ref[on_body]).mean() < 0.05 * ref[on_body].mean()
+    again = r.pixel_samples(0, X, Y, spp=4, seed=9, integrator="studio")
+    other = r.pixel_samples(0, X, Y, spp=4, seed=9, integrator="studio")
+    assert np.array_equal(np.array(again), np.array(other))

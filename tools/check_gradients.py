@@ -33,8 +33,9 @@ OFFSET = {"pelvis_vertical": 0.02, "pelvis_ap": -0.015, "somersault": 4.0, "twis
 STEPS = {"translation": 2e-3, "orientation": math.radians(1.0), "joint": math.radians(1.0)}
 
 
-def build(region: str = "full", ad_integrator: str = "direct_projective"):
-    """Objective on the tiny scene and the perturbed pose (shared with tests)."""
+def build(region: str = "full", ad_integrator: str = "direct_projective", edge_spp: int = 0):
+    """Objective on the tiny scene and the perturbed pose (shared with tests); ``edge_spp``
+    as in :class:`mitrack.scene.RenderSettings`."""
     from mitrack import backend
     from mitrack.body import default_body_path, load_body
     from mitrack.config import scenes_dir
@@ -44,7 +45,7 @@ def build(region: str = "full", ad_integrator: str = "direct_projective"):
     from mitrack.score import ScoreSettings
 
     backend.init()
-    spec = load_scene(scenes_dir() / "tiny-test.toml").with_render(ad_integrator=ad_integrator)
+    spec = load_scene(scenes_dir() / "tiny-test.toml").with_render(ad_integrator=ad_integrator, edge_spp=edge_spp)
     body = load_body(default_body_path())
     V = body.variables
     scene = Scene(spec, body)
