@@ -101,6 +101,15 @@ class TrackConfig:
         then 0.3), but over the 11 frames it changed the starts of the upright fields 1-3
         enough for the coarse pass to stall in the pike valley (pelvis A-P RMS 12 mm
         instead of 4), so the default is one sweep.
+    limb_scan_deg, limb_scan_step_deg : float
+        After the coarse joint pass, each limb-stage angle is scored by the colour on a
+        grid this far either side of its start estimate, this far apart (the others held),
+        and moves to the best grid value if that scores lower; then the coarse pass runs
+        again (0: no scan). The part silhouettes can hold a limb in a false minimum that
+        every candidate of pass 0 shares (field 2 of the half-twist, seed 0: left thigh at
+        92 deg, truth 32, behind a 60-75 deg barrier of the coarse colour score); the grid
+        spacing must be finer than the colour basin (11 deg off, the thigh scored worse
+        than at 92 deg). Scanned before the torso is refined, an arm was lost instead.
     scan_deg, scan_step_deg, scan_m, scan_step_m : float
         Half-width and spacing of the grid scans for angles (deg) and positions (m); a
         half-width of 0 skips that kind (the grids stay inside the search bounds).
@@ -176,6 +185,8 @@ class TrackConfig:
     search_angle_deg: float = 90.0
     search_position_m: float = 0.5
     silhouette: bool = True
+    limb_scan_deg: float = 40.0
+    limb_scan_step_deg: float = 10.0
     scan_deg: float = 90.0
     scan_step_deg: float = 7.5
     scan_m: float = 0.1

@@ -269,7 +269,7 @@ class Tracker:
             best = int(np.argmin(vals))
             q = cands[best]
             history[-1]["kept"] = ["start", "stages", "all"][best]
-            q, swapped = self._vet_stages(obj, q, vals[best], cands, seed)
+            q, _, swapped = self._vet_stages(obj, q, vals[best], cands, seed)
             if swapped:
                 history[-1]["swapped"] = swapped
             evaluations += obj.evaluations
@@ -281,9 +281,18 @@ class Tracker:
         for p, (scale, iterations, rounds) in enumerate(plan, start=1):
             obj = self.objective(frame, scale, None, q_start)
             seed = cfg.seed + 1009 * frame + 101 * p
-            q, n = self._optimise(obj, q, self.tracked, 0.5**p, lo, hi, seed, iterations, rounds,
-                                  history, se, {"pass": p, "stage": "all", "scale": scale})  # fmt: skip
+            record = {"pass": p, "stage": "all", "scale": scale}
+            q, n = self._optimise(obj, q, self.tracked, 0.5**p, lo, hi, seed, iterations, rounds, history, se, record)
             evaluations += n
+            if p == 1 and scale != cfg.scale:
+                # the limbs scanned on the colour score once the torso is refined; a moved
+                # limb gets the coarse pass again, its torso having fitted the old one
+                q, moved = self._scan_limbs(obj, q, history[-1]["score"], q_start, lo, hi, seed)
+                if moved:
+                    history[-1]["limb_scan"] = moved
+                    q, _ = self._optimise(obj, q, self.tracked, 0.5**p, lo, hi, seed, iterations, rounds,
+                                          history, se, dict(record, stage="rescan"))  # fmt: skip
+                evaluations += obj.evaluations - n  # the scan's and the repeated pass's
         final = self.objective(frame, cfg.scale, None, q_start)
         score = final.value(q, seed=cfg.seed + 1009 * frame + 7)
         return FieldResult(frame, [float(x) for x in q], score, se, time.perf_counter() - t0,
@@ -306,6 +315,8 @@ class Tracker:
         Returns
         -------
         q : ndarray, shape (n,)
+        value : float
+            Its coarse score.
         swapped : list of str
             ``"STAGE<-CANDIDATE"`` for every swap kept.
         """
@@ -322,7 +333,53 @@ class Tracker:
                 if v < value:
                     q, value = trial, v
                     swapped.append(f"{stage.name}<-{name}")
-        return q, swapped
+        return q, value, swapped
+
+    def _scan_limbs(self, obj, q, value, q_start, lo, hi, seed):
+        """Each limb-stage angle in turn, scored by the colour on a grid around its start
+        estimate (``limb_scan_deg`` either side, ``limb_scan_step_deg`` apart), the other
+        variables held; the best grid value replaces the current one if it scores lower.
+        Run after the coarse joint pass, when the torso is refined.
+
+        The part silhouettes can hold a limb in a false minimum that every candidate of
+        pass 0 shares: in the half-twist's field 2 (render seed 0, 2026-12-17) the
+        whole-body chamfer swung the left thigh from 42 to 92 deg (truth 32), where it
+        also scored lower than the hierarchy's 42 deg, and the coarse colour score has a
+        barrier between 60 and 75 deg. Scanned in pass 0 instead, with the torso still at
+        its start estimate, field 8 lost an arm: the colour there preferred the right arm
+        40 deg down the side, also at 0.5 scale. Costs at most ``2 x limb_scan_deg /
+        limb_scan_step_deg`` coarse evaluations per limb angle.
+
+        Returns
+        -------
+        q : ndarray, shape (n,)
+        moved : dict
+            Variable name -> change kept (deg), for the variables that moved.
+        """
+        cfg = self.config
+        moved = {}
+        if cfg.limb_scan_deg <= 0 or cfg.limb_scan_step_deg <= 0:
+            return q, moved
+        half, step = math.radians(cfg.limb_scan_deg), math.radians(cfg.limb_scan_step_deg)
+        offsets = np.arange(-half, half + 1e-9, step)
+        for stage in self.plan.stages[1:]:
+            for i in self.V.indices(stage.variables):
+                if not self.V.variables[i].is_angle:
+                    continue
+                best, x0 = value, q[i]
+                for x in np.unique(np.clip(q_start[i] + offsets, lo[i], hi[i])):
+                    if abs(x - q[i]) < 0.5 * step:
+                        continue  # the current value is the incumbent
+                    trial = q.copy()
+                    trial[i] = x
+                    v = obj.value(trial, seed)
+                    if v < best:
+                        best, bx = v, x
+                if best < value:
+                    q = q.copy()
+                    q[i], value = bx, best
+                    moved[self.V.variables[i].name] = round(math.degrees(bx - x0), 2)
+        return q, moved
 
     def _align_parts(self, frame, scale, q_start, q, idx, s, lo, hi, seed, check, history, name):
         """Wide-basin start of a stage: part-colour silhouettes, grid scan then stepping.

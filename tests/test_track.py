@@ -196,16 +196,58 @@ def test_stage_vetting_keeps_each_stage_from_its_best_candidate(data):
     whole = truth.copy()
     whole[arms] = 1.5  # torso right, arms swung away
     worse = truth + 0.5
-    q, swapped = tr._vet_stages(Quadratic(), whole, Quadratic().value(whole, 0), [start, worse, whole], 0)
+    q, _, swapped = tr._vet_stages(Quadratic(), whole, Quadratic().value(whole, 0), [start, worse, whole], 0)
     np.testing.assert_allclose(q, truth)
     assert swapped == ["arms<-start"]
-    q, swapped = tr._vet_stages(Quadratic(), truth, 0.0, [start, worse, whole], 0)
+    q, _, swapped = tr._vet_stages(Quadratic(), truth, 0.0, [start, worse, whole], 0)
     np.testing.assert_allclose(q, truth)  # nothing better: unchanged
     assert swapped == []
     # the torso stage is not vetted (the coarse score once preferred a start 17 deg off in twist)
-    q, swapped = tr._vet_stages(Quadratic(), start, Quadratic().value(start, 0), [start, worse, truth], 0)
+    q, _, swapped = tr._vet_stages(Quadratic(), start, Quadratic().value(start, 0), [start, worse, truth], 0)
     np.testing.assert_allclose(q, start)
     assert swapped == []
+
+
+def test_limb_scan_leaves_a_false_minimum_that_every_candidate_shares(data):
+    """A limb angle held in a false minimum (half-twist field 2, seed 0: left thigh at 92
+    deg, truth 32, a barrier between) moves to the best grid value around its start
+    estimate; torso variables are not scanned, and a limb already right stays."""
+    from dataclasses import replace
+
+    from mitrack.dataset import Stage
+
+    plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("arms", ("l_arm_abduction", "r_arm_abduction"))))
+    cfg = replace(TrackConfig(), limb_scan_deg=40.0, limb_scan_step_deg=10.0)
+    tr = Tracker(Dataset.load(data / "ds"), cfg, plan=plan, log=lambda *a: None)
+    il, ir = tr.V.indices(["l_arm_abduction", "r_arm_abduction"])
+    pel = tr.V.indices(PELVIS)
+    truth = np.zeros(len(tr.V.variables))
+    truth[[il, ir]] = np.radians([32.0, 50.0])
+
+    class TwoBasins:  # narrow true basin, wider false one at 92 deg (left arm), as measured
+        calls = 0
+
+        def value(self, q, seed):
+            TwoBasins.calls += 1
+            d = np.degrees(q[il] - truth[il])
+            left = min(1.0 - np.exp(-((d / 12.0) ** 2)), 0.6 - 0.45 * np.exp(-(((d - 60.0) / 15.0) ** 2)))
+            return float(left + np.sum((q[pel] - truth[pel]) ** 2) + np.degrees(q[ir] - truth[ir]) ** 2 * 1e-4)
+
+    start = truth.copy()
+    start[il] = np.radians(15.5)  # the extrapolated start, 16.5 deg short
+    start[pel] += 0.01
+    q = truth.copy()
+    q[il] = np.radians(92.0)
+    q[pel] += 0.02
+    lo, hi = np.full(len(q), -10.0), np.full(len(q), 10.0)
+    out, moved = tr._scan_limbs(TwoBasins(), q, TwoBasins().value(q, 0), start, lo, hi, 0)
+    assert abs(np.degrees(out[il]) - 35.5) < 1e-6  # the grid value nearest the truth (15.5 + 20)
+    assert set(moved) == {"l_arm_abduction"} and moved["l_arm_abduction"] == pytest.approx(-56.5)
+    np.testing.assert_array_equal(out[pel], q[pel])  # torso untouched
+    assert TwoBasins.calls <= 1 + 2 * 9
+    right, moved = tr._scan_limbs(TwoBasins(), out, TwoBasins().value(out, 0), start, lo, hi, 0)
+    np.testing.assert_array_equal(right, out)  # nothing better on the grid: unchanged
+    assert moved == {}
 
 
 def test_valley_search_follows_the_softest_outline_direction(data):
