@@ -22,6 +22,15 @@ def _below(body, names):
     return [i for i in range(len(body.segments)) if {i, *body.ancestors(i)} & roots]
 
 
+def _plates_and_targets(spec, scene, q):
+    """Empty-studio plates and ``studio`` targets of pose ``q`` in every camera (32 spp)."""
+    empty = Renderer(Scene(spec, None, scale=1.0))
+    plates = [empty.image(c, spp=32, seed=3) for c in range(len(spec.cameras))]
+    scene.set_pose(q)
+    r = Renderer(scene)
+    return plates, [r.image(c, spp=32, seed=4, integrator="studio") for c in range(len(spec.cameras))]
+
+
 @pytest.fixture(scope="module")
 def setup(mi):
     body = load_body(default_body_path())
@@ -70,11 +79,7 @@ def test_part_silhouette_is_lowest_at_the_true_pose_with_a_wide_basin(setup):
     body, spec, scene = setup
     V = body.variables
     q_true = V.pack(POSE, display=True)
-    empty = Renderer(Scene(spec, None, scale=1.0))
-    plates = [empty.image(c, spp=32, seed=3) for c in range(len(spec.cameras))]
-    scene.set_pose(q_true)
-    r = Renderer(scene)
-    targets = [r.image(c, spp=32, seed=4, integrator="studio") for c in range(len(spec.cameras))]
+    plates, targets = _plates_and_targets(spec, scene, q_true)
     q_start = V.pack({**POSE, "l_arm_abduction": 60, "twist": 10}, display=True)
     view = FieldView(scene, targets, plates, q_start, margin_m=0.3)
     part_class, segment_classes, target_classes = view.part_classes()
@@ -101,10 +106,7 @@ def test_window_score_from_window_pixels_is_the_score_from_the_crops(setup):
     body, spec, scene = setup
     V = body.variables
     q_true = V.pack(POSE, display=True)
-    empty = Renderer(Scene(spec, None, scale=1.0))
-    plates = [empty.image(c, spp=32, seed=3) for c in range(len(spec.cameras))]
-    scene.set_pose(q_true)
-    targets = [Renderer(scene).image(c, spp=32, seed=4, integrator="studio") for c in range(len(spec.cameras))]
+    plates, targets = _plates_and_targets(spec, scene, q_true)
     view = FieldView(scene, targets, plates, q_true, margin_m=0.1)
     assert any(w.mean() < 0.8 for w in view.windows)  # the windows leave part of their boxes out
     settings = ScoreSettings(w_rgb=1.0, w_norm=0.0, region="window")
