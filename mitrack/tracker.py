@@ -19,7 +19,9 @@ For each field (Yeadon, Trewartha & Knight 2004):
    per-variable 3-point quadratic refinement at a fixed seed. Details and measurements:
    docs/tracking.md.
 
-The run around it (checkpoints, ``track.csv``, ``--resume``) is :mod:`mitrack.track`.
+Pass 0's silhouette placement and the colour checks of its limbs are
+:mod:`mitrack.hierarchy`; the run around it (checkpoints, ``track.csv``, ``--resume``) is
+:mod:`mitrack.track`.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from . import optimize as opt
 from . import search
 from .fieldview import FieldView, motion_metric
 from .flight import extrapolate_flight
+from .hierarchy import StageSearch
 from .io import encode_srgb8, write_png
 from .kinematics import Kinematics
 from .objective import Objective
@@ -63,7 +66,7 @@ class FieldResult:
     history: list = field(default_factory=list)
 
 
-class Tracker:
+class Tracker(StageSearch):
     """Tracks a dataset field by field.
 
     Parameters
@@ -297,122 +300,6 @@ class Tracker:
         score = final.value(q, seed=cfg.seed + 1009 * frame + 7)
         return FieldResult(frame, [float(x) for x in q], score, se, time.perf_counter() - t0,
                            Renderer.total_renders - renders0, evaluations + 1, history)  # fmt: skip
-
-    def _vet_stages(self, obj, q, value, cands, seed):
-        """Limb stage by limb stage, the colour score vets the chosen pose's variables
-        against every other candidate's values for them (start estimate, hierarchy, whole
-        body).
-
-        The candidates are whole poses, so one wrong limb can ride along with a better
-        torso: in the half-twist's field 1 (render seed 2) the part silhouettes swung both
-        arms from 170 deg, where they were, to the 200 deg bound, and the whole-body pose
-        that carried them still scored best. A stage's variables are swapped in only where
-        that lowers the score (monotone); costs at most ``(stages - 1) x 2`` evaluations.
-        The first (torso) stage is not vetted: at the coarse scale the start estimate's
-        torso, its twist 17 deg off, once scored better there (field 7, seed 1), and the
-        fine passes could not bring it back (final score 0.0221 against 0.0175).
-
-        Returns
-        -------
-        q : ndarray, shape (n,)
-        value : float
-            Its coarse score.
-        swapped : list of str
-            ``"STAGE<-CANDIDATE"`` for every swap kept.
-        """
-        names = ["start", "stages", "all"]
-        swapped = []
-        for stage in self.plan.stages[1:]:
-            sidx = self.V.indices(stage.variables)
-            for name, c in zip(names, cands):
-                if np.array_equal(c[sidx], q[sidx]):
-                    continue
-                trial = q.copy()
-                trial[sidx] = c[sidx]
-                v = obj.value(trial, seed)
-                if v < value:
-                    q, value = trial, v
-                    swapped.append(f"{stage.name}<-{name}")
-        return q, value, swapped
-
-    def _scan_limbs(self, obj, q, value, q_start, lo, hi, seed):
-        """Each limb-stage angle in turn, scored by the colour on a grid around its start
-        estimate (``limb_scan_deg`` either side, ``limb_scan_step_deg`` apart), the other
-        variables held; the best grid value replaces the current one if it scores lower.
-        Run after the coarse joint pass, when the torso is refined.
-
-        The part silhouettes can hold a limb in a false minimum that every candidate of
-        pass 0 shares: in the half-twist's field 2 (render seed 0, 2026-12-17) the
-        whole-body chamfer swung the left thigh from 42 to 92 deg (truth 32), where it
-        also scored lower than the hierarchy's 42 deg, and the coarse colour score has a
-        barrier between 60 and 75 deg. Scanned in pass 0 instead, with the torso still at
-        its start estimate, field 8 lost an arm: the colour there preferred the right arm
-        40 deg down the side, also at 0.5 scale. Costs at most ``2 x limb_scan_deg /
-        limb_scan_step_deg`` coarse evaluations per limb angle.
-
-        Returns
-        -------
-        q : ndarray, shape (n,)
-        moved : dict
-            Variable name -> change kept (deg), for the variables that moved.
-        """
-        cfg = self.config
-        moved = {}
-        if cfg.limb_scan_deg <= 0 or cfg.limb_scan_step_deg <= 0:
-            return q, moved
-        half, step = math.radians(cfg.limb_scan_deg), math.radians(cfg.limb_scan_step_deg)
-        offsets = np.arange(-half, half + 1e-9, step)
-        for stage in self.plan.stages[1:]:
-            for i in self.V.indices(stage.variables):
-                if not self.V.variables[i].is_angle:
-                    continue
-                best, x0 = value, q[i]
-                for x in np.unique(np.clip(q_start[i] + offsets, lo[i], hi[i])):
-                    if abs(x - q[i]) < 0.5 * step:
-                        continue  # the current value is the incumbent
-                    trial = q.copy()
-                    trial[i] = x
-                    v = obj.value(trial, seed)
-                    if v < best:
-                        best, bx = v, x
-                if best < value:
-                    q = q.copy()
-                    q[i], value = bx, best
-                    moved[self.V.variables[i].name] = round(math.degrees(bx - x0), 2)
-        return q, moved
-
-    def _align_parts(self, frame, scale, q_start, q, idx, s, lo, hi, seed, check, history, name):
-        """Wide-basin start of a stage: part-colour silhouettes, grid scan then stepping.
-
-        The stage's variables are scanned one at a time on a grid (``scan_deg`` /
-        ``scan_m`` either side, ``scan_step_*`` apart) and then refined by downhill stepping,
-        both on :meth:`FieldView.part_silhouette` with the stage's segments drawn (all with
-        ``s`` None). With a ``check`` objective the answer is kept only if its colour score
-        agrees (the stage stays monotone).
-        """
-        cfg = self.config
-        t0 = time.perf_counter()
-        view = self.view(frame, scale, q_start)
-        segs = None if s is None else self.stage_segments(s)
-        f = view.part_silhouette(segs)
-        cand, n = q, 0
-        if cfg.scan_deg > 0 or cfg.scan_m > 0:
-            ang = np.array([self.V.variables[i].is_angle for i in idx])
-            half = np.where(ang, math.radians(cfg.scan_deg), cfg.scan_m)
-            step = np.where(ang, math.radians(cfg.scan_step_deg), cfg.scan_step_m)
-            # with the whole body drawn only the body's orientation is scanned (the torso-only
-            # stage cannot see its twist); a limb scanned there could jump to a far minimum
-            # where another limb hides it (one thigh over the other when the legs are together)
-            sel = (half > 0) & ((self.kinds[idx] == "orientation") if s is None else True)
-            if sel.any():
-                sc = search.grid_scan(f, cand, idx[sel], half[sel], step[sel], lo, hi, seed)
-                cand, n = sc.q, sc.evaluations
-        st = search.downhill_stepping(f, cand, idx, 4.0 * self.base_steps[idx], lo, hi, seed, levels=3, refine=False)
-        keep = True if check is None else check.value(st.q, seed) < check.value(q, seed)
-        history.append({"pass": 0, "stage": name, "phase": "parts", "kept": bool(keep),
-                        "chamfer_px": float(st.score), "evaluations": n + st.evaluations,
-                        "seconds": time.perf_counter() - t0, "q": [float(x) for x in st.q[idx]]})  # fmt: skip
-        return st.q if keep else q
 
     def _optimise(self, obj, q, idx, shrink, lo, hi, seed, iterations, rounds, history, se, record):
         """Multi-variable phase then quadratic refinement of ``q[idx]`` (or stepping)."""
