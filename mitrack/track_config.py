@@ -136,6 +136,9 @@ class TrackConfig:
         Variable kinds whose gradients come from finite differences of the forward
         score (common random numbers) in the passes that use AD; with the masked score
         every kind does (its AD misses the outline). Default: none.
+    fd_variables : tuple of str
+        Variables (by name) whose gradients come from finite differences as well, in
+        addition to ``fd_kinds``. Default: none.
     fd_scheme : str
         ``central`` (2 evaluations per variable) or ``forward`` (1 + 1 per variable). On
         the half-twist forward differences stalled the line searches of the fine pass
@@ -200,6 +203,7 @@ class TrackConfig:
     w_norm: float = 0.0
     metric: bool = True
     fd_kinds: tuple = ()
+    fd_variables: tuple = ()
     fd_scheme: str = "central"
     fd_step: float = 0.25
     valley_directions: int = 2
@@ -230,6 +234,11 @@ class TrackConfig:
                 kw[f.name] = t.int(f.name, minimum=0)
             elif isinstance(default, float):
                 kw[f.name] = t.num(f.name, minimum=0.0)
+            elif f.name == "fd_variables":  # names, checked against the body by the Tracker
+                v = t.get(f.name)
+                if not isinstance(v, list) or not all(isinstance(k, str) for k in v):
+                    raise t.error(f.name, f"expected a list of variable names, got {v!r}")
+                kw[f.name] = tuple(v)
             elif isinstance(default, tuple):
                 v = t.get(f.name)
                 if not isinstance(v, list) or not all(k in ("translation", "orientation", "joint") for k in v):

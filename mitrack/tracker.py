@@ -101,6 +101,8 @@ class Tracker(StageSearch):
         self.kinds = np.array([v.kind for v in self.V])
         fd = set(config.fd_kinds) | ({"translation", "orientation", "joint"} if config.region == "masked" else set())
         self.fd_kinds = fd
+        self.fd_mask = np.zeros(len(self.V.variables), bool)  # variables with FD gradients by name
+        self.fd_mask[self.V.indices(list(config.fd_variables), "fd_variables")] = True
         self.kin = None  # mass centres for start estimates in flight
         if config.ballistic and dataset.flight is not None:
             if self.body.mass > 0:
@@ -110,8 +112,8 @@ class Tracker(StageSearch):
             else:
                 log(f"track: body {self.body.name!r} has no segment masses: linear start estimates in flight")
         for where, how in (("coarse", config.coarse_gradient), ("final", config.fine_gradient)):
-            if how == "fd" or fd:
-                kinds = "every kind" if how == "fd" else sorted(fd)
+            if how == "fd" or fd or config.fd_variables:
+                kinds = "every kind" if how == "fd" else ", ".join(sorted(fd) + list(config.fd_variables))
                 log(f"track: {where} scale: finite-difference gradients (common random numbers) for {kinds}")
 
     # ------------------------------------------------------------------ plumbing
@@ -180,7 +182,7 @@ class Tracker(StageSearch):
 
         def grad(q, idx, seed):
             kinds = self.kinds[idx]
-            ad_mask = np.array([ad and k not in self.fd_kinds for k in kinds])
+            ad_mask = np.array([ad and k not in self.fd_kinds for k in kinds]) & ~self.fd_mask[idx]
             g = np.zeros(len(idx))
             value = float("nan")
             if ad_mask.any():

@@ -113,12 +113,40 @@ def test_killed_run_resumes_to_the_same_result(data, tmp_path):
     ('coarse_gradient = "adjoint"', "coarse_gradient: 'adjoint' is not ad or fd"),
     ('ad_integrator = "studio"', "ad_integrator: 'studio' is not one of the projective integrators"),
     ('ad_integrator = "studio_projectiv"', "ad_integrator: 'studio_projectiv' is not one of the projective"),
+    ("fd_variables = [3]", r"t.toml: track.fd_variables: expected a list of variable names"),
+    ("ad_edge_spp = -1", r"t.toml: track.ad_edge_spp"),
 ])  # fmt: skip
 def test_config_is_strict(tmp_path, text, match):
     p = tmp_path / "t.toml"
     p.write_text(f"[track]\n{text}\n")
     with pytest.raises(InputError, match=match):
         TrackConfig.from_file(p)
+
+
+def test_fd_variables_take_finite_differences_beside_ad(data):
+    """Variables named in ``fd_variables`` get central differences of the forward score;
+    the others keep the AD gradient; an unknown name is an input error."""
+    from dataclasses import replace
+
+    cfg = replace(TrackConfig(), fd_variables=("pelvis_vertical",))
+    tr = Tracker(Dataset.load(data / "ds"), cfg, log=lambda *a: None)
+    idx = tr.V.indices(PELVIS)
+
+    class Fake:  # AD says 7 for every variable; the forward score is a known quadratic
+        def gradient_ad(self, q, sub, seed, spp, sign_spp):
+            return 0.0, np.full(len(sub), 7.0)
+
+        def value(self, q, seed):
+            return float(3.0 * q[tr.V.index["pelvis_vertical"]] ** 2)
+
+    q = np.zeros(len(tr.V.variables))
+    q[tr.V.index["pelvis_vertical"]] = 0.5
+    _, g = tr._grad(Fake(), Fake().value, True)(q, idx, 0)
+    k = PELVIS.index("pelvis_vertical")
+    assert g[k] == pytest.approx(3.0)  # d(3 z^2)/dz at 0.5, central differences
+    assert np.all(np.delete(g, k) == 7.0)
+    with pytest.raises(InputError, match="fd_variables: unknown pose variable 'pelvis_heigth'"):
+        Tracker(Dataset.load(data / "ds"), replace(cfg, fd_variables=("pelvis_heigth",)), log=lambda *a: None)
 
 
 def test_stage_plan_naming_an_unknown_variable_exits_2(data, tmp_path, capsys):
