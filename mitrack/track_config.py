@@ -135,7 +135,9 @@ class TrackConfig:
     fd_kinds : tuple of str
         Variable kinds whose gradients come from finite differences of the forward
         score (common random numbers) in the passes that use AD; with the masked score
-        every kind does (its AD misses the outline). Default: none.
+        every kind does (its AD misses the outline). Default: none. ``("translation",)``
+        on the half-twist (3 seeds): pelvis height 2.7-4.1 against 4.2-6.9 mm RMS, lateral
+        2.5-2.8 against 1.7-2.6 mm, 15-20 % slower (AD misses the cast shadows' motion).
     fd_variables : tuple of str
         Variables (by name) whose gradients come from finite differences as well, in
         addition to ``fd_kinds``. Default: none.
