@@ -54,6 +54,7 @@ class Renderer:
         self.crops = None
         self.renders = 0  # colour renders (one camera each) made by this renderer
         self._base_sampler = None
+        self._gains: dict = {}
         if crops is not None:
             self.set_crops(crops)
 
@@ -128,9 +129,13 @@ class Renderer:
         return img * self._gain(cam)
 
     def _gain(self, cam: int):
+        """Camera ``cam``'s exposure gain and white balance, ``mi.TensorXf`` (1, 1, 3), made once."""
         import mitsuba as mi
 
-        return mi.TensorXf(np.asarray(self.scene.gains[cam], np.float32).reshape(1, 1, 3))
+        if cam not in self._gains:
+            self._gains[cam] = mi.TensorXf(np.broadcast_to(np.asarray(self.scene.gains[cam], np.float32), 3)
+                                           .reshape(1, 1, 3).copy())  # fmt: skip
+        return self._gains[cam]
 
     def image_dr(self, cam: int, spp: int, seed: int, integrator: str | None = None):
         """Differentiable render (``mi.TensorXf`` (H, W, 3)) with gains applied.

@@ -182,7 +182,13 @@ def pixel_difference_dr(model, target, s: ScoreSettings, sign_model=None):
 
 def colour_difference_dr(model, target, s: ScoreSettings):
     """Per-pixel difference d of pixel lists (``mi.Color3f``, shape (n,)) -> ``mi.Float``
-    (n,): :func:`pixel_difference` for the pixels of a window (not differentiated)."""
+    (n,): :func:`pixel_difference` for the pixels of a window (not differentiated).
+
+    Not :func:`pixel_difference_dr` on an (n, 1, 3) tensor: its channel mean rounds
+    differently in the last bit, and on the half-twist that alone moved the tracked
+    results by as much as the variants compared in docs/tracking.md (seed 0: somersault
+    0.38 -> 0.69 deg RMS; seed 1: pelvis A-P 3.04 -> 4.54 mm), so the measured figures
+    belong to this arithmetic."""
     import drjit as dr
 
     def l1(a, b):

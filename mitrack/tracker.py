@@ -102,7 +102,7 @@ class Tracker(StageSearch):
         fd = set(config.fd_kinds) | ({"translation", "orientation", "joint"} if config.region == "masked" else set())
         self.fd_kinds = fd
         self.fd_mask = np.zeros(len(self.V.variables), bool)  # variables with FD gradients by name
-        self.fd_mask[self.V.indices(list(config.fd_variables), "fd_variables")] = True
+        self.fd_mask[self.V.indices(list(config.fd_variables), "track.fd_variables")] = True
         self.kin = None  # mass centres for start estimates in flight
         if config.ballistic and dataset.flight is not None:
             if self.body.mass > 0:
