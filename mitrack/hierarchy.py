@@ -4,7 +4,8 @@ colour score's checks of the limbs it placed (:class:`StageSearch`, a part of
 
 The part silhouettes (:meth:`mitrack.fieldview.FieldView.part_silhouette`) give a basin
 as wide as a limb's reach, the colour score one a limb's width; so the silhouettes place
-each stage, the colour picks among the candidates (:meth:`StageSearch._vet_stages`), and
+each stage, the colour at the fine scale picks among the candidates
+(:meth:`StageSearch._pick_candidate`, :meth:`StageSearch._vet_stages`), and
 after the coarse joint pass a colour grid checks every limb angle
 (:meth:`StageSearch._scan_limbs`). Measurements: docs/tracking.md, *The loop*.
 """
@@ -24,6 +25,33 @@ __all__ = ["StageSearch"]
 class StageSearch:
     """Pass-0 methods of :class:`mitrack.tracker.Tracker` (they use its ``config``, ``V``,
     ``plan``, ``kinds``, ``base_steps``, :meth:`view` and :meth:`stage_segments`)."""
+
+    def _pick_candidate(self, frame, coarse, cands, q_start, seed):
+        """The colour score picks the best of pass 0's candidates (start estimate, stages,
+        whole body), then vets its limb stages (:meth:`_vet_stages`).
+
+        The score is taken at ``scale`` with ``pick_fine``, else with ``coarse`` (the
+        coarse objective of pass 0). In the half-twist's field 7 (render seed 1) the coarse
+        score preferred the start estimate, its twist 21 deg short, to the stages' pose,
+        0.5 deg off (0.0320 against 0.0338); at 0.5 scale the stages' pose scored lower
+        (0.0299 against 0.0322). Picked at the coarse scale, the field ended 17 deg off.
+
+        Returns
+        -------
+        q : ndarray, shape (n,)
+        kept : str
+            ``"start"``, ``"stages"`` or ``"all"``: the candidate picked.
+        swapped : list of str
+            The limb stages swapped in from other candidates.
+        evaluations : int
+            Forward evaluations at ``scale`` (0 without ``pick_fine``).
+        """
+        cfg = self.config
+        pick = self.objective(frame, cfg.scale, None, q_start) if cfg.pick_fine else coarse
+        vals = [pick.value(c, seed) for c in cands]
+        best = int(np.argmin(vals))
+        q, _, swapped = self._vet_stages(pick, cands[best], vals[best], cands, seed)
+        return q, ["start", "stages", "all"][best], swapped, (pick.evaluations if pick is not coarse else 0)
 
     def _vet_stages(self, obj, q, value, cands, seed):
         """Limb stage by limb stage, the colour score vets the chosen pose's variables

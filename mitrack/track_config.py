@@ -101,6 +101,11 @@ class TrackConfig:
         then 0.3), but over the 11 frames it changed the starts of the upright fields 1-3
         enough for the coarse pass to stall in the pike valley (pelvis A-P RMS 12 mm
         instead of 4), so the default is one sweep.
+    pick_fine : bool
+        The colour score that picks among pass 0's candidates and vets their limb stages
+        is taken at ``scale``, not at the coarse scale, where it once preferred a twist
+        21 deg off (:meth:`mitrack.hierarchy.StageSearch._pick_candidate`). Costs up to 7
+        fine evaluations.
     limb_scan_deg, limb_scan_step_deg : float
         After the coarse joint pass, each limb-stage angle is scored by the colour on a
         grid this far either side of its start estimate, this far apart (the others held),
@@ -192,6 +197,7 @@ class TrackConfig:
     silhouette: bool = True
     limb_scan_deg: float = 40.0
     limb_scan_step_deg: float = 10.0
+    pick_fine: bool = True
     scan_deg: float = 90.0
     scan_step_deg: float = 7.5
     scan_m: float = 0.1

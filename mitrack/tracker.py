@@ -251,6 +251,7 @@ class Tracker(StageSearch):
                     q, n = self._optimise(obj, q, idx, 0.5**rep, lo, hi, seed, cfg.gradient_iterations, 1,
                                           history, se, {"pass": 0, "stage": stage.name, "scale": first})
                     evaluations += n
+        cands = [q_start]
         if cfg.silhouette:
             # ---- the whole body's part silhouettes, all tracked variables together: the
             # torso's twist and position are pinned by the limbs now that they are in place
@@ -270,14 +271,11 @@ class Tracker(StageSearch):
             # the colour score picks among the start estimate, the hierarchy's result and the
             # whole body's (monotone; the part chamfer's own minimum can be centimetres off)
             cands = [q_start, q, q_parts]
-            vals = [obj.value(c, seed) for c in cands]
-            best = int(np.argmin(vals))
-            q = cands[best]
-            history[-1]["kept"] = ["start", "stages", "all"][best]
-            q, _, swapped = self._vet_stages(obj, q, vals[best], cands, seed)
+            q, kept, swapped, n = self._pick_candidate(frame, obj, cands, q_start, seed)
+            history[-1]["kept"] = kept
             if swapped:
                 history[-1]["swapped"] = swapped
-            evaluations += obj.evaluations
+            evaluations += obj.evaluations + n
         # ---- joint passes: all tracked variables together with the whole body drawn (the
         # limbs are estimated by now and carry much of the pose signal): one at the coarse
         # scale, then ``passes - 1`` at ``scale``; increments halve from pass to pass
@@ -290,11 +288,16 @@ class Tracker(StageSearch):
             q, n = self._optimise(obj, q, self.tracked, 0.5**p, lo, hi, seed, iterations, rounds, history, se, record)
             evaluations += n
             if p == 1 and scale != cfg.scale:
-                # the limbs scanned on the colour score once the torso is refined; a moved
-                # limb gets the coarse pass again, its torso having fitted the old one
-                q, moved = self._scan_limbs(obj, q, history[-1]["score"], q_start, lo, hi, seed)
+                # the limbs vetted again and scanned on the colour score once the torso is
+                # refined; a moved limb gets the coarse pass again, its torso having fitted
+                # the old one
+                q, value, swapped = self._vet_stages(obj, q, history[-1]["score"], cands, seed)
+                q, moved = self._scan_limbs(obj, q, value, q_start, lo, hi, seed)
+                if swapped:
+                    history[-1]["revetted"] = swapped
                 if moved:
                     history[-1]["limb_scan"] = moved
+                if moved or swapped:
                     q, _ = self._optimise(obj, q, self.tracked, 0.5**p, lo, hi, seed, iterations, rounds,
                                           history, se, dict(record, stage="rescan"))  # fmt: skip
                 evaluations += obj.evaluations - n  # the scan's and the repeated pass's

@@ -236,6 +236,42 @@ def test_stage_vetting_keeps_each_stage_from_its_best_candidate(data):
     assert swapped == []
 
 
+def test_candidates_are_picked_at_the_fine_scale(data, monkeypatch):
+    """With ``pick_fine`` the fine score picks pass 0's candidate, not the coarse one that
+    preferred a start estimate 21 deg off in twist (half-twist field 7, seed 1)."""
+    from dataclasses import replace
+
+    from mitrack.dataset import Stage
+
+    plan = StagePlan((Stage("pelvis", tuple(PELVIS)),))
+    start, stages, whole = np.zeros(3), np.ones(3), np.full(3, 2.0)
+
+    class Prefers:  # stands in for the colour score at one scale: best at ``target``
+        def __init__(self, target):
+            self.target, self.evaluations = target, 0
+
+        def value(self, q, seed):
+            self.evaluations += 1
+            return float(np.sum((q - self.target) ** 2))
+
+    coarse, fine = Prefers(start), Prefers(stages)
+    for pick_fine, kept, n in ((True, "stages", 3), (False, "start", 0)):
+        cfg = replace(TrackConfig(), scale=0.5, coarse_scale=0.25, pick_fine=pick_fine)
+        tr = Tracker(Dataset.load(data / "ds"), cfg, plan=plan, log=lambda *a: None)
+        asked = []
+
+        def objective(frame, scale, segments, q0, asked=asked):
+            asked.append(scale)
+            return fine
+
+        monkeypatch.setattr(tr, "objective", objective)
+        fine.evaluations = 0
+        q, name, swapped, evals = tr._pick_candidate(0, coarse, [start, stages, whole], start, 7)
+        assert name == kept and swapped == [] and evals == n
+        np.testing.assert_array_equal(q, stages if pick_fine else start)
+        assert asked == ([0.5] if pick_fine else [])
+
+
 def test_limb_scan_leaves_a_false_minimum_that_every_candidate_shares(data):
     """A limb angle held in a false minimum (half-twist field 2, seed 0: left thigh at 92
     deg, truth 32, a barrier between) moves to the best grid value around its start
