@@ -102,8 +102,13 @@ class StageSearch:
         also scored lower than the hierarchy's 42 deg, and the coarse colour score has a
         barrier between 60 and 75 deg. Scanned in pass 0 instead, with the torso still at
         its start estimate, field 8 lost an arm: the colour there preferred the right arm
-        40 deg down the side, also at 0.5 scale. Costs at most ``2 x limb_scan_deg /
-        limb_scan_step_deg`` coarse evaluations per limb angle.
+        40 deg down the side, also at 0.5 scale. A move must lower the score by
+        ``limb_scan_margin`` (relative) and also at a second render seed: in field 5
+        (seed 1, baked indirect light) the left arm scored 0.01528 at 46 deg off against
+        0.01529 where it was, 3 deg off (0.07 %), within noise at other seeds too, and it
+        was moved. Costs
+        at most ``2 x limb_scan_deg / limb_scan_step_deg + 2`` coarse evaluations per limb
+        angle.
 
         Returns
         -------
@@ -130,10 +135,15 @@ class StageSearch:
                     v = obj.value(trial, seed)
                     if v < best:
                         best, bx = v, x
-                if best < value:
-                    q = q.copy()
-                    q[i], value = bx, best
-                    moved[self.V.variables[i].name] = round(math.degrees(bx - x0), 2)
+                if best < value * (1.0 - cfg.limb_scan_margin):
+                    # by a margin, and confirmed at a second seed: a limb that the score
+                    # barely sees scores the same anywhere, and one seed's noise (0.07 %)
+                    # once moved such an arm by 49 deg
+                    trial = q.copy()
+                    trial[i] = bx
+                    if obj.value(trial, seed + 1) < obj.value(q, seed + 1):
+                        q, value = trial, best
+                        moved[self.V.variables[i].name] = round(math.degrees(bx - x0), 2)
         return q, moved
 
     def _align_parts(self, frame, scale, q_start, q, idx, s, lo, hi, seed, check, history, name):

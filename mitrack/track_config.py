@@ -101,6 +101,10 @@ class TrackConfig:
         then 0.3), but over the 11 frames it changed the starts of the upright fields 1-3
         enough for the coarse pass to stall in the pike valley (pelvis A-P RMS 12 mm
         instead of 4), so the default is one sweep.
+    limb_scan_margin : float
+        A limb scan's move must lower the coarse score by this fraction (0.002: 0.2 %),
+        and lower it at a second render seed too: an arm the score barely saw was moved
+        46 deg off by a 0.07 % difference.
     pick_fine : bool
         The colour score that picks among pass 0's candidates and vets their limb stages
         is taken at ``scale``, not at the coarse scale, where it once preferred a twist
@@ -133,6 +137,11 @@ class TrackConfig:
         (:meth:`mitrack.render.Renderer.pixel_samples`; the same estimator). At 0.5 scale
         the half-twist's windows (body and cast shadows, dilated) fill 17-49 % of their
         boxes.
+    indirect_samples : int
+        Directions per vertex with which the body's one-bounce indirect light is baked
+        (:mod:`mitrack.indirect`): at each field's start estimate, and again at the coarse
+        passes' result before the fine ones. The ``studio`` score then adds it as a fixed
+        per-vertex colour. 0: none (the ``studio`` score's own model: unoccluded ambient).
     metric : bool
         Start each field's first gradient pass from the inverse of the image-motion metric
         (:func:`mitrack.fieldview.motion_metric`) instead of the diagonal of squared
@@ -145,7 +154,12 @@ class TrackConfig:
         2.5-2.8 against 1.7-2.6 mm, 15-20 % slower (AD misses the cast shadows' motion).
     fd_variables : tuple of str
         Variables (by name) whose gradients come from finite differences as well, in
-        addition to ``fd_kinds``. Default: none.
+        addition to ``fd_kinds``. Default: pelvis height. Near convergence its AD
+        component had the wrong sign (cosine with central differences 0.24-0.72 at the
+        end points of three half-twist fields): in the fine windows the cast shadows move
+        with height, and ``studio_projective`` does not differentiate their motion. On the
+        half-twist (3 render seeds) it lowered the height's RMS error from 4.2-6.9 to
+        3.1-3.9 mm.
     fd_scheme : str
         ``central`` (2 evaluations per variable) or ``forward`` (1 + 1 per variable). On
         the half-twist forward differences stalled the line searches of the fine pass
@@ -197,6 +211,7 @@ class TrackConfig:
     silhouette: bool = True
     limb_scan_deg: float = 40.0
     limb_scan_step_deg: float = 10.0
+    limb_scan_margin: float = 0.002
     pick_fine: bool = True
     scan_deg: float = 90.0
     scan_step_deg: float = 7.5
@@ -205,13 +220,14 @@ class TrackConfig:
     part_sweeps: int = 1
     crop: bool = True
     window_pixels: bool = True
+    indirect_samples: int = 0
     region: str = "window"
     window_margin: float = 0.15
     w_rgb: float = 1.0
     w_norm: float = 0.0
     metric: bool = True
     fd_kinds: tuple = ()
-    fd_variables: tuple = ()
+    fd_variables: tuple = ("pelvis_vertical",)
     fd_scheme: str = "central"
     fd_step: float = 0.25
     valley_directions: int = 2

@@ -308,10 +308,44 @@ def test_limb_scan_leaves_a_false_minimum_that_every_candidate_shares(data):
     assert abs(np.degrees(out[il]) - 35.5) < 1e-6  # the grid value nearest the truth (15.5 + 20)
     assert set(moved) == {"l_arm_abduction"} and moved["l_arm_abduction"] == pytest.approx(-56.5)
     np.testing.assert_array_equal(out[pel], q[pel])  # torso untouched
-    assert TwoBasins.calls <= 1 + 2 * 9
+    assert TwoBasins.calls <= 1 + 2 * 9 + 2  # the grid, and the move confirmed at a second seed
     right, moved = tr._scan_limbs(TwoBasins(), out, TwoBasins().value(out, 0), start, lo, hi, 0)
     np.testing.assert_array_equal(right, out)  # nothing better on the grid: unchanged
     assert moved == {}
+
+
+def test_limb_scan_does_not_move_a_limb_the_score_barely_sees(data):
+    """A grid value that scores lower by less than ``limb_scan_margin``, or only at one
+    render seed, is no move (half-twist field 5, seed 1: an arm moved 46 deg off on a
+    0.07 % difference)."""
+    from mitrack.dataset import Stage
+
+    plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("arms", ("l_arm_abduction",))))
+    tr = Tracker(Dataset.load(data / "ds"), TrackConfig(), plan=plan, log=lambda *a: None)
+    (il,) = tr.V.indices(["l_arm_abduction"])
+    q = np.zeros(len(tr.V.variables))
+    q[il] = np.radians(40.0)
+    lo, hi = np.full(len(q), -10.0), np.full(len(q), 10.0)
+
+    class Barely:  # 0.07 % lower with the arm down, at every seed
+        def value(self, q, seed):
+            return 0.0153 * (1.0 - 0.0007 * (np.degrees(q[il]) < 0))
+
+    class OneSeed:  # 5 % lower with the arm down, but only at the scan's seed
+        def value(self, q, seed):
+            return 0.0153 * (1.0 - (0.05 if seed == 0 else -0.01) * (np.degrees(q[il]) < 0))
+
+    class Clearly:  # 5 % lower at every seed: moved
+        def value(self, q, seed):
+            return 0.0153 * (1.0 - 0.05 * (np.degrees(q[il]) < 0))
+
+    start = q.copy()
+    start[il] = np.radians(-6.0)
+    for score in (Barely(), OneSeed()):
+        out, moved = tr._scan_limbs(score, q, score.value(q, 0), start, lo, hi, 0)
+        assert moved == {} and np.array_equal(out, q)
+    out, moved = tr._scan_limbs(Clearly(), q, Clearly().value(q, 0), start, lo, hi, 0)
+    assert np.degrees(out[il]) < 0 and set(moved) == {"l_arm_abduction"}
 
 
 def test_valley_search_follows_the_softest_outline_direction(data):
