@@ -36,28 +36,51 @@ from __future__ import annotations
 
 _registered = False
 _EDGE = object()  # marks studio_projective's sppp: the outline term's spp is edge_spp
+INDIRECT_ATTRIBUTE = "vertex_indirect"  # per-vertex baked indirect light (mitrack.indirect)
+
+
+def lamps(scene, si, bsdf, ctx, active):
+    """Light from every delta lamp of ``scene`` leaving ``si`` towards ``si.wi``, each lamp
+    with its shadow ray (``mi.Spectrum``, radiance)."""
+    import drjit as dr
+    import mitsuba as mi
+
+    out = mi.Spectrum(0.0)
+    for em in scene.emitters():
+        if not mi.has_flag(em.flags(), mi.EmitterFlags.Delta):
+            continue
+        ds, weight = em.sample_direction(si, mi.Point2f(0.5, 0.5), active)
+        lit = active & (ds.pdf > 0)
+        lit &= ~scene.ray_test(si.spawn_ray_to(ds.p), lit)
+        f = bsdf.eval(ctx, si, si.to_local(ds.d), lit)
+        out += dr.select(lit, f * weight, 0.0)
+    return out
+
+
+def baked(scene, si, bsdf, active):
+    """Albedo times the baked indirect light (``INDIRECT_ATTRIBUTE``, see
+    :mod:`mitrack.indirect`) of every mesh that carries it; zero elsewhere. Nothing is
+    traced when no shape has the attribute."""
+    import drjit as dr
+    import mitsuba as mi
+
+    out = mi.Spectrum(0.0)
+    for shape in scene.shapes():
+        if not shape.has_attribute(INDIRECT_ATTRIBUTE):
+            continue
+        on = active & (si.shape == mi.ShapePtr(shape))
+        light = mi.Spectrum(shape.eval_attribute_3(INDIRECT_ATTRIBUTE, si, on))
+        out += dr.select(on, bsdf.eval_diffuse_reflectance(si, on) * light, 0.0)
+    return out
 
 
 def register() -> None:
-    """Register the ``studio`` integrator with Mitsuba (idempotent)."""
+    """Register the ``studio`` integrators with Mitsuba (idempotent)."""
     global _registered
     if _registered:
         return
     import drjit as dr
     import mitsuba as mi
-
-    def lamps(scene, si, bsdf, ctx, active):
-        """Light from every delta lamp at ``si``, each with its shadow ray."""
-        out = mi.Spectrum(0.0)
-        for em in scene.emitters():
-            if not mi.has_flag(em.flags(), mi.EmitterFlags.Delta):
-                continue
-            ds, weight = em.sample_direction(si, mi.Point2f(0.5, 0.5), active)
-            lit = active & (ds.pdf > 0)
-            lit &= ~scene.ray_test(si.spawn_ray_to(ds.p), lit)
-            f = bsdf.eval(ctx, si, si.to_local(ds.d), lit)
-            out += dr.select(lit, f * weight, 0.0)
-        return out
 
     class StudioIntegrator(mi.SamplingIntegrator):
         def __init__(self, props):
@@ -77,6 +100,8 @@ def register() -> None:
             if self.ambient > 0:
                 albedo = bsdf.eval_diffuse_reflectance(si, valid)
                 result += dr.select(valid, albedo * self.ambient, 0.0)
+            # ---- the body's baked indirect light, where a mesh carries it
+            result += baked(scene, si, bsdf, valid)
             # ---- optional single bounce of indirect light from the lamps
             if self.indirect:
                 bs, bw = bsdf.sample(ctx, si, sampler.next_1d(valid), sampler.next_2d(valid), valid)
@@ -93,11 +118,11 @@ def register() -> None:
             return f"StudioIntegrator[ambient={self.ambient}, indirect={self.indirect}]"
 
     mi.register_integrator("studio", lambda props: StudioIntegrator(props))
-    mi.register_integrator("studio_projective", _projective_class(lamps))
+    mi.register_integrator("studio_projective", _projective_class())
     _registered = True
 
 
-def _projective_class(lamps):
+def _projective_class():
     """``studio_projective``: ``direct_projective`` with the ``studio`` shading."""
     import drjit as dr
     import mitsuba as mi
@@ -135,6 +160,7 @@ def _projective_class(lamps):
                 L += lamps(scene, si, bsdf, mi.BSDFContext(), valid)
                 if self.ambient > 0:
                     L += dr.select(valid, bsdf.eval_diffuse_reflectance(si, valid) * self.ambient, 0.0)
+                L += baked(scene, si, bsdf, valid)
             seed = [dr.detach(ray), mi.Bool(False)] if project else None
             return L, active, [], seed
 

@@ -289,6 +289,30 @@ class Scene:
         m.add_attribute("vertex_color", 3, mi.Float(mesh.colours.astype(np.float32).ravel()))
         return m
 
+    def set_indirect(self, light: np.ndarray | None) -> None:
+        """Give the body baked indirect light (:func:`mitrack.indirect.bake_indirect`), shape
+        (n_vertices, 3), which the ``studio`` integrators add as albedo x light; ``None``
+        sets it to zero. The first call adds the mesh attribute (new kernels compile once);
+        later calls only change its values."""
+        import mitsuba as mi
+
+        from .integrator import INDIRECT_ATTRIBUTE
+
+        n = self.mesh.n_vertices
+        light = np.zeros((n, 3), np.float32) if light is None else np.asarray(light, np.float32)
+        if light.shape != (n, 3):
+            raise ValueError(f"Scene.set_indirect(): expected shape ({n}, 3), got {light.shape}")
+        values = mi.Float(light.ravel())
+        key = f"{self.BODY_KEY}.{INDIRECT_ATTRIBUTE}"
+        if not self.body_shape.has_attribute(INDIRECT_ATTRIBUTE):
+            self.body_shape.add_attribute(INDIRECT_ATTRIBUTE, 3, values)
+            self.params = mi.traverse(self.mi_scene)
+            if self.pose is not None:
+                self.set_pose(self.pose, self.visible)
+        else:
+            self.params[key] = values
+            self.params.update()
+
     def set_mesh(self, mesh: BodyMesh) -> None:
         """Replace the body's segment-local geometry by a mesh of the same topology.
 

@@ -38,6 +38,7 @@ from . import search
 from .fieldview import FieldView, motion_metric
 from .flight import extrapolate_flight
 from .hierarchy import StageSearch
+from .indirect import bake_indirect
 from .io import encode_srgb8, write_png
 from .kinematics import Kinematics
 from .objective import Objective
@@ -147,6 +148,18 @@ class Tracker(StageSearch):
                 keep.append(i)
         return keep
 
+    def bake(self, q: np.ndarray) -> None:
+        """Bake the body's indirect light at pose ``q`` into every scale's scene
+        (``indirect_samples`` > 0; :mod:`mitrack.indirect`)."""
+        cfg = self.config
+        if not cfg.indirect_samples:
+            return
+        scene = self.scene(cfg.scale)
+        scene.set_pose(q)
+        light = bake_indirect(scene, cfg.indirect_samples, seed=cfg.seed)
+        for scale in {cfg.scale, cfg.coarse_scale or cfg.scale}:
+            self.scene(scale).set_indirect(light)
+
     def plate(self, scale: float) -> list:
         """Renders of the empty studio (the background plates), per camera."""
         key = ("plate", scale)
@@ -231,6 +244,7 @@ class Tracker(StageSearch):
                 q = q_raw
                 self._targets.pop((frame, first, "view"))  # its windows join the start's mask
         q_start = q.copy()
+        self.bake(q_start)
         history.append({"pass": 0, "stage": "start", "phase": "start", "q": [float(x) for x in q_start[self.tracked]]})
         self._hinv = None  # BFGS curvature carried from pass to pass within the field
         se = {}
@@ -282,6 +296,8 @@ class Tracker(StageSearch):
         plan = ([(first, cfg.coarse_iterations, 1)] if cfg.coarse_iterations and first != cfg.scale else [])
         plan += [(cfg.scale, cfg.joint_iterations, cfg.refine_rounds)] * (cfg.passes - 1)
         for p, (scale, iterations, rounds) in enumerate(plan, start=1):
+            if p > 1 and scale == cfg.scale and plan[p - 2][0] != scale:
+                self.bake(q)  # the body's indirect light at the coarse passes' result
             obj = self.objective(frame, scale, None, q_start)
             seed = cfg.seed + 1009 * frame + 101 * p
             record = {"pass": p, "stage": "all", "scale": scale}
