@@ -12,7 +12,9 @@ ambient light as ``albedo * ambient`` (a uniform white environment without occlu
 optionally one path-traced bounce of indirect light (``indirect = true``; noisy, but about a
 tenth of the direct light in the studios here). The only noise left is pixel antialiasing.
 It is meant for forward scores and masks of the tracking model; targets are rendered with
-``path`` at high spp.
+``path`` at high spp. Where a mesh carries ``INDIRECT_ATTRIBUTE`` (the body's indirect light
+baked per vertex by :mod:`mitrack.indirect`), both integrators add ``albedo x`` that light
+(:func:`baked`); a scene without it renders as before, bit for bit.
 
 ``studio_projective`` is its differentiable twin: Mitsuba's ``direct_projective`` (projective
 sampling of the body's silhouette edges, so that the outline's motion has a derivative) with

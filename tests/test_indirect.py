@@ -25,16 +25,21 @@ def _body_means(posed, renders):
     return [r.image(0, spp=spp, seed=1, integrator=integ)[body].mean(0) for integ, spp in renders]
 
 
+def _baked_means(posed, light):
+    """Body-pixel mean of ``studio`` with ``light`` baked on (zeroed again after)."""
+    posed.set_indirect(light)
+    try:
+        return _body_means(posed, [("studio", 16)])[0]
+    finally:
+        posed.set_indirect(None)
+
+
 def test_baked_light_is_the_traced_bounce(posed):
     """Without ambient occlusion the bake is ``studio_indirect``'s bounce: on the body's
     pixels, ``studio`` with it is within a fifth of plain ``studio``'s difference."""
     light = bake_indirect(posed, samples=64, occlude_ambient=False)
     traced, plain = _body_means(posed, [("studio_indirect", 256), ("studio", 16)])
-    posed.set_indirect(light)
-    try:
-        (baked,) = _body_means(posed, [("studio", 16)])
-    finally:
-        posed.set_indirect(None)
+    baked = _baked_means(posed, light)
     missing = traced - plain  # the bounce that plain studio lacks, per channel
     assert missing.min() > 0.003  # there is light to bake
     assert np.abs(traced - baked).max() < missing.min() / 5
@@ -46,11 +51,7 @@ def test_baked_light_with_ambient_occlusion_approaches_the_path_target(posed):
     way from plain ``studio`` to the ``path`` render that synthesises targets."""
     light = bake_indirect(posed, samples=64)
     target, plain = _body_means(posed, [("path", 512), ("studio", 16)])
-    posed.set_indirect(light)
-    try:
-        (baked,) = _body_means(posed, [("studio", 16)])
-    finally:
-        posed.set_indirect(None)
+    baked = _baked_means(posed, light)
     assert np.abs(target - baked).max() < np.abs(target - plain).max() / 3
 
 
