@@ -21,10 +21,29 @@ from . import search
 
 __all__ = ["StageSearch"]
 
+#: Variable groups whose later stages do not hide their segments (see StageSearch.stage_segments).
+RIDE_ALONG = ("pelvis", "trunk", "head")
+
 
 class StageSearch:
     """Pass-0 methods of :class:`mitrack.tracker.Tracker` (they use its ``config``, ``V``,
-    ``plan``, ``kinds``, ``base_steps``, :meth:`view` and :meth:`stage_segments`)."""
+    ``plan``, ``kinds``, ``base_steps``, ``body`` and :meth:`view`)."""
+
+    def stage_segments(self, k: int) -> list:
+        """Segments drawn at stage ``k`` (Yeadon et al. 2004: no limbs while the torso is
+        tracked): every segment whose chain from the root holds no *limb* variable that a
+        later stage tracks. Untracked segments ride along, and so do the trunk and head
+        while a later stage tracks their joints (at their current values): with the
+        star jump's abdomen flexion in a later stage, the pelvis stage drew the pelvis
+        alone, whose torso-coloured pixels then fitted on the target's chest, 191 mm high."""
+        later = set(self.plan.variables) - set(self.plan.cumulative(k))
+        moved_later = {self.V[n].segment for n in later if self.V[n].group not in RIDE_ALONG}
+        keep = []
+        for i in range(len(self.body.segments)):
+            chain = [i, *self.body.ancestors(i)]
+            if not any(self.body.segments[j].name in moved_later for j in chain):
+                keep.append(i)
+        return keep
 
     def _pick_candidate(self, frame, coarse, cands, q_start, seed):
         """The colour score picks the best of pass 0's candidates (start estimate, stages,

@@ -49,10 +49,6 @@ from .track_config import TrackConfig
 
 __all__ = ["FieldResult", "Tracker"]
 
-#: Variable groups whose later stages do not hide their segments (see Tracker.stage_segments).
-RIDE_ALONG = ("pelvis", "trunk", "head")
-
-
 @dataclass
 class FieldResult:
     """The outcome of one field (also the checkpoint record)."""
@@ -131,22 +127,6 @@ class Tracker(StageSearch):
             sc = self.scene(scale)
             self._targets[key] = [self.dataset.target(frame, c, size=cam.size) for c, cam in enumerate(sc.cameras)]
         return self._targets[key]
-
-    def stage_segments(self, k: int) -> list:
-        """Segments drawn at stage ``k`` (Yeadon et al. 2004: no limbs while the torso is
-        tracked): every segment whose chain from the root holds no *limb* variable that a
-        later stage tracks. Untracked segments ride along, and so do the trunk and head
-        while a later stage tracks their joints (at their current values): with the
-        star jump's abdomen flexion in a later stage, the pelvis stage drew the pelvis
-        alone, whose torso-coloured pixels then fitted on the target's chest, 191 mm high."""
-        later = set(self.plan.variables) - set(self.plan.cumulative(k))
-        moved_later = {self.V[n].segment for n in later if self.V[n].group not in RIDE_ALONG}
-        keep = []
-        for i in range(len(self.body.segments)):
-            chain = [i, *self.body.ancestors(i)]
-            if not any(self.body.segments[j].name in moved_later for j in chain):
-                keep.append(i)
-        return keep
 
     def bake(self, q: np.ndarray) -> None:
         """Bake the body's indirect light at pose ``q`` into every scale's scene
