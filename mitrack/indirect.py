@@ -36,8 +36,9 @@ def bake_indirect(scene, samples: int = 64, seed: int = 0, offset_m: float = 1e-
     scene : mitrack.scene.Scene
         A scene with a body, posed (:meth:`~mitrack.scene.Scene.set_pose`).
     samples : int
-        Cosine-weighted directions per vertex (stratified on a square grid, rotated per
-        vertex by a Cranley-Patterson shift from ``seed``).
+        Cosine-weighted directions per vertex: a square grid of the unit square, shifted
+        per vertex (Cranley-Patterson, from ``seed``), through Mitsuba's
+        ``warp.square_to_cosine_hemisphere`` about the vertex normal.
     seed : int
         Seed of the shifts: the same seed gives the same light.
     offset_m : float
@@ -62,28 +63,19 @@ def bake_indirect(scene, samples: int = 64, seed: int = 0, offset_m: float = 1e-
         raise ValueError("bake_indirect(): the scene has no body")
     if samples < 1:
         raise ValueError(f"bake_indirect(): samples must be >= 1, got {samples}")
-    v = np.array(scene.params[scene.vertex_key], np.float64).reshape(-1, 3)
+    v = np.array(scene.params[scene.vertex_key], np.float32).reshape(-1, 3)
     n = np.array(scene.params[scene.normal_key], np.float64).reshape(-1, 3)
-    n /= np.linalg.norm(n, axis=1, keepdims=True).clip(1e-12)
+    n = (n / np.linalg.norm(n, axis=1, keepdims=True).clip(1e-12)).astype(np.float32)
     nv = len(v)
     side = int(np.ceil(np.sqrt(samples)))
-    g = (np.arange(side * side) % side, np.arange(side * side) // side)
-    grid = np.stack([(g[0] + 0.5) / side, (g[1] + 0.5) / side], 1)[:samples]  # (S, 2)
-    shift = np.random.default_rng(seed).random((nv, 1, 2))
-    u = (grid[None] + shift) % 1.0  # (N, S, 2)
-    r, phi = np.sqrt(u[..., 0]), 2 * np.pi * u[..., 1]
-    local = np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(np.clip(1 - u[..., 0], 0, 1))], -1)
-    # an orthonormal frame per vertex (Duff et al. 2017)
-    sign = np.where(n[:, 2] >= 0, 1.0, -1.0)
-    a = -1.0 / (sign + n[:, 2])
-    b = n[:, 0] * n[:, 1] * a
-    t = np.stack([1 + sign * n[:, 0] ** 2 * a, sign * b, -sign * n[:, 0]], 1)
-    bt = np.stack([b, sign + n[:, 1] ** 2 * a, -n[:, 1]], 1)
-    d = local[..., :1] * t[:, None] + local[..., 1:2] * bt[:, None] + local[..., 2:] * n[:, None]  # (N, S, 3)
-    o = np.repeat(v + offset_m * n, samples, axis=0)
-    d = d.reshape(-1, 3)
-    ray = mi.Ray3f(mi.Point3f(*[mi.Float(o[:, i].astype(np.float32)) for i in range(3)]),
-                   mi.Vector3f(*[mi.Float(d[:, i].astype(np.float32)) for i in range(3)]))  # fmt: skip
+    k = np.arange(side * side)[:samples]
+    grid = np.stack([(k % side + 0.5) / side, (k // side + 0.5) / side], 1)  # (S, 2)
+    u = ((grid[None] + np.random.default_rng(seed).random((nv, 1, 2))) % 1.0).reshape(-1, 2)
+    normal = mi.Vector3f(*[mi.Float(np.repeat(n[:, i], samples)) for i in range(3)])
+    origin = mi.Point3f(*[mi.Float(np.repeat(v[:, i], samples)) for i in range(3)]) + offset_m * normal
+    local = mi.warp.square_to_cosine_hemisphere(mi.Point2f(mi.Float(u[:, 0].astype(np.float32)),
+                                                           mi.Float(u[:, 1].astype(np.float32))))  # fmt: skip
+    ray = mi.Ray3f(origin, mi.Frame3f(normal).to_world(local))
     mis = scene.mi_scene
     si = mis.ray_intersect(ray)
     hit = si.is_valid()

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -60,6 +61,11 @@ def main(argv=None):
     ds = Dataset.load(args.dataset)
     offsets = np.array([float(x) for x in args.offsets.split(",")])
     frames = [int(f) for f in args.frames.split(",")] if args.frames else [int(f) for f in ds.frames]
+    truth_frames = [int(f) for f in ds.truth().frames]
+    missing = sorted(set(frames) - set(truth_frames))
+    if missing:
+        print(f"score_bias.py: --frames {missing} are not in {ds.root / ds.truth_file} (frames)", file=sys.stderr)
+        return 2
     out = {"dataset": str(Path(args.dataset)), "frames": frames, "offsets": offsets.tolist(), "spp": args.spp,
            "seeds": args.seeds, "backend": backend.describe(), "integrators": {}}  # fmt: skip
     for label in args.integrators.split(","):
@@ -73,7 +79,7 @@ def main(argv=None):
         minima = {n: [] for n in names}
         n_eval, seconds = 0, 0.0
         for frame in frames:
-            qt = truth.q[list(truth.frames).index(frame)]
+            qt = truth.q[truth_frames.index(frame)]
             tr.bake(qt)
             obj = tr.objective(frame, cfg.scale, None, qt)
             for name, i in zip(names, idx):
