@@ -69,10 +69,10 @@ class StageSearch:
         pick = self.objective(frame, cfg.scale, None, q_start) if cfg.pick_fine else coarse
         vals = [pick.value(c, seed) for c in cands]
         best = int(np.argmin(vals))
-        q, _, swapped = self._vet_stages(pick, cands[best], vals[best], cands, seed)
+        q, _, swapped = self._vet_stages(pick, cands[best], vals[best], cands, seed, torso=cfg.pick_fine)
         return q, ["start", "stages", "all"][best], swapped, (pick.evaluations if pick is not coarse else 0)
 
-    def _vet_stages(self, obj, q, value, cands, seed):
+    def _vet_stages(self, obj, q, value, cands, seed, torso=False):
         """Limb stage by limb stage, the colour score vets the chosen pose's variables
         against every other candidate's values for them (start estimate, hierarchy, whole
         body).
@@ -81,32 +81,46 @@ class StageSearch:
         torso: in the half-twist's field 1 (render seed 2) the part silhouettes swung both
         arms from 170 deg, where they were, to the 200 deg bound, and the whole-body pose
         that carried them still scored best. A stage's variables are swapped in only where
-        that lowers the score (monotone); costs at most ``(stages - 1) x 2`` evaluations.
-        The first (torso) stage is not vetted: at the coarse scale the start estimate's
-        torso, its twist 17 deg off, once scored better there (field 7, seed 1), and the
-        fine passes could not bring it back (final score 0.0221 against 0.0175).
+        that lowers the score (monotone); costs at most ``(stages - 1) x 2`` evaluations
+        (up to 4 more with ``torso``).
+        The first (torso) stage is vetted only with ``torso`` (the fine score's pick), by
+        variable kind (its orientation and its position separately) and never from the
+        start estimate: in field 9 (seed 2, 8 spp) the fine score picked the stages' pose,
+        twist 13.5 deg off, over the whole body's, whose twist was 0.6 deg off but its
+        pelvis 16 mm to the side; the coarse pass kept the twist 11 deg off and an arm
+        followed it 41 deg off. The start estimate's torso, extrapolated, not fitted to
+        the field, scored better where it was 17 deg off in twist, at the coarse scale
+        (field 7, seed 1; final score 0.0221 against 0.0175) and at the fine one (field 7,
+        seed 2, 8 spp: 20 deg off, and the field ended 14 deg off).
 
         Returns
         -------
         q : ndarray, shape (n,)
         value : float
-            Its coarse score.
+            Its score by ``obj``.
         swapped : list of str
-            ``"STAGE<-CANDIDATE"`` for every swap kept.
+            ``"STAGE<-CANDIDATE"`` (``"STAGE.KIND<-CANDIDATE"`` for the torso) for every
+            swap kept.
         """
         names = ["start", "stages", "all"]
         swapped = []
-        for stage in self.plan.stages[1:]:
-            sidx = self.V.indices(stage.variables)
+        groups = []
+        if torso and self.plan.stages:
+            first = self.plan.stages[0]
+            fidx = np.asarray(self.V.indices(first.variables))
+            kinds = [k for k in ("orientation", "translation") if (self.kinds[fidx] == k).any()]
+            groups = [(f"{first.name}.{k}", fidx[self.kinds[fidx] == k], names[1:]) for k in kinds]
+        groups += [(stage.name, self.V.indices(stage.variables), names) for stage in self.plan.stages[1:]]
+        for gname, sidx, among in groups:
             for name, c in zip(names, cands):
-                if np.array_equal(c[sidx], q[sidx]):
+                if name not in among or np.array_equal(c[sidx], q[sidx]):
                     continue
                 trial = q.copy()
                 trial[sidx] = c[sidx]
                 v = obj.value(trial, seed)
                 if v < value:
                     q, value = trial, v
-                    swapped.append(f"{stage.name}<-{name}")
+                    swapped.append(f"{gname}<-{name}")
         return q, value, swapped
 
     def _scan_limbs(self, obj, q, value, q_start, lo, hi, seed):
@@ -147,8 +161,8 @@ class StageSearch:
                     continue
                 best, x0 = value, q[i]
                 for x in np.unique(np.clip(q_start[i] + offsets, lo[i], hi[i])):
-                    if abs(x - q[i]) < 0.5 * step:
-                        continue  # the current value is the incumbent
+                    if abs(x - q[i]) < cfg.limb_scan_skip * step:
+                        continue  # the incumbent, and with limb_scan_skip >= 1 its own basin
                     trial = q.copy()
                     trial[i] = x
                     v = obj.value(trial, seed)
@@ -164,6 +178,22 @@ class StageSearch:
                         q, value = trial, best
                         moved[self.V.variables[i].name] = round(math.degrees(bx - x0), 2)
         return q, moved
+
+    def _undo_scan(self, frame, obj, q, q_vetted, q_start, lo, hi, seed, effort, history, se, record):
+        """A limb scan's move must also beat the coarse pass repeated without it, judged at
+        ``scale`` with ``pick_fine`` (else by ``obj``). With the torso still wrong after the
+        coarse pass, a limb can compensate for it: in the half-twist's field 9 (render seed 1,
+        no coarse refinement) the twist was 12 deg off and the scan moved the right arm 42 deg
+        down the side, where the repeated pass left it. Returns the pose kept and the fine
+        evaluations spent judging. ``effort``: ``(shrink, iterations, rounds)`` of the pass."""
+        cfg = self.config
+        alt, _ = self._optimise(obj, q_vetted, self.tracked, effort[0], lo, hi, seed, effort[1], effort[2],
+                                history, se, record)  # fmt: skip
+        judge = self.objective(frame, cfg.scale, None, q_start) if cfg.pick_fine else obj
+        n0 = judge.evaluations
+        undo = judge.value(alt, seed) < judge.value(q, seed)
+        history[-1]["kept"] = bool(undo)
+        return (alt if undo else q), (judge.evaluations - n0 if judge is not obj else 0)
 
     def _align_parts(self, frame, scale, q_start, q, idx, s, lo, hi, seed, check, history, name):
         """Wide-basin start of a stage: part-colour silhouettes, grid scan then stepping.

@@ -38,7 +38,13 @@ class TrackConfig:
         the L1 signs for AD (0: the AD render's own signs; with ``studio_projective`` the
         only noise is antialiasing, and on the half-twist the coarse AD gradient's cosine
         with the central finite difference was 0.99 at ``ad_spp`` 4-16 without it). AD at
-        4 spp tracked the 11 fields as well as at 8, 13 % faster.
+        4 spp tracked the 11 fields as well as at 8, 13 % faster. Forward scores at 8 spp
+        rather than 4 (half-twist, render seeds 0-2, same code otherwise): right arm
+        0.35 / 0.23 against 0.43 / 0.45 deg RMS in seeds 0 / 1, left arm 0.39 / 0.35
+        against 0.46 / 0.71, pelvis A-P 2.99 / 2.29 against 3.25 / 5.15 mm: where the
+        score is flat (the arms beside the body, the pike valley) the end point follows
+        one seed's noise, and twice the samples halve its variance. The number of renders
+        does not change; each costs more.
     ad_edge_spp : int
         Outline samples per pixel of ``studio_projective``'s projective term (0: ``ad_spp``).
         Mitsuba draws them per pixel although the outline is a curve: with 1 instead of 4
@@ -68,8 +74,17 @@ class TrackConfig:
         the whole body (on the half-twist, the colour stages cost ~200 coarse evaluations
         per field and their result was superseded by the whole-body passes).
     coarse_iterations : int
-        Gradient steps of the joint pass at ``coarse_scale`` (0: none), then one round of
-        quadratic refinement.
+        Gradient steps of the joint pass at ``coarse_scale`` (0: none).
+    coarse_refine_rounds, coarse_fallback, fd_variables_coarse : int, bool, bool
+        What the coarse joint pass adds to its gradient steps: rounds of quadratic
+        refinement, the finite-difference direction where an AD line search fails, and
+        finite differences for ``fd_variables``. Default none of them: the fine passes
+        refine, AD is reliable at the coarse scale (cosine 0.99 with central differences),
+        and the coarse windows hold no cast shadows, whose motion AD misses. Together they
+        cost about 230 of 964 renders per field on the half-twist (a refinement round is
+        30 evaluations of 3 views); without them (and with the limb scan's move checked
+        against the pass repeated without it) renders fell to 744-767 per field over render
+        seeds 0-2, pelvis height to 2.4-3.0 mm and lateral to 1.6-1.9 mm RMS.
     joint_iterations, refine_rounds : int
         Gradient steps and quadratic-refinement rounds of each joint pass at ``scale``.
         Over the 11 fields, 8 coarse and 4 fine steps against 12 and 3: somersault 0.36
@@ -114,11 +129,18 @@ class TrackConfig:
         After the coarse joint pass, each limb-stage angle is scored by the colour on a
         grid this far either side of its start estimate, this far apart (the others held),
         and moves to the best grid value if that scores lower; then the coarse pass runs
-        again (0: no scan). The part silhouettes can hold a limb in a false minimum that
-        every candidate of pass 0 shares (field 2 of the half-twist, seed 0: left thigh at
-        92 deg, truth 32, behind a 60-75 deg barrier of the coarse colour score); the grid
-        spacing must be finer than the colour basin (11 deg off, the thigh scored worse
-        than at 92 deg). Scanned before the torso is refined, an arm was lost instead.
+        again, from the moved pose and from the unmoved one, and the fine score keeps the
+        better (:meth:`mitrack.hierarchy.StageSearch._undo_scan`; 0: no scan). The part
+        silhouettes can hold a limb in a false minimum that every candidate of pass 0
+        shares (field 2 of the half-twist, seed 0: left thigh at 92 deg, truth 32, behind
+        a 60-75 deg barrier of the coarse colour score); the grid spacing must be finer
+        than the colour basin (11 deg off, the thigh scored worse than at 92 deg). Scanned
+        before the torso is refined, an arm was lost instead.
+    limb_scan_skip : float
+        Grid values nearer than this many ``limb_scan_step_deg`` to the limb's current
+        value are not scored (0.5: the incumbent only; 1.5: its neighbours too, which lie
+        in the basin the coarse pass has just searched). With 1 the scan cost 83 instead
+        of 94 renders per field (see ``fallback_scheme`` for that run).
     scan_deg, scan_step_deg, scan_m, scan_step_m : float
         Half-width and spacing of the grid scans for angles (deg) and positions (m); a
         half-width of 0 skips that kind (the grids stay inside the search bounds).
@@ -164,6 +186,13 @@ class TrackConfig:
         ``central`` (2 evaluations per variable) or ``forward`` (1 + 1 per variable). On
         the half-twist forward differences stalled the line searches of the fine pass
         (the L1 score's kinks), so central is the default.
+    fallback_scheme : str
+        The same for the finite-difference direction tried where an AD line search of the
+        fine pass fails (``central``: 20 evaluations for the half-twist's 10 variables).
+        ``forward`` with ``limb_scan_skip = 1`` (render seeds 0-2): 695-747 against
+        735-808 renders per field, somersault 0.17-0.27 against 0.32-0.40 deg RMS, thighs
+        0.35-0.42 against 0.47-0.54, but pelvis height 3.4-4.8 against 2.5-5.6 mm and the
+        right arm 0.41 in seed 2; central stays the default.
     fd_step : float
         Finite-difference step as a fraction of the first pass's increments (0.25: 2.5 mm,
         0.5 deg). Over the 11-frame half-twist 0.25 against 0.5 lowered the RMS errors of
@@ -190,7 +219,7 @@ class TrackConfig:
     scale: float = 0.5
     coarse_scale: float = 0.25
     integrator: str = "studio"
-    spp: int = 4
+    spp: int = 8
     ad_spp: int = 4
     sign_spp: int = 0
     ad_integrator: str = "studio_projective"
@@ -200,6 +229,8 @@ class TrackConfig:
     passes: int = 2
     gradient_iterations: int = 0
     coarse_iterations: int = 8
+    coarse_refine_rounds: int = 0
+    coarse_fallback: bool = False
     joint_iterations: int = 8
     refine_rounds: int = 2
     step_m: float = 0.01
@@ -212,6 +243,7 @@ class TrackConfig:
     limb_scan_deg: float = 40.0
     limb_scan_step_deg: float = 10.0
     limb_scan_margin: float = 0.002
+    limb_scan_skip: float = 0.5
     pick_fine: bool = True
     scan_deg: float = 90.0
     scan_step_deg: float = 7.5
@@ -228,7 +260,9 @@ class TrackConfig:
     metric: bool = True
     fd_kinds: tuple = ()
     fd_variables: tuple = ("pelvis_vertical",)
+    fd_variables_coarse: bool = False
     fd_scheme: str = "central"
+    fallback_scheme: str = "central"
     fd_step: float = 0.25
     valley_directions: int = 2
     seed: int = 0
@@ -289,8 +323,9 @@ class TrackConfig:
         if self.ad_integrator not in projective:
             raise InputError(f"{where}.ad_integrator: {self.ad_integrator!r} is not one of the projective "
                              f"integrators {projective}")  # fmt: skip
-        if self.fd_scheme not in ("central", "forward"):
-            raise InputError(f"{where}.fd_scheme: {self.fd_scheme!r} is not central or forward")
+        for name in ("fd_scheme", "fallback_scheme"):
+            if getattr(self, name) not in ("central", "forward"):
+                raise InputError(f"{where}.{name}: {getattr(self, name)!r} is not central or forward")
         if self.region not in ("masked", "full", "window"):
             raise InputError(f"{where}.region: {self.region!r} is not masked, full or window")
         if not 0 < self.scale <= 4 or not 0 <= self.coarse_scale <= 4:

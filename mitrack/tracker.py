@@ -109,8 +109,9 @@ class Tracker(StageSearch):
             else:
                 log(f"track: body {self.body.name!r} has no segment masses: linear start estimates in flight")
         for where, how in (("coarse", config.coarse_gradient), ("final", config.fine_gradient)):
-            if how == "fd" or fd or config.fd_variables:
-                kinds = "every kind" if how == "fd" else ", ".join(sorted(fd) + list(config.fd_variables))
+            names = list(config.fd_variables) if (where == "final" or config.fd_variables_coarse) else []
+            if how == "fd" or fd or names:
+                kinds = "every kind" if how == "fd" else ", ".join(sorted(fd) + names)
                 log(f"track: {where} scale: finite-difference gradients (common random numbers) for {kinds}")
 
     # ------------------------------------------------------------------ plumbing
@@ -168,14 +169,17 @@ class Tracker(StageSearch):
         return self.view(frame, scale, q_start).objective(cfg.score_settings, cfg.spp, segments, cfg.integrator,
                                                           cfg.window_pixels)  # fmt: skip
 
-    def _grad(self, obj: Objective, f, ad: bool):
+    def _grad(self, obj: Objective, f, ad: bool, fine: bool = True, scheme: str | None = None):
         """Gradient function for :func:`mitrack.optimize.gradient_descent`: Dr.Jit AD (kinds
-        in ``fd_kinds`` excepted) if ``ad``, else central finite differences."""
+        in ``fd_kinds`` excepted, and ``fd_variables`` where ``fine`` or
+        ``fd_variables_coarse``) if ``ad``, else finite differences (``scheme``, default
+        ``fd_scheme``)."""
         cfg = self.config
+        fd_mask = self.fd_mask if (fine or cfg.fd_variables_coarse) else np.zeros_like(self.fd_mask)
 
         def grad(q, idx, seed):
             kinds = self.kinds[idx]
-            ad_mask = np.array([ad and k not in self.fd_kinds for k in kinds]) & ~self.fd_mask[idx]
+            ad_mask = np.array([ad and k not in self.fd_kinds for k in kinds]) & ~fd_mask[idx]
             g = np.zeros(len(idx))
             value = float("nan")
             if ad_mask.any():
@@ -184,7 +188,8 @@ class Tracker(StageSearch):
                 g[ad_mask] = g_ad
             if (~ad_mask).any():
                 sub = idx[~ad_mask]
-                g[~ad_mask] = opt.fd_gradient(f, q, sub, cfg.fd_step * self.base_steps[sub], seed, scheme=cfg.fd_scheme)
+                g[~ad_mask] = opt.fd_gradient(f, q, sub, cfg.fd_step * self.base_steps[sub], seed,
+                                              scheme=scheme or cfg.fd_scheme)  # fmt: skip
             return value, g
 
         return grad
@@ -273,7 +278,8 @@ class Tracker(StageSearch):
         # ---- joint passes: all tracked variables together with the whole body drawn (the
         # limbs are estimated by now and carry much of the pose signal): one at the coarse
         # scale, then ``passes - 1`` at ``scale``; increments halve from pass to pass
-        plan = ([(first, cfg.coarse_iterations, 1)] if cfg.coarse_iterations and first != cfg.scale else [])
+        coarse = cfg.coarse_iterations and first != cfg.scale
+        plan = [(first, cfg.coarse_iterations, cfg.coarse_refine_rounds)] if coarse else []
         plan += [(cfg.scale, cfg.joint_iterations, cfg.refine_rounds)] * (cfg.passes - 1)
         for p, (scale, iterations, rounds) in enumerate(plan, start=1):
             if p > 1 and scale == cfg.scale and plan[p - 2][0] != scale:
@@ -288,6 +294,7 @@ class Tracker(StageSearch):
                 # refined; a moved limb gets the coarse pass again, its torso having fitted
                 # the old one
                 q, value, swapped = self._vet_stages(obj, q, history[-1]["score"], cands, seed)
+                q_vetted = q
                 q, moved = self._scan_limbs(obj, q, value, q_start, lo, hi, seed)
                 if swapped:
                     history[-1]["revetted"] = swapped
@@ -296,6 +303,10 @@ class Tracker(StageSearch):
                 if moved or swapped:
                     q, _ = self._optimise(obj, q, self.tracked, 0.5**p, lo, hi, seed, iterations, rounds,
                                           history, se, dict(record, stage="rescan"))  # fmt: skip
+                if moved:
+                    q, m = self._undo_scan(frame, obj, q, q_vetted, q_start, lo, hi, seed, (0.5**p, iterations, rounds),
+                                           history, se, dict(record, stage="unscanned"))  # fmt: skip
+                    evaluations += m
                 evaluations += obj.evaluations - n  # the scan's and the repeated pass's
         final = self.objective(frame, cfg.scale, None, q_start)
         score = final.value(q, seed=cfg.seed + 1009 * frame + 7)
@@ -312,17 +323,19 @@ class Tracker(StageSearch):
             hinv = self._hinv if self._hinv is not None and self._hinv[0] == tuple(idx) else None
             if hinv is None and cfg.metric:
                 hinv = (tuple(idx), self._metric_inverse(obj, q, idx, steps))
-            how = cfg.fine_gradient if record["scale"] == cfg.scale else cfg.coarse_gradient
+            fine = record["scale"] == cfg.scale
+            how = cfg.fine_gradient if fine else cfg.coarse_gradient
             # AD directions that fail their line search are retried along finite differences
-            fallback = self._grad(obj, f, False) if how == "ad" else None
-            res = opt.gradient_descent(f, self._grad(obj, f, how == "ad"), q, idx, steps, lo, hi, seed,
+            use = how == "ad" and (fine or cfg.coarse_fallback)
+            fallback = self._grad(obj, f, False, scheme=cfg.fallback_scheme) if use else None
+            res = opt.gradient_descent(f, self._grad(obj, f, how == "ad", fine), q, idx, steps, lo, hi, seed,
                                        iterations=iterations, fallback=fallback,
                                        inverse_hessian=None if hinv is None else hinv[1])  # fmt: skip
             # the next (finer) pass over the same variables starts from this curvature estimate
             self._hinv = None if res.inverse_hessian is None else (tuple(idx), res.inverse_hessian)
             if cfg.valley_directions and record["scale"] == cfg.scale:
                 res = self._valley_search(obj, res, idx, steps, lo, hi, seed)
-            fin = quadratic_refine(f, res.q, idx, steps, lo, hi, seed, f0=res.score, rounds=rounds)
+            fin = quadratic_refine(f, res.q, idx, steps, lo, hi, seed, f0=res.score, rounds=rounds) if rounds else res
         else:
             res = fin = search.downhill_stepping(f, q, idx, steps, lo, hi, seed)
         if getattr(fin, "se", None) is not None:

@@ -109,6 +109,8 @@ def test_killed_run_resumes_to_the_same_result(data, tmp_path):
     ('optimizer = "newton"', "optimizer: 'newton' is not gradient or stepping"),
     ("fd_step = 0.0", r"t.toml: track.fd_step: must be > 0, got 0.0"),
     ('fd_scheme = "backward"', "fd_scheme: 'backward' is not central or forward"),
+    ('fallback_scheme = "complex"', "fallback_scheme: 'complex' is not central or forward"),
+    ("coarse_fallback = 1", r"t.toml: track.coarse_fallback"),
     ("scan_step_deg = 0.0", r"t.toml: track.scan_step_deg / scan_step_m: must be > 0 where scan_deg"),
     ('coarse_gradient = "adjoint"', "coarse_gradient: 'adjoint' is not ad or fd"),
     ('ad_integrator = "studio"', "ad_integrator: 'studio' is not one of the projective integrators"),
@@ -145,6 +147,12 @@ def test_fd_variables_take_finite_differences_beside_ad(data):
     k = PELVIS.index("pelvis_vertical")
     assert g[k] == pytest.approx(3.0)  # d(3 z^2)/dz at 0.5, central differences
     assert np.all(np.delete(g, k) == 7.0)
+    # at the coarse scale (no cast shadows in its windows) AD unless fd_variables_coarse
+    _, g = Tracker(Dataset.load(data / "ds"), replace(cfg, fd_variables_coarse=False),
+                   log=lambda *a: None)._grad(Fake(), Fake().value, True, fine=False)(q, idx, 0)  # fmt: skip
+    assert np.all(g == 7.0)
+    _, g = tr._grad(Fake(), Fake().value, True, fine=False)(q, idx, 0)
+    assert g[k] == pytest.approx(3.0) if cfg.fd_variables_coarse else g[k] == 7.0
     with pytest.raises(InputError, match="fd_variables: unknown pose variable 'pelvis_heigth'"):
         Tracker(Dataset.load(data / "ds"), replace(cfg, fd_variables=("pelvis_heigth",)), log=lambda *a: None)
 
@@ -230,9 +238,28 @@ def test_stage_vetting_keeps_each_stage_from_its_best_candidate(data):
     q, _, swapped = tr._vet_stages(Quadratic(), truth, 0.0, [start, worse, whole], 0)
     np.testing.assert_allclose(q, truth)  # nothing better: unchanged
     assert swapped == []
-    # the torso stage is not vetted (the coarse score once preferred a start 17 deg off in twist)
+    # the torso stage is not vetted at the coarse scale (it once preferred a start 17 deg
+    # off in twist there)...
     q, _, swapped = tr._vet_stages(Quadratic(), start, Quadratic().value(start, 0), [start, worse, truth], 0)
     np.testing.assert_allclose(q, start)
+    assert swapped == []
+    # ...but by the fine score's pick, orientation and position apart (field 9, seed 2:
+    # one candidate's twist 13.5 deg off, the other's pelvis 16 mm to the side)
+    (ip,), (it,) = tr.V.indices(["pelvis_lateral"]), tr.V.indices(["twist"])
+    stages, whole = truth.copy(), truth.copy()
+    stages[it] += 0.24
+    whole[ip] += 0.016
+    q, _, swapped = tr._vet_stages(Quadratic(), stages, Quadratic().value(stages, 0), [start, stages, whole], 0,
+                                   torso=True)  # fmt: skip
+    np.testing.assert_allclose(q, truth)
+    assert swapped == ["pelvis.orientation<-all"]
+    # never from the start estimate, extrapolated rather than fitted (field 7, seed 2: its
+    # twist, 20 deg off, scored better beside the whole body's position)
+    start = truth.copy()
+    start[arms] = 1.5
+    q, _, swapped = tr._vet_stages(Quadratic(), stages, Quadratic().value(stages, 0), [start, stages, stages], 0,
+                                   torso=True)  # fmt: skip
+    np.testing.assert_allclose(q[pel], stages[pel])
     assert swapped == []
 
 
@@ -244,7 +271,8 @@ def test_candidates_are_picked_at_the_fine_scale(data, monkeypatch):
     from mitrack.dataset import Stage
 
     plan = StagePlan((Stage("pelvis", tuple(PELVIS)),))
-    start, stages, whole = np.zeros(3), np.ones(3), np.full(3, 2.0)
+    n_var = len(Dataset.load(data / "ds").load_body().variables.variables)
+    start, stages, whole = np.zeros(n_var), np.ones(n_var), np.full(n_var, 2.0)
 
     class Prefers:  # stands in for the colour score at one scale: best at ``target``
         def __init__(self, target):
@@ -255,7 +283,8 @@ def test_candidates_are_picked_at_the_fine_scale(data, monkeypatch):
             return float(np.sum((q - self.target) ** 2))
 
     coarse, fine = Prefers(start), Prefers(stages)
-    for pick_fine, kept, n in ((True, "stages", 3), (False, "start", 0)):
+    # fine: 3 candidates, then the torso's orientation and position from the whole body's
+    for pick_fine, kept, n in ((True, "stages", 3 + 2), (False, "start", 0)):
         cfg = replace(TrackConfig(), scale=0.5, coarse_scale=0.25, pick_fine=pick_fine)
         tr = Tracker(Dataset.load(data / "ds"), cfg, plan=plan, log=lambda *a: None)
         asked = []
@@ -346,6 +375,71 @@ def test_limb_scan_does_not_move_a_limb_the_score_barely_sees(data):
         assert moved == {} and np.array_equal(out, q)
     out, moved = tr._scan_limbs(Clearly(), q, Clearly().value(q, 0), start, lo, hi, 0)
     assert np.degrees(out[il]) < 0 and set(moved) == {"l_arm_abduction"}
+
+
+def test_limb_scan_skips_the_grid_values_near_the_limb(data):
+    """``limb_scan_skip`` steps around the current value are not scored (the coarse pass's
+    own basin); the far grid values still are."""
+    from dataclasses import replace
+
+    from mitrack.dataset import Stage
+
+    plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("arms", ("l_arm_abduction",))))
+    (il,) = Tracker(Dataset.load(data / "ds"), TrackConfig(), plan=plan, log=lambda *a: None).V.indices(
+        ["l_arm_abduction"])  # fmt: skip
+    q = np.zeros(len(Dataset.load(data / "ds").load_body().variables.variables))
+    q[il] = np.radians(40.0)
+    lo, hi = np.full(len(q), -10.0), np.full(len(q), 10.0)
+    for skip, nearest in ((0.5, 10.0), (1.5, 20.0)):
+        tr = Tracker(Dataset.load(data / "ds"), replace(TrackConfig(), limb_scan_skip=skip), plan=plan,
+                     log=lambda *a: None)  # fmt: skip
+        class Flat:
+            seen = []
+
+            def value(self, x, seed):
+                self.seen.append(round(float(np.degrees(x[il])), 6))
+                return 1.0
+
+        flat = Flat()
+        tr._scan_limbs(flat, q, 1.0, q, lo, hi, 0)
+        offsets = sorted({abs(a - 40.0) for a in flat.seen})
+        assert offsets[0] == pytest.approx(nearest) and offsets[-1] == pytest.approx(40.0)
+
+
+def test_a_limb_scan_move_must_beat_the_pass_repeated_without_it(data, monkeypatch):
+    """The coarse pass is repeated from the unscanned pose too, and the fine score keeps
+    the better of the two (half-twist field 9, seed 1: with the twist 12 deg off, the
+    scan moved an arm 42 deg down the side)."""
+    tr = Tracker(Dataset.load(data / "ds"), TrackConfig(), log=lambda *a: None)
+    (il,) = tr.V.indices(["l_arm_abduction"])
+    vetted = np.zeros(len(tr.V.variables))
+    scanned = vetted.copy()
+    scanned[il] = np.radians(-42.0)
+    lo, hi = np.full(len(vetted), -10.0), np.full(len(vetted), 10.0)
+    starts = []
+
+    def repeated_pass(obj, q, *args):  # the repeated coarse pass leaves its start where it is
+        starts.append(q.copy())
+        return q.copy(), 0
+
+    monkeypatch.setattr(tr, "_optimise", repeated_pass)
+    for prefer_scanned in (False, True):
+
+        class Fine:
+            def __init__(self, prefer_scanned):
+                self.prefer_scanned, self.evaluations = prefer_scanned, 0
+
+            def value(self, q, seed):
+                self.evaluations += 1
+                return 1.0 - 0.1 * ((q[il] < 0) == self.prefer_scanned)
+
+        judge = Fine(prefer_scanned)
+        monkeypatch.setattr(tr, "objective", lambda *a, judge=judge, **k: judge)
+        history = [{"stage": "unscanned"}]
+        out, n = tr._undo_scan(0, object(), scanned, vetted, vetted, lo, hi, 0, (0.5, 1, 1), history, {}, {})
+        assert np.array_equal(starts[-1], vetted)  # the pass repeated from the unscanned pose
+        assert np.array_equal(out, scanned if prefer_scanned else vetted)
+        assert history[-1]["kept"] is (not prefer_scanned) and n == 2
 
 
 def test_valley_search_follows_the_softest_outline_direction(data):
@@ -439,3 +533,26 @@ def test_airborne_fields_get_a_flight_fit(data, tmp_path, rng):
     assert "flight fit" in table(res)
     # fewer than three airborne fields: no fit
     assert _flight_fit(tracker, results[:2], tmp_path, lines.append) is None
+
+
+def test_track_floor_starts_the_fine_pass_at_the_truth(data, tmp_path):
+    """``tools/track_floor.py`` ends near the truth on a clean case, scores it beside the
+    truth, and names a frame the truth lacks with exit code 2."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("track_floor", Path(__file__).parents[1] / "tools" / "track_floor.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    out = tmp_path / "floor.json"
+    args = ["--dataset", str(data / "ds"), "--config", str(data / "track.toml"), "--check-spp", "4", "--seeds", "1",
+            "--out", str(out)]  # fmt: skip
+    assert tool.main([*args, "--frames", "1"]) == 0
+    r = json.loads(out.read_text())
+    assert r["frames"] == [1] and set(r["variables"]) == set(PELVIS)
+    assert r["variables"]["pelvis_ap"]["unit"] == "mm" and r["variables"]["twist"]["unit"] == "deg"
+    for name in PELVIS:  # a clean synthetic field: the floor lies within millimetres and a degree
+        assert r["variables"][name]["max_error"] < (6.0 if name.startswith("pelvis_") else 1.5), name
+    assert r["scores"]["floor"][0] <= 1.02 * r["scores"]["truth"][0]
+    assert tool.main([*args, "--frames", "7"]) == 2
