@@ -84,7 +84,10 @@ class TrackConfig:
         cost about 230 of 964 renders per field on the half-twist (a refinement round is
         30 evaluations of 3 views); without them (and with the limb scan's move checked
         against the pass repeated without it) renders fell to 744-767 per field over render
-        seeds 0-2, pelvis height to 2.4-3.0 mm and lateral to 1.6-1.9 mm RMS.
+        seeds 0-2, pelvis height to 2.4-3.0 mm and lateral to 1.6-1.9 mm RMS. With the
+        current defaults, ``fd_variables_coarse = true`` took 792-877 renders and gave
+        pelvis height 6.08 / 2.62 / 2.97 mm, right arm 0.52 / 0.32 / 0.54 deg (against
+        2.50 / 3.63 / 5.61 and 0.28 / 0.37 / 0.34).
     joint_iterations, refine_rounds : int
         Gradient steps and quadratic-refinement rounds of each joint pass at ``scale``.
         Over the 11 fields, 8 coarse and 4 fine steps against 12 and 3: somersault 0.36
