@@ -187,12 +187,15 @@ class StageSearch:
         down the side, where the repeated pass left it. Returns the pose kept and the fine
         evaluations spent judging. ``effort``: ``(shrink, iterations, rounds)`` of the pass."""
         cfg = self.config
+        hinv = self._hinv  # the BFGS curvature that the kept pass hands to the fine one
         alt, _ = self._optimise(obj, q_vetted, self.tracked, effort[0], lo, hi, seed, effort[1], effort[2],
                                 history, se, record)  # fmt: skip
         judge = self.objective(frame, cfg.scale, None, q_start) if cfg.pick_fine else obj
         n0 = judge.evaluations
         undo = judge.value(alt, seed) < judge.value(q, seed)
         history[-1]["kept"] = bool(undo)
+        if not undo:
+            self._hinv = hinv
         return (alt if undo else q), (judge.evaluations - n0 if judge is not obj else 0)
 
     def _align_parts(self, frame, scale, q_start, q, idx, s, lo, hi, seed, check, history, name):

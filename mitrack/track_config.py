@@ -275,6 +275,20 @@ class TrackConfig:
     def score_settings(self) -> ScoreSettings:
         return ScoreSettings(w_rgb=self.w_rgb, w_norm=self.w_norm, region=self.region)
 
+    @property
+    def first_scale(self) -> float:
+        """Render scale of pass 0 and the coarse joint pass (``scale`` with one pass)."""
+        return self.coarse_scale if (self.coarse_scale and self.passes > 1) else self.scale
+
+    @property
+    def joint_passes(self) -> list:
+        """The joint passes in order, ``(scale, iterations, refine_rounds)`` each: the
+        coarse one (if any), then ``passes - 1`` at ``scale``; pass ``p`` (from 1) uses
+        increments ``0.5**p`` times the first pass's."""
+        coarse = self.coarse_iterations and self.first_scale != self.scale
+        plan = [(self.first_scale, self.coarse_iterations, self.coarse_refine_rounds)] if coarse else []
+        return plan + [(self.scale, self.joint_iterations, self.refine_rounds)] * (self.passes - 1)
+
     @classmethod
     def from_file(cls, path, base: "TrackConfig | None" = None) -> "TrackConfig":
         """Read ``[track]`` of a TOML file over ``base`` (unknown keys are errors)."""

@@ -219,7 +219,7 @@ class Tracker(StageSearch):
         q_raw = q.copy()
         q = np.clip(q, lo, hi)  # the start estimate stays near the previous field...
         lo, hi = opt.bound_around(ref, self.search, self.lower, self.upper)
-        first = cfg.coarse_scale if (cfg.coarse_scale and cfg.passes > 1) else cfg.scale
+        first = cfg.first_scale
         if cfg.silhouette and k >= 2 and not np.allclose(q, q_raw):
             # ...unless the unbounded extrapolation fits the target's silhouette better (arms
             # move up to 63 deg between the half-twist's frames: far beyond the 8 deg bound)
@@ -278,9 +278,7 @@ class Tracker(StageSearch):
         # ---- joint passes: all tracked variables together with the whole body drawn (the
         # limbs are estimated by now and carry much of the pose signal): one at the coarse
         # scale, then ``passes - 1`` at ``scale``; increments halve from pass to pass
-        coarse = cfg.coarse_iterations and first != cfg.scale
-        plan = [(first, cfg.coarse_iterations, cfg.coarse_refine_rounds)] if coarse else []
-        plan += [(cfg.scale, cfg.joint_iterations, cfg.refine_rounds)] * (cfg.passes - 1)
+        plan = cfg.joint_passes
         for p, (scale, iterations, rounds) in enumerate(plan, start=1):
             if p > 1 and scale == cfg.scale and plan[p - 2][0] != scale:
                 self.bake(q)  # the body's indirect light at the coarse passes' result
@@ -292,7 +290,7 @@ class Tracker(StageSearch):
             if p == 1 and scale != cfg.scale:
                 # the limbs vetted again and scanned on the colour score once the torso is
                 # refined; a moved limb gets the coarse pass again, its torso having fitted
-                # the old one
+                # the old one, and must beat the same pass repeated without the move
                 q, value, swapped = self._vet_stages(obj, q, history[-1]["score"], cands, seed)
                 q_vetted = q
                 q, moved = self._scan_limbs(obj, q, value, q_start, lo, hi, seed)

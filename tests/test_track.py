@@ -556,3 +556,19 @@ def test_track_floor_starts_the_fine_pass_at_the_truth(data, tmp_path):
         assert r["variables"][name]["max_error"] < (6.0 if name.startswith("pelvis_") else 1.5), name
     assert r["scores"]["floor"][0] <= 1.02 * r["scores"]["truth"][0]
     assert tool.main([*args, "--frames", "7"]) == 2
+    bad = tmp_path / "run"
+    bad.mkdir()
+    (bad / "track.csv").write_text("frame,time_s,twist_deg\n1,0.02,abc\n")
+    assert tool.main([*args, "--frames", "1", "--run", str(bad)]) == 2
+
+
+def test_joint_passes_follow_the_config():
+    """The coarse pass (AD steps, no refinement by default) and then the fine passes, with
+    their scales, gradient steps and refinement rounds."""
+    from dataclasses import replace
+
+    assert TrackConfig().joint_passes == [(0.25, 8, 0), (0.5, 8, 2)]
+    assert replace(TrackConfig(), passes=3, coarse_refine_rounds=1).joint_passes == [(0.25, 8, 1), (0.5, 8, 2),
+                                                                                     (0.5, 8, 2)]  # fmt: skip
+    assert replace(TrackConfig(), coarse_scale=0.0).joint_passes == [(0.5, 8, 2)]
+    assert replace(TrackConfig(), passes=1).first_scale == 0.5

@@ -45,13 +45,18 @@ def main(argv=None):
 
     backend.init()
     from mitrack import optimize as opt
+    from mitrack.config import InputError
     from mitrack.dataset import Dataset
     from mitrack.track import TrackConfig, Tracker
 
-    ds = Dataset.load(args.dataset)
-    cfg = TrackConfig.from_file(args.config) if args.config else TrackConfig()
-    tr = Tracker(ds, cfg, log=lambda *a: None)
-    truth = ds.truth(tr.body)
+    try:
+        ds = Dataset.load(args.dataset)
+        cfg = TrackConfig.from_file(args.config) if args.config else TrackConfig()
+        tr = Tracker(ds, cfg, log=lambda *a: None)
+        truth = ds.truth(tr.body)
+    except InputError as e:
+        print(f"track_floor.py: {e}", file=sys.stderr)
+        return 2
     truth_frames = [int(f) for f in truth.frames]
     frames = [int(f) for f in args.frames.split(",")] if args.frames else [int(f) for f in ds.frames]
     missing = sorted(set(frames) - set(truth_frames))
@@ -65,19 +70,28 @@ def main(argv=None):
             print(f"track_floor.py: --run {args.run}: no track.csv there", file=sys.stderr)
             return 2
         with open(path, newline="") as fh:
-            for row in csv.DictReader(fh):  # track.csv: the truth's columns, plus score, flag, SEs
+            for n, row in enumerate(csv.DictReader(fh), start=2):  # the truth's columns, score, flag, SEs
                 q = np.zeros(len(tr.V.variables))
                 for i, v in enumerate(tr.V.variables):
-                    x = row.get(f"{v.name}_{v.display_unit}")
-                    q[i] = 0.0 if x in (None, "") else (math.radians(float(x)) if v.is_angle else float(x))
+                    col = f"{v.name}_{v.display_unit}"
+                    try:
+                        x = float(row[col])
+                    except (KeyError, TypeError, ValueError):
+                        print(f"track_floor.py: {path}: row {n}: column {col!r}: expected a number, got "
+                              f"{row.get(col)!r}", file=sys.stderr)  # fmt: skip
+                        return 2
+                    q[i] = math.radians(x) if v.is_angle else x
+                if not str(row.get("frame", "")).isdigit():
+                    print(f"track_floor.py: {path}: row {n}: frame: expected an integer, got {row.get('frame')!r}",
+                          file=sys.stderr)  # fmt: skip
+                    return 2
                 run_q[int(row["frame"])] = q
     idx = tr.tracked
     names = [tr.V.variables[i].name for i in idx]
     to_unit = np.array([math.degrees(1.0) if tr.V.variables[i].is_angle else 1000.0 for i in idx])
     errors, scores = [], {"truth": [], "floor": [], "run": []}
-    # the index of the tracker's last joint pass (Tracker.track_field's plan), for its increments
-    first = cfg.coarse_scale if (cfg.coarse_scale and cfg.passes > 1) else cfg.scale
-    last_pass = max((1 if cfg.coarse_iterations and first != cfg.scale else 0) + cfg.passes - 1, 1)
+    # the tracker's last joint pass: its increments (0.5**p), iterations and rounds
+    last_pass = max(len(cfg.joint_passes), 1)
     t0 = time.perf_counter()
     for frame in frames:
         qt = truth.q[truth_frames.index(frame)]
@@ -90,6 +104,7 @@ def main(argv=None):
         q, _ = tr._optimise(obj, qt.copy(), idx, 0.5**p, lo, hi, cfg.seed + 1009 * frame + 101 * p,
                             cfg.joint_iterations, cfg.refine_rounds, [], {},
                             {"pass": p, "stage": "floor", "scale": cfg.scale})  # fmt: skip
+        # (Tracker._optimise: the joint pass itself, without the field's start estimate or pass 0)
         errors.append((q - qt)[idx] * to_unit)
 
         def check(x, obj=obj):
