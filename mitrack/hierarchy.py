@@ -139,9 +139,13 @@ class StageSearch:
         ``limb_scan_margin`` (relative) and also at a second render seed: in field 5
         (seed 1, baked indirect light) the left arm scored 0.01528 at 46 deg off against
         0.01529 where it was, 3 deg off (0.07 %), within noise at other seeds too, and it
-        was moved. Costs
-        at most ``2 x limb_scan_deg / limb_scan_step_deg + 2`` coarse evaluations per limb
-        angle.
+        was moved. Before that, the limb's value half a grid step either side must score
+        worse than the grid's best: in field 5 (seed 1, valley steps by subspace Newton) the
+        left arm sat 5.7 deg off on the wall of a well 10 deg wide (the arm along a line of
+        sight), and the grid's 46 deg off scored lower than the wall but not than the well
+        (0.01528 against 0.01534 and 0.01492, 8 spp); the nearer point is taken instead
+        where it improves. Costs at most ``2 x limb_scan_deg / limb_scan_step_deg + 4``
+        coarse evaluations per limb angle.
 
         Returns
         -------
@@ -169,15 +173,30 @@ class StageSearch:
                     if v < best:
                         best, bx = v, x
                 if best < value * (1.0 - cfg.limb_scan_margin):
+                    # the incumbent may sit on the wall of a well narrower than the grid (an
+                    # arm along the line of sight): its neighbours half a grid step away
+                    # stand for its basin, and the nearer of the two minima wins a tie
+                    near = [(obj.value(self._with(q, i, x), seed), x)
+                            for x in np.clip(x0 + np.array([-0.5, 0.5]) * step, lo[i], hi[i]) if x != x0]  # fmt: skip
+                    vn, xn = min(near, default=(np.inf, x0))
+                    if vn <= best:
+                        if vn < value:
+                            q, value = self._with(q, i, xn), vn
+                        continue
                     # by a margin, and confirmed at a second seed: a limb that the score
                     # barely sees scores the same anywhere, and one seed's noise (0.07 %)
                     # once moved such an arm by 49 deg
-                    trial = q.copy()
-                    trial[i] = bx
+                    trial = self._with(q, i, bx)
                     if obj.value(trial, seed + 1) < obj.value(q, seed + 1):
                         q, value = trial, best
                         moved[self.V.variables[i].name] = round(math.degrees(bx - x0), 2)
         return q, moved
+
+    @staticmethod
+    def _with(q, i, x):
+        out = q.copy()
+        out[i] = x
+        return out
 
     def _undo_scan(self, frame, obj, q, q_vetted, q_start, lo, hi, seed, effort, history, se, record):
         """A limb scan's move must also beat the coarse pass repeated without it, judged at

@@ -202,16 +202,40 @@ class TrackConfig:
         somersault (0.70 against 1.30 deg), thighs (1.1 against 1.7 deg), pelvis height and
         A-P, and raised pelvis lateral (3.3 against 1.6 mm).
     valley_directions : int
-        After the gradient steps of the final-scale passes, line searches (both senses)
-        along this many softest directions of the outline-motion metric at the current
-        pose: the couplings that move the outline least (the pike valley: pelvis height,
-        A-P, somersault and thighs together), which neither the BFGS steps nor the
+        After the gradient steps of the final-scale passes, moves along this many softest
+        directions of the outline-motion metric at the current pose (``valley_search``;
+        the figures below are for ``lines``, line searches in both senses): the couplings
+        that move the outline least (the pike valley: pelvis height, A-P, somersault and
+        thighs together), which neither the BFGS steps nor the
         coordinate-wise refinement follow far. In the half-twist's field 3 (seed 0) the
         search had stopped 8.1 mm low at score 0.01480; two valley directions found 0.01469
         at 1.6 mm high. Over the 11 fields (seeds 0-2; with the vetting narrowed to the limb
         stages at the same time) pelvis height 5.17 / 3.76 / 3.97 against 6.05 / 5.83 /
         5.63 mm RMS, A-P 2.2-2.9 against 3.8-4.0, for 6 % more renders (20.9 against 19.4 s
         per field, seed 0). 0: none.
+    valley_search : str
+        How the final-scale passes use those directions (:func:`mitrack.valley.valley_search`):
+        ``lines``, a line search along each; ``newton``, the score's quadratic model in their
+        span together with the axes of the ``fd_variables`` (pelvis height, whose cast
+        shadows the outline metric does not model) and a line search along the model's
+        Newton step (:func:`mitrack.subspace.subspace_newton`). In the half-twist's field 6
+        (render seed 2) the fine score's softest direction (32 spp finite differences) was
+        pelvis height +2 mm with both arms +0.2 deg and A-P -0.5 mm: 40 times softer than
+        the next, with the truth 15 mm along it (cosine 0.93). The metric's three softest
+        directions held 40 % of it (squared cosine), with the height axis 97 % (the
+        default's two directions and the axis: a 3-D model, 9 evaluations). Re-running
+        each field's final pass from the pose that entered it (33 fields, seeds 0-2),
+        ``newton`` against ``lines``: pelvis height 2.90 / 3.22 / 4.11 against 2.79 / 3.14 /
+        4.44 mm RMS, A-P 2.76 / 3.38 / 3.55 against 2.62 / 3.31 / 4.00, right arm
+        0.33 / 0.35 / 0.30 against 0.29 / 0.40 / 0.34 deg, the rest within 0.04, for 3.5 %
+        fewer renders in the pass (465-479 against 486-493). A further line search along
+        the model's least-curvature direction (``subspace_newton(soft_evals=6)``): height
+        2.88 / 3.02 / 4.45 mm, 487-503 renders; not used.
+    valley_step : float
+        Stencil spacing of ``newton``'s model, in increments (2: 5 mm, 1 deg in the final
+        pass). The valley is curved: at 1 increment (32 spp) the model's Newton step moved
+        the height 15 mm, at 2 or 4 increments 3-4 mm, and at 1 increment and 8 spp two
+        render seeds gave 15 and 2 mm.
     seed : int
     save_images : bool
         Write model and target-through-mask images of every field and camera.
@@ -268,6 +292,8 @@ class TrackConfig:
     fallback_scheme: str = "central"
     fd_step: float = 0.25
     valley_directions: int = 2
+    valley_search: str = "newton"
+    valley_step: float = 2.0
     seed: int = 0
     save_images: bool = True
 
@@ -343,6 +369,10 @@ class TrackConfig:
         for name in ("fd_scheme", "fallback_scheme"):
             if getattr(self, name) not in ("central", "forward"):
                 raise InputError(f"{where}.{name}: {getattr(self, name)!r} is not central or forward")
+        if self.valley_search not in ("newton", "lines"):
+            raise InputError(f"{where}.valley_search: {self.valley_search!r} is not newton or lines")
+        if not self.valley_step > 0:
+            raise InputError(f"{where}.valley_step: must be > 0, got {self.valley_step}")
         if self.region not in ("masked", "full", "window"):
             raise InputError(f"{where}.region: {self.region!r} is not masked, full or window")
         if not 0 < self.scale <= 4 or not 0 <= self.coarse_scale <= 4:

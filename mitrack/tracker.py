@@ -46,6 +46,7 @@ from .refine import quadratic_refine
 from .render import Renderer, through_mask
 from .scene import Scene
 from .track_config import TrackConfig
+from .valley import valley_search
 
 __all__ = ["FieldResult", "Tracker"]
 
@@ -356,30 +357,12 @@ class Tracker(StageSearch):
         return fin.q, obj.evaluations
 
     def _valley_search(self, obj: Objective, res, idx, steps, lo, hi, seed):
-        """Line searches along the softest directions of the outline-motion metric at
-        ``res.q`` (``valley_directions`` of them, both senses): the combinations of
-        variables that move the outline least (the pike valley: pelvis height, A-P,
-        somersault and thighs together), which coordinate-wise refinement cannot follow.
-        Monotone; returns an :class:`mitrack.optimize.OptimResult` whose history gains a
-        ``phase="valley"`` record per direction (``step``: the accepted move in increments,
-        signed; 0 if neither sense improved)."""
-        H = motion_metric(obj.scene, res.q, idx, steps)
-        _, U = np.linalg.eigh(H * np.outer(steps, steps))  # per squared increment, ascending
-        q, fq, n, hist = res.q, res.score, 0, list(res.history)
-        for j in range(min(self.config.valley_directions, len(idx))):
-            d = steps * U[:, j]
-            d /= np.abs(d / steps).max()
-            move = 0.0
-            for sign in (1.0, -1.0):
-                ls = opt.line_search(obj.value, q, sign * d, idx, lo, hi, seed, f0=fq, initial_step=2.0, max_evals=6)
-                n += ls.evaluations
-                if ls.improved:
-                    q, fq, move = ls.q, ls.score, sign * ls.history[-1]["step"]
-                    break
-            hist.append(dict(phase="valley", direction=j, step=float(move), score=float(fq),
-                             evaluations=res.evaluations + n))  # fmt: skip
-        return opt.OptimResult(q=q, score=fq, evaluations=res.evaluations + n, improved=fq < res.score,
-                               history=hist, inverse_hessian=res.inverse_hessian)  # fmt: skip
+        """:func:`mitrack.valley.valley_search` with this run's settings; the variables with
+        finite-difference gradients (``fd_variables``, ``fd_kinds``) give its extra axes."""
+        cfg = self.config
+        fd = self.fd_mask[idx] | np.isin(self.kinds[idx], sorted(self.fd_kinds))
+        return valley_search(obj, res, idx, steps, lo, hi, seed, directions=cfg.valley_directions,
+                             method=cfg.valley_search, h=cfg.valley_step, axes=fd)  # fmt: skip
 
     def _metric_inverse(self, obj: Objective, q, idx, steps) -> np.ndarray:
         """Inverse of the image-motion metric (:func:`mitrack.fieldview.motion_metric`), the first

@@ -117,6 +117,8 @@ def test_killed_run_resumes_to_the_same_result(data, tmp_path):
     ('ad_integrator = "studio_projectiv"', "ad_integrator: 'studio_projectiv' is not one of the projective"),
     ("fd_variables = [3]", r"t.toml: track.fd_variables: expected a list of variable names"),
     ("ad_edge_spp = -1", r"t.toml: track.ad_edge_spp"),
+    ('valley_search = "bfgs"', r"t.toml: track.valley_search: 'bfgs' is not newton or lines"),
+    ("valley_step = 0.0", r"t.toml: track.valley_step: must be > 0, got 0.0"),
 ])  # fmt: skip
 def test_config_is_strict(tmp_path, text, match):
     p = tmp_path / "t.toml"
@@ -337,7 +339,8 @@ def test_limb_scan_leaves_a_false_minimum_that_every_candidate_shares(data):
     assert abs(np.degrees(out[il]) - 35.5) < 1e-6  # the grid value nearest the truth (15.5 + 20)
     assert set(moved) == {"l_arm_abduction"} and moved["l_arm_abduction"] == pytest.approx(-56.5)
     np.testing.assert_array_equal(out[pel], q[pel])  # torso untouched
-    assert TwoBasins.calls <= 1 + 2 * 9 + 2  # the grid, and the move confirmed at a second seed
+    # the grid, the limb's two neighbours, and the move confirmed at a second seed
+    assert TwoBasins.calls <= 1 + 2 * 9 + 2 + 2
     right, moved = tr._scan_limbs(TwoBasins(), out, TwoBasins().value(out, 0), start, lo, hi, 0)
     np.testing.assert_array_equal(right, out)  # nothing better on the grid: unchanged
     assert moved == {}
@@ -375,6 +378,34 @@ def test_limb_scan_does_not_move_a_limb_the_score_barely_sees(data):
         assert moved == {} and np.array_equal(out, q)
     out, moved = tr._scan_limbs(Clearly(), q, Clearly().value(q, 0), start, lo, hi, 0)
     assert np.degrees(out[il]) < 0 and set(moved) == {"l_arm_abduction"}
+
+
+def test_limb_scan_keeps_a_limb_on_the_wall_of_a_narrow_well(data):
+    """A limb on the wall of a well narrower than the grid (half-twist field 5, seed 1: the
+    left arm 5.7 deg off in a well 10 deg wide, a flat basin 46 deg off scoring between
+    the wall and the well) is not moved to the far basin: its neighbour half a grid step
+    away, in the well, scores lower than the grid's best and is taken instead."""
+    from mitrack.dataset import Stage
+
+    plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("arms", ("l_arm_abduction",))))
+    tr = Tracker(Dataset.load(data / "ds"), TrackConfig(), plan=plan, log=lambda *a: None)
+    (il,) = tr.V.indices(["l_arm_abduction"])
+
+    class Well:  # as measured at 8 spp: 0.01492 at the truth, 0.01534 at -5 deg, 0.01528 from -60 to -45
+        def value(self, q, seed):
+            d = np.degrees(q[il])
+            well = 0.01492 + 0.0004 * min(1.0, (d / 5.0) ** 2)
+            return float(min(well, 0.01528 + (0.0 if d < -44 else 0.0004)))
+
+    q = np.zeros(len(tr.V.variables))
+    q[il] = np.radians(5.7)
+    start = np.zeros(len(q))
+    start[il] = np.radians(-46.0)  # the extrapolated start in the far basin: the grid misses the well
+    lo, hi = np.full(len(q), -10.0), np.full(len(q), 10.0)
+    out, moved = tr._scan_limbs(Well(), q, Well().value(q, 0), start, lo, hi, 0)
+    assert moved == {}
+    assert np.degrees(out[il]) == pytest.approx(0.7)  # the neighbour in the well, not -46
+    assert Well().value(out, 0) < Well().value(q, 0)
 
 
 def test_limb_scan_skips_the_grid_values_near_the_limb(data):
@@ -444,14 +475,15 @@ def test_a_limb_scan_move_must_beat_the_pass_repeated_without_it(data, monkeypat
 
 def test_valley_search_follows_the_softest_outline_direction(data):
     """A minimum displaced along the metric's softest direction (the pike valley, where
-    coordinate-wise refinement crawls) is reached by the valley line search, monotonely."""
+    coordinate-wise refinement crawls) is reached by the valley line search (``valley_search =
+    "lines"``), monotonely."""
     from dataclasses import replace
 
     from mitrack.fieldview import motion_metric
     from mitrack.optimize import OptimResult
 
     ds = Dataset.load(data / "ds")
-    tr = Tracker(ds, replace(TrackConfig(), valley_directions=2), log=lambda *a: None)
+    tr = Tracker(ds, replace(TrackConfig(), valley_directions=2, valley_search="lines"), log=lambda *a: None)
     idx = tr.V.indices(PELVIS)
     steps = tr.base_steps[idx]
     sc = tr.scene(1.0)
@@ -480,6 +512,50 @@ def test_valley_search_follows_the_softest_outline_direction(data):
                              tr.lower, tr.upper, 0)  # fmt: skip
     np.testing.assert_array_equal(same.q, target)  # nothing better: unchanged
     assert not same.improved
+
+
+def test_newton_valley_step_reaches_a_minimum_off_the_metric_directions(data):
+    """A minimum displaced along the metric's softest direction *and* along pelvis height
+    (whose shadow signal the outline metric does not model: the half-twist's middle fields)
+    is reached by the subspace-Newton valley step (soft directions plus the height axis),
+    which line searches along the soft directions alone cannot do."""
+    from dataclasses import replace
+
+    from mitrack.fieldview import motion_metric
+    from mitrack.optimize import OptimResult
+
+    ds = Dataset.load(data / "ds")
+    idx = Tracker(ds, TrackConfig(), log=lambda *a: None).V.indices(PELVIS)
+    trackers = {m: Tracker(ds, replace(TrackConfig(), valley_directions=2, valley_search=m), log=lambda *a: None)
+                for m in ("newton", "lines")}  # fmt: skip
+    tr = trackers["newton"]
+    steps = tr.base_steps[idx]
+    sc = tr.scene(1.0)
+    q0 = ds.initial_q(tr.body)
+    M = motion_metric(sc, q0, idx, steps) * np.outer(steps, steps)
+    _, U = np.linalg.eigh(M)
+    move = 4.0 * U[:, 0] / np.abs(U[:, 0]).max() + 3.0 * np.eye(len(idx))[PELVIS.index("pelvis_vertical")]
+    target = q0.copy()
+    target[idx] += steps * move
+    C = M + 0.05 * np.trace(M) / len(idx) * np.eye(len(idx))  # convex in every direction
+
+    class Valley:
+        scene = sc
+
+        def value(self, q, seed):
+            z = (q - target)[idx] / steps
+            return float(z @ C @ z)
+
+    f0 = Valley().value(q0, 0)
+    start = OptimResult(q=q0, score=f0, evaluations=0)
+    res = {m: t._valley_search(Valley(), start, idx, steps, t.lower, t.upper, 0) for m, t in trackers.items()}
+    assert res["newton"].score < 1e-3 * f0
+    assert np.abs((res["newton"].q - target)[idx] / steps).max() < 0.05
+    assert res["lines"].score > 100 * res["newton"].score
+    sub = [h for h in res["newton"].history if h["phase"] == "subspace"]
+    assert len(sub) == 1 and len(sub[0]["eigenvalues"]) == 3  # two soft directions and the height axis
+    # 2r + r(r-1)/2 = 9 model evaluations, then the line search
+    assert 9 < res["newton"].evaluations <= 9 + 6
 
 
 def test_failure_flags_mark_score_jumps():
