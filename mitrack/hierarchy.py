@@ -18,6 +18,7 @@ import time
 import numpy as np
 
 from . import search
+from .optimize import _with
 
 __all__ = ["StageSearch"]
 
@@ -176,27 +177,21 @@ class StageSearch:
                     # the incumbent may sit on the wall of a well narrower than the grid (an
                     # arm along the line of sight): its neighbours half a grid step away
                     # stand for its basin, and the nearer of the two minima wins a tie
-                    near = [(obj.value(self._with(q, i, x), seed), x)
+                    near = [(obj.value(_with(q, i, x), seed), x)
                             for x in np.clip(x0 + np.array([-0.5, 0.5]) * step, lo[i], hi[i]) if x != x0]  # fmt: skip
                     vn, xn = min(near, default=(np.inf, x0))
                     if vn <= best:
                         if vn < value:
-                            q, value = self._with(q, i, xn), vn
+                            q, value = _with(q, i, xn), vn
                         continue
                     # by a margin, and confirmed at a second seed: a limb that the score
                     # barely sees scores the same anywhere, and one seed's noise (0.07 %)
                     # once moved such an arm by 49 deg
-                    trial = self._with(q, i, bx)
+                    trial = _with(q, i, bx)
                     if obj.value(trial, seed + 1) < obj.value(q, seed + 1):
                         q, value = trial, best
                         moved[self.V.variables[i].name] = round(math.degrees(bx - x0), 2)
         return q, moved
-
-    @staticmethod
-    def _with(q, i, x):
-        out = q.copy()
-        out[i] = x
-        return out
 
     def _undo_scan(self, frame, obj, q, q_vetted, q_start, lo, hi, seed, effort, history, se, record):
         """A limb scan's move must also beat the coarse pass repeated without it, judged at

@@ -22,7 +22,7 @@ __all__ = ["subspace_newton"]
 
 
 def subspace_newton(f, q, idx, basis, steps, lower, upper, seed, *, f0=None, h=2.0, max_evals=6,
-                    max_newton=8.0, soft_evals=0):  # fmt: skip
+                    max_newton=8.0):  # fmt: skip
     """One Newton step of ``f`` within ``span(basis)``, then a monotone line search along it.
 
     With ``b_i`` the orthonormalised columns of ``basis`` (in units of ``steps``) and
@@ -50,10 +50,6 @@ def subspace_newton(f, q, idx, basis, steps, lower, upper, seed, *, f0=None, h=2
         Line-search budget.
     max_newton : float
         Largest model step, in units of ``steps`` of the variable moving most.
-    soft_evals : int
-        If > 0, line searches (this budget each) follow, from the best point, the model's
-        direction of least curvature (one stencil step per unit), its downhill sense
-        first, the other if that fails.
 
     Returns
     -------
@@ -61,8 +57,7 @@ def subspace_newton(f, q, idx, basis, steps, lower, upper, seed, *, f0=None, h=2
         One ``phase="subspace"`` record: ``eigenvalues`` of ``H`` (score per stencil
         step squared, ascending), ``newton`` (the model's step, in increments, per variable
         of ``idx``), ``step`` (the line search's accepted ``t``; 0 if it found nothing),
-        ``stencil`` (True if a stencil point won), ``soft_step`` (the accepted move along
-        the least-curvature direction, signed, in stencil steps; 0: none).
+        ``stencil`` (True if a stencil point won).
     """
     fname = "subspace_newton"
     q, idx, lo, hi, steps = _check(fname, q, idx, lower, upper, steps)
@@ -117,19 +112,6 @@ def subspace_newton(f, q, idx, basis, steps, lower, upper, seed, *, f0=None, h=2
     f_st, q_st = min(samples, key=lambda s: s[0])
     stencil = f_st < min(f_ls, fq)
     f_out, q_out = (f_st, q_st) if stencil else ((f_ls, q_ls) if f_ls < fq else (fq, q))
-    soft = 0.0
-    if soft_evals and np.all(np.isfinite(w)):
-        # the valley floor: along the least-curvature direction from the best point, the
-        # model's downhill sense first (a curved valley leaves the Newton line early)
-        v = V[:, 0] * (-(np.sign(V[:, 0] @ (g + H @ (t * c))) or 1.0))
-        for sense in (1.0, -1.0):
-            ls = line_search(f, q_out, sense * steps * h * (B @ v), idx, lower, upper, seed, f0=f_out,
-                             initial_step=1.0, max_evals=soft_evals)  # fmt: skip
-            fc.n += ls.evaluations
-            if ls.improved:
-                f_out, q_out, soft = ls.score, ls.q, sense * ls.history[-1]["step"]
-                break
-    hist = [dict(phase="subspace", evaluations=fc.n, score=float(f_out), step=float(t),
-                 eigenvalues=[float(x) for x in w], newton=[float(x) for x in move], stencil=bool(stencil),
-                 soft_step=float(soft))]  # fmt: skip
+    hist = [dict(phase="subspace", evaluations=fc.n, score=float(f_out), step=float(t), stencil=bool(stencil),
+                 eigenvalues=[float(x) for x in w], newton=[float(x) for x in move])]  # fmt: skip
     return OptimResult(q=q_out, score=float(f_out), evaluations=fc.n, improved=bool(f_out < start), history=hist)

@@ -229,7 +229,7 @@ class TrackConfig:
         4.44 mm RMS, A-P 2.76 / 3.38 / 3.55 against 2.62 / 3.31 / 4.00, right arm
         0.33 / 0.35 / 0.30 against 0.29 / 0.40 / 0.34 deg, the rest within 0.04, for 3.5 %
         fewer renders in the pass (465-479 against 486-493). A further line search along
-        the model's least-curvature direction (``subspace_newton(soft_evals=6)``): height
+        the model's least-curvature direction (6 evaluations, tried in a prototype): height
         2.88 / 3.02 / 4.45 mm, 487-503 renders; not used.
     valley_step : float
         Stencil spacing of ``newton``'s model, in increments (2: 5 mm, 1 deg in the final

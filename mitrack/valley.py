@@ -52,12 +52,12 @@ def valley_search(obj, res, idx, steps, lower, upper, seed, *, directions=2, met
     if method not in ("newton", "lines"):
         raise ValueError(f"valley_search(): method must be 'newton' or 'lines', got {method!r}")
     idx, steps = np.asarray(idx), np.asarray(steps, float)
-    H = motion_metric(obj.scene, res.q, idx, steps)
-    _, U = np.linalg.eigh(H * np.outer(steps, steps))  # per squared increment, ascending
-    q, fq, n, hist = res.q, res.score, 0, list(res.history)
     ndir = min(int(directions), len(idx))
     if ndir < 1:
         return res
+    H = motion_metric(obj.scene, res.q, idx, steps)
+    _, U = np.linalg.eigh(H * np.outer(steps, steps))  # per squared increment, ascending
+    q, fq, n, hist = res.q, res.score, 0, list(res.history)
     if method == "newton":
         axes = np.zeros(len(idx), bool) if axes is None else np.asarray(axes, bool)
         basis = np.c_[U[:, :ndir], np.eye(len(idx))[:, axes]][:, : len(idx)]

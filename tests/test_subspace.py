@@ -117,19 +117,6 @@ def test_bad_arguments_raise_value_error_naming_function_and_value(kw, match):
         subspace_newton(Score(np.zeros(5)), np.zeros(5), IDX, args.pop("basis"), STEPS, LO, HI, 0, **args)
 
 
-def test_the_least_curvature_search_goes_on_where_the_newton_step_stops():
-    q0 = np.zeros(5)
-    qstar = q0 + 12.0 * STEPS * VALLEY
-    basis = np.c_[VALLEY, np.eye(5)[0]]
-    capped = dict(h=2.0, max_newton=1.0, max_evals=1)  # the Newton line stops after one increment
-    short = subspace_newton(Score(qstar), q0, IDX, basis, STEPS, LO, HI, 0, **capped)
-    far = subspace_newton(Score(qstar), q0, IDX, basis, STEPS, LO, HI, 0, soft_evals=6, **capped)
-    assert short.history[-1]["soft_step"] == 0.0
-    assert np.max(np.abs((short.q - qstar) / STEPS)) > 5.0
-    assert far.history[-1]["soft_step"] > 0 and far.score < 0.1 * short.score
-    assert np.max(np.abs((far.q - qstar) / STEPS)) < 1.0
-
-
 def test_valley_search_names_an_unknown_method():
     from mitrack.optimize import OptimResult
     from mitrack.valley import valley_search

@@ -525,10 +525,10 @@ def test_newton_valley_step_reaches_a_minimum_off_the_metric_directions(data):
     from mitrack.optimize import OptimResult
 
     ds = Dataset.load(data / "ds")
-    idx = Tracker(ds, TrackConfig(), log=lambda *a: None).V.indices(PELVIS)
     trackers = {m: Tracker(ds, replace(TrackConfig(), valley_directions=2, valley_search=m), log=lambda *a: None)
                 for m in ("newton", "lines")}  # fmt: skip
     tr = trackers["newton"]
+    idx = tr.V.indices(PELVIS)
     steps = tr.base_steps[idx]
     sc = tr.scene(1.0)
     q0 = ds.initial_q(tr.body)
