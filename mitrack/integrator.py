@@ -59,21 +59,29 @@ def lamps(scene, si, bsdf, ctx, active):
     return out
 
 
-def baked(scene, si, bsdf, active):
-    """Albedo times the baked indirect light (``INDIRECT_ATTRIBUTE``, see
-    :mod:`mitrack.indirect`) of every mesh that carries it; zero elsewhere. Nothing is
-    traced when no shape has the attribute."""
+def add_diffuse_light(L, scene, si, bsdf, ambient, active):
+    """``L`` plus albedo times the light that needs no ray: the ambient term (``ambient``,
+    unoccluded), then the baked indirect light (``INDIRECT_ATTRIBUTE``, see
+    :mod:`mitrack.indirect`) of every mesh that carries it, added in that order. The albedo
+    is evaluated once for both: a BSDF call per hit is a virtual call over the scene's
+    BSDFs, and a second one cost 4-6 % of a forward evaluation with the bake on."""
     import drjit as dr
     import mitsuba as mi
 
-    out = mi.Spectrum(0.0)
-    for shape in scene.shapes():
-        if not shape.has_attribute(INDIRECT_ATTRIBUTE):
-            continue
-        on = active & (si.shape == mi.ShapePtr(shape))
-        light = mi.Spectrum(shape.eval_attribute_3(INDIRECT_ATTRIBUTE, si, on))
-        out += dr.select(on, bsdf.eval_diffuse_reflectance(si, on) * light, 0.0)
-    return out
+    carriers = [sh for sh in scene.shapes() if sh.has_attribute(INDIRECT_ATTRIBUTE)]
+    if not (ambient > 0 or carriers):
+        return L
+    albedo = bsdf.eval_diffuse_reflectance(si, active)
+    if ambient > 0:
+        L += dr.select(active, albedo * ambient, 0.0)
+    if carriers:
+        baked = mi.Spectrum(0.0)
+        for shape in carriers:
+            on = active & (si.shape == mi.ShapePtr(shape))
+            light = mi.Spectrum(shape.eval_attribute_3(INDIRECT_ATTRIBUTE, si, on))
+            baked += dr.select(on, albedo * light, 0.0)
+        L += baked
+    return L
 
 
 def register() -> None:
@@ -98,12 +106,9 @@ def register() -> None:
             ctx = mi.BSDFContext()
             # ---- every lamp, with its shadow ray (delta lights: no sampling noise)
             result += lamps(scene, si, bsdf, ctx, valid)
-            # ---- ambient: a uniform environment seen by a diffuse surface, unoccluded
-            if self.ambient > 0:
-                albedo = bsdf.eval_diffuse_reflectance(si, valid)
-                result += dr.select(valid, albedo * self.ambient, 0.0)
-            # ---- the body's baked indirect light, where a mesh carries it
-            result += baked(scene, si, bsdf, valid)
+            # ---- ambient (a uniform environment seen by a diffuse surface, unoccluded) and
+            # the body's baked indirect light, where a mesh carries it
+            result = add_diffuse_light(result, scene, si, bsdf, self.ambient, valid)
             # ---- optional single bounce of indirect light from the lamps
             if self.indirect:
                 bs, bw = bsdf.sample(ctx, si, sampler.next_1d(valid), sampler.next_2d(valid), valid)
@@ -160,9 +165,7 @@ def _projective_class():
                 bsdf = si.bsdf(ray)
                 L = dr.select(active & ~valid, mi.Spectrum(self.ambient), mi.Spectrum(0.0))
                 L += lamps(scene, si, bsdf, mi.BSDFContext(), valid)
-                if self.ambient > 0:
-                    L += dr.select(valid, bsdf.eval_diffuse_reflectance(si, valid) * self.ambient, 0.0)
-                L += baked(scene, si, bsdf, valid)
+                L = add_diffuse_light(L, scene, si, bsdf, self.ambient, valid)
             seed = [dr.detach(ray), mi.Bool(False)] if project else None
             return L, active, [], seed
 

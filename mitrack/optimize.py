@@ -212,15 +212,17 @@ def _parabola_vertex(t, v):
 
 
 def line_search(f, q, direction, idx, lower, upper, seed, f0=None, initial_step=1.0, *,
-                grow=2.0, shrink=0.5, max_evals=8, parabolic=True):  # fmt: skip
+                grow=2.0, shrink=0.5, max_evals=8, parabolic=True, min_step=0.0):  # fmt: skip
     """Monotone expanding/backtracking search along a projected direction.
 
     Trial points are ``clip(q[idx] + t * d, lower, upper)`` where ``d`` is ``direction``
     (shape (m,), variable units per unit ``t``) without the components that push against an
     active bound (they would only be clipped). From ``t = initial_step`` the step grows by
     ``grow`` while the score improves, else shrinks by ``shrink`` until it improves
-    (``max_evals`` evaluations at most); then one parabolic-interpolation step through the
-    best sample and its neighbours in ``t`` (``t = 0`` included), if ``parabolic``.
+    (``max_evals`` evaluations at most, and never below ``min_step``: a move too short to
+    matter, which at a noisy score mostly fits the noise); then one parabolic-interpolation
+    step through the best sample and its neighbours in ``t`` (``t = 0`` included), if
+    ``parabolic``.
 
     Returns
     -------
@@ -233,6 +235,8 @@ def line_search(f, q, direction, idx, lower, upper, seed, f0=None, initial_step=
     if not (initial_step > 0 and 0 < shrink < 1 and grow > 1 and max_evals >= 1):
         raise ValueError(f"{fname}(): need initial_step > 0, 0 < shrink < 1, grow > 1, max_evals"
                          f" >= 1; got {initial_step}, {shrink}, {grow}, {max_evals}")  # fmt: skip
+    if not min_step >= 0:
+        raise ValueError(f"{fname}(): need min_step >= 0, got {min_step}")
     fc = _Counted(f, seed)
     q, f0 = _start(fc, q, idx, lo, hi, f0)
     n0, x0 = fc.n, q[idx]
@@ -247,14 +251,14 @@ def line_search(f, q, direction, idx, lower, upper, seed, f0=None, initial_step=
         return samples[t]
 
     if np.any(d != 0):
-        t = float(initial_step)
+        t = max(float(initial_step), min_step)
         if trial(t) < f0:  # expand while it keeps improving (and is not clipped still)
             while fc.n - n0 < max_evals and np.any(point(t * grow) != point(t)):
                 if trial(t * grow) >= samples[t]:
                     break
                 t *= grow
         else:
-            while fc.n - n0 < max_evals:
+            while fc.n - n0 < max_evals and t * shrink >= min_step:
                 t *= shrink
                 if trial(t) < f0:
                     break
@@ -303,7 +307,9 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
     max_line_evals : int
         Bracketing evaluations per line search.
     min_step : float
-        Stop after an accepted move below ``min_step`` steps (of the variable moving most).
+        Shortest move worth making, in steps (of the variable moving most): the line
+        searches try no shorter one, and the descent stops after it accepts one (or, with
+        a ``fallback``, tries the fallback's direction first).
     inverse_hessian : ndarray, shape (m, m), optional
         A BFGS estimate to start from (variable units), e.g. ``inverse_hessian`` of an
         earlier descent of the same variables at a coarser resolution: its directions
@@ -372,7 +378,7 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
             t0 = float(np.clip(scale, 0.05, 8.0)) if (k == 0 and scaled and method == "bfgs") else t
             # the rescue gets half the budget: near convergence it mostly confirms a stop
             ls = line_search(f, q, dk / scale, idx, lower, upper, seed, f0=fq, initial_step=t0,
-                             max_evals=max(2, max_line_evals // (1 + k)))  # fmt: skip
+                             max_evals=max(2, max_line_evals // (1 + k)), min_step=min_step)  # fmt: skip
             fc.n += ls.evaluations
             if ls.improved:
                 d, Hinv = dk, (None if k else Hinv)  # steepest had to rescue: forget

@@ -71,14 +71,15 @@ def _stencil(x, h, lo, hi):
 
 
 def quadratic_refine(f, q, idx, steps, lower, upper, seed, *, f0=None, rounds=3, shrink=0.5,
-                     max_step=2.0, sigma_f=None):  # fmt: skip
+                     max_step=2.0, sigma_f=None, settle=0.0):  # fmt: skip
     """Per-variable 3-point quadratic refinement, with curvatures and standard errors.
 
     Each variable in turn (the others fixed) is scored at ``x - h, x, x + h`` (the known
     centre score reused; at a bound the stencil shifts inward), a parabola is fitted and the
     variable moves to its vertex, at most ``max_step * h`` and within bounds; where the
     curvature is not positive, to the best of the three. A move is kept only if it scores
-    better. Round ``r`` uses ``h = steps * shrink**r``.
+    better. Round ``r`` uses ``h = steps * shrink**r``. A variable that moved less than
+    ``settle * h`` in a round is settled: later rounds leave it alone.
 
     Standard error: with scores ``f-, f0, f+`` at offsets ``-h, 0, +h`` from the stencil
     centre, ``D = f- - 2 f0 + f+``, the vertex offset is ``u = h (f- - f+) / (2 D)`` and the
@@ -90,9 +91,11 @@ def quadratic_refine(f, q, idx, steps, lower, upper, seed, *, f0=None, rounds=3,
 
     which is ``sigma_f / (sqrt(2) k h)`` at the vertex (f- = f+). ``curvature`` and ``se``
     come from the last round's fit, so ``se`` describes its vertex; the kept point, the
-    best of all rounds, scatters no more (conservative). Trust it while ``se << h``.
+    best of all rounds, scatters no more (conservative). Trust it while ``se << h``. A
+    settled variable's statistics come from the round that settled it.
 
-    Noise: if ``sigma_f`` is None it is estimated at no extra cost from the last round.
+    Noise: if ``sigma_f`` is None it is estimated at no extra cost from each variable's
+    last round.
     Along each variable the stencil, the vertex and the start (if off the stencil) give
     four or more scores at one seed on one line; a least-squares parabola through them
     leaves ``n - 3`` residual dof, pooled over the variables. Non-quadratic score over the
@@ -109,6 +112,9 @@ def quadratic_refine(f, q, idx, steps, lower, upper, seed, *, f0=None, rounds=3,
         Largest move per variable and round, in units of h.
     sigma_f : float, optional
         Known score noise (score units).
+    settle : float
+        Move (in units of the round's h) below which a variable is not refined again
+        (0: every variable in every round).
 
     Returns
     -------
@@ -123,16 +129,19 @@ def quadratic_refine(f, q, idx, steps, lower, upper, seed, *, f0=None, rounds=3,
                          f"got {rounds}, {shrink}, {max_step}")  # fmt: skip
     if sigma_f is not None and not sigma_f >= 0:
         raise ValueError(f"{fname}(): sigma_f must be >= 0, got {sigma_f}")
+    if not settle >= 0:
+        raise ValueError(f"{fname}(): settle must be >= 0, got {settle}")
     fc = _Counted(f, seed)
     q, fq = _start(fc, q, idx, lo, hi, f0)
     start = fq
-    hist, rss, dof = [], 0.0, 0
+    hist = []
     curv, se, vert = (np.full(idx.size, np.nan) for _ in range(3))
+    rss, dof = np.zeros(idx.size), np.zeros(idx.size, int)  # residuals of each variable's last line
+    active = hi > lo  # fixed variables are never refined
     for r in range(int(rounds)):
-        last = r == rounds - 1
         for k, j in enumerate(idx):
-            if hi[k] <= lo[k]:
-                continue  # a fixed variable
+            if not active[k]:
+                continue
             x = q[j]
             pts, h, known = _stencil(x, steps[k] * shrink**r, lo[k], hi[k])
             vals = [fq if i == known else fc(_with(q, [j], p)) for i, p in enumerate(pts)]
@@ -146,26 +155,27 @@ def quadratic_refine(f, q, idx, steps, lower, upper, seed, *, f0=None, rounds=3,
                 u = h * (fm - fp) / (2 * D)
                 cand = np.clip(pts[1] + u, max(x - max_step * h, lo[k]),
                                min(x + max_step * h, hi[k]))  # fmt: skip
-                vert[k] = pts[1] + u if last else np.nan
+            vert[k] = pts[1] + u if D > 0 else np.nan
             if float(cand) not in line and np.min(np.abs(pts - cand)) > 1e-12 * h:
                 line[float(cand)] = fc(_with(q, [j], cand))
             if line[p_new := min(line, key=line.get)] < fq:
                 q, fq = _with(q, [j], p_new), line[p_new]
             hist.append(dict(phase="quadratic", evaluations=fc.n, score=fq,
                              step=h / steps[k], var=int(j)))  # fmt: skip
-            if not last:
-                continue
-            # ---- local statistics from the last round ----
+            active[k] = abs(q[j] - x) >= settle * h
+            # ---- local statistics of this line (a later round's replace them) ----
             curv[k] = D / h**2
             spread = np.sqrt((fp - fz) ** 2 + (fz - fm) ** 2 + (fm - fp) ** 2)
             se[k] = h * spread / D**2 if D > 0 else np.inf  # times sigma_f below
             ys = np.array(list(line.values()))
+            rss[k], dof[k] = 0.0, 0
             if len(line) >= 4 and np.all(np.isfinite(ys)):
                 V = np.vander((np.array(list(line)) - pts[1]) / h, 3)
                 res = ys - V @ np.linalg.lstsq(V, ys, rcond=None)[0]
-                rss, dof = rss + float(res @ res), dof + len(ys) - 3
+                rss[k], dof[k] = float(res @ res), len(ys) - 3
     if sigma_f is None:
-        sig = float(np.sqrt(rss / dof)) if dof else np.nan
+        sig = float(np.sqrt(rss.sum() / dof.sum())) if dof.sum() else np.nan
+        dof = int(dof.sum())
     else:
         sig, dof = float(sigma_f), 0
     se = np.where(np.isinf(se), np.inf, se * sig)

@@ -97,6 +97,23 @@ class TrackConfig:
         1, and seed 1's lost field 9 (twist and right arm 6 deg off) tracked, for about
         25 % more renders (with 6, seed 2 lost both arms of field 1 in the part
         silhouettes, which the stage vetting of pass 0 now catches).
+    refine_settle : float
+        A variable that moved less than this many of a round's increments in a
+        refinement round is not refined in the later rounds (0: every variable in every
+        round). Re-running each field's final pass from the pose that entered it (33
+        fields, render seeds 0-2), one round against two cost 344-379 against 450-485
+        renders per pass with RMS errors within 0.1 mm and 0.05 deg except seed 0's
+        height (4.77 against 4.69 mm) and seed 1's A-P (2.55 against 2.35); the default
+        0.25 keeps the halved second round for the variables still moving.
+    min_step : float
+        Shortest line-search move of the gradient passes, in increments (of the variable
+        moving most): no shorter trial is scored, and the descent ends (or tries its
+        finite-difference fallback) after accepting one. At 1e-3 a quarter of the fine
+        pass's accepted moves were below 0.02-0.09 increments (0.05-0.2 mm), and a failed
+        line search cost all 8 of its evaluations, halving the step to 1/256; 0.03 saved
+        10-16 renders per fine pass (33 fields) with the errors within 0.2 mm and 0.04 deg,
+        except seed 0's height (4.69 against 4.04 mm RMS) and seed 2's lateral (2.02
+        against 2.16).
     step_m, step_deg : float
         Increments of positions (m) and angles (deg) in the first pass.
     max_angle_change_deg, max_position_change_m : float
@@ -167,6 +184,15 @@ class TrackConfig:
         (:mod:`mitrack.indirect`): at each field's start estimate, and again at the coarse
         passes' result before the fine ones. The ``studio`` score then adds it as a fixed
         per-vertex colour. 0: none (the ``studio`` score's own model: unoccluded ambient).
+        Default 64: without it the fine score's minimum lies 1-2 mm off the truth (lateral
+        +0.82, height -1.75 mm on average over the half-twist's fields), the light bounced
+        off the floor that the path-traced targets have. Over the 11 fields (render seeds
+        0-2, with ``min_step`` and ``refine_settle`` as now) pelvis lateral 0.99 / 1.13 /
+        0.67 against 1.65 / 1.67 / 2.27 mm RMS, height 2.61 / 3.63 / 2.83 against 3.75 /
+        3.60 / 3.93, right arm 0.35 / 0.34 / 0.27 against 0.43 / 0.27 / 0.33 deg. It
+        costs two bakes per field (0.65 s each on 2 AVX2 cores) and the light's
+        interpolation at every hit: a fine forward evaluation 105 against 78 ms, an AD
+        gradient 1.0 against 0.79 s.
     metric : bool
         Start each field's first gradient pass from the inverse of the image-motion metric
         (:func:`mitrack.fieldview.motion_metric`) instead of the diagonal of squared
@@ -279,7 +305,7 @@ class TrackConfig:
     part_sweeps: int = 1
     crop: bool = True
     window_pixels: bool = True
-    indirect_samples: int = 0
+    indirect_samples: int = 64
     region: str = "window"
     window_margin: float = 0.15
     w_rgb: float = 1.0
@@ -294,6 +320,8 @@ class TrackConfig:
     valley_directions: int = 2
     valley_search: str = "newton"
     valley_step: float = 2.0
+    min_step: float = 0.03
+    refine_settle: float = 0.25
     seed: int = 0
     save_images: bool = True
 
@@ -373,6 +401,9 @@ class TrackConfig:
             raise InputError(f"{where}.valley_search: {self.valley_search!r} is not newton or lines")
         if not self.valley_step > 0:
             raise InputError(f"{where}.valley_step: must be > 0, got {self.valley_step}")
+        for name in ("min_step", "refine_settle"):
+            if not getattr(self, name) >= 0:
+                raise InputError(f"{where}.{name}: must be >= 0, got {getattr(self, name)}")
         if self.region not in ("masked", "full", "window"):
             raise InputError(f"{where}.region: {self.region!r} is not masked, full or window")
         if not 0 < self.scale <= 4 or not 0 <= self.coarse_scale <= 4:

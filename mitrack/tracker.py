@@ -328,13 +328,14 @@ class Tracker(StageSearch):
             use = how == "ad" and (fine or cfg.coarse_fallback)
             fallback = self._grad(obj, f, False, scheme=cfg.fallback_scheme) if use else None
             res = opt.gradient_descent(f, self._grad(obj, f, how == "ad", fine), q, idx, steps, lo, hi, seed,
-                                       iterations=iterations, fallback=fallback,
+                                       iterations=iterations, fallback=fallback, min_step=cfg.min_step,
                                        inverse_hessian=None if hinv is None else hinv[1])  # fmt: skip
             # the next (finer) pass over the same variables starts from this curvature estimate
             self._hinv = None if res.inverse_hessian is None else (tuple(idx), res.inverse_hessian)
             if cfg.valley_directions and record["scale"] == cfg.scale:
                 res = self._valley_search(obj, res, idx, steps, lo, hi, seed)
-            fin = quadratic_refine(f, res.q, idx, steps, lo, hi, seed, f0=res.score, rounds=rounds) if rounds else res
+            fin = (quadratic_refine(f, res.q, idx, steps, lo, hi, seed, f0=res.score, rounds=rounds,
+                                    settle=cfg.refine_settle) if rounds else res)  # fmt: skip
         else:
             res = fin = search.downhill_stepping(f, q, idx, steps, lo, hi, seed)
         if getattr(fin, "se", None) is not None:

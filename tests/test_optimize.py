@@ -91,6 +91,29 @@ def test_quadratic_step_is_bounded_by_max_step_and_by_the_bounds():
     assert not r.improved and r.score == f(np.array([0.0, 0.3]), 0)
 
 
+def test_quadratic_refine_leaves_settled_variables_alone():
+    a, centre = np.array([3.0, 0.5]), np.array([0.13, -0.02])
+    h = np.array([0.1, 0.1])
+    q0 = centre + np.array([0.0, 0.15])  # the first variable starts at its vertex
+    f = Counting(lambda q, s: float(np.sum(a * (q - centre) ** 2 + 0.4 * (q - centre) ** 3)))
+    lo, hi = np.full(2, -1.0), np.full(2, 1.0)
+    every = rf.quadratic_refine(f, q0, np.arange(2), h, lo, hi, 0, rounds=2)
+    n_every, f.calls = f.calls, 0
+    settled = rf.quadratic_refine(f, q0, np.arange(2), h, lo, hi, 0, rounds=2, settle=0.25)
+    # round 2 refines only the second variable (it moved 0.15 in round 1; the first did not)
+    assert [rec["var"] for rec in settled.history] == [0, 1, 1]
+    assert f.calls == n_every - 3  # its two side points and its vertex in round 2
+    assert settled.score <= f(q0, 0) and abs(settled.q[0] - q0[0]) < 0.25 * h[0]
+    assert settled.score == pytest.approx(every.score, abs=1e-5)
+    # statistics: the first variable's from round 1 (its second difference at the centre
+    # is 2 a exactly: the cubic cancels), the second's from round 2
+    assert settled.curvature[0] == pytest.approx(2 * a[0], rel=1e-9)
+    assert settled.curvature[1] == pytest.approx(every.curvature[1], rel=1e-9)
+    assert np.isfinite(settled.se).all() and np.isfinite(settled.vertex).all()
+    with pytest.raises(ValueError, match=r"quadratic_refine\(\): settle must be >= 0, got -1"):
+        rf.quadratic_refine(f, q0, np.arange(2), h, lo, hi, 0, settle=-1)
+
+
 def test_quadratic_takes_the_best_point_where_the_score_is_concave():
     f = lambda q, s: float(-((q[0] - 0.02) ** 2))  # noqa: E731
     r = rf.quadratic_refine(f, np.array([0.0]), np.array([0]), np.array([0.1]), np.array([-1.0]),
@@ -157,6 +180,19 @@ def test_line_search_lands_on_the_line_minimum_of_a_quadratic():
     assert r.history[-1]["step"] == pytest.approx(t_exact, rel=1e-9)
     z = op.line_search(bowl, Q0, np.zeros(6), IDX, LO, HI, 0, f0=bowl(Q0))
     assert not z.improved and z.evaluations == 0
+
+
+def test_line_search_tries_no_step_below_min_step():
+    d = (STEPS**2) * (HESS @ (Q0 - QSTAR))  # uphill: every trial fails, the step shrinks
+    f = Counting(bowl)
+    r = op.line_search(f, Q0, d, IDX, LO, HI, 0, f0=bowl(Q0), initial_step=1.0, max_evals=8, min_step=0.1)
+    steps = [np.max(np.abs(p - Q0) / np.abs(d)) for p in f.points]
+    assert not r.improved and r.evaluations == 4  # t = 1, 1/2, 1/4, 1/8; 1/16 < 0.1 is not tried
+    assert min(steps) == pytest.approx(0.125)
+    # a start below min_step begins at min_step
+    f = Counting(bowl)
+    op.line_search(f, Q0, -d, IDX, LO, HI, 0, f0=bowl(Q0), initial_step=1e-4, min_step=0.05)
+    assert np.max(np.abs(f.points[0] - Q0) / np.abs(d)) == pytest.approx(0.05)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -321,6 +357,8 @@ def test_score_noise():
          r"line_search\(\): direction has length 3, expected 6"),
         (lambda: op.line_search(bowl, Q0, np.ones(6), IDX, LO, HI, 0, initial_step=0),
          r"line_search\(\): need initial_step > 0.* got 0"),
+        (lambda: op.line_search(bowl, Q0, np.ones(6), IDX, LO, HI, 0, min_step=-1.0),
+         r"line_search\(\): need min_step >= 0, got -1.0"),
         (lambda: sr.downhill_stepping(bowl, Q0, IDX, STEPS, LO[:4], HI, 0),
          r"downhill_stepping\(\): lower has length 4, expected 6"),
         (lambda: sr.downhill_stepping(bowl, Q0, np.array([0, 6]), STEPS[:2], LO, HI, 0),

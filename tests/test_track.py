@@ -119,12 +119,22 @@ def test_killed_run_resumes_to_the_same_result(data, tmp_path):
     ("ad_edge_spp = -1", r"t.toml: track.ad_edge_spp"),
     ('valley_search = "bfgs"', r"t.toml: track.valley_search: 'bfgs' is not newton or lines"),
     ("valley_step = 0.0", r"t.toml: track.valley_step: must be > 0, got 0.0"),
+    ("min_step = -0.1", r"t.toml: track.min_step"),
+    ("refine_settle = -1.0", r"t.toml: track.refine_settle"),
 ])  # fmt: skip
 def test_config_is_strict(tmp_path, text, match):
     p = tmp_path / "t.toml"
     p.write_text(f"[track]\n{text}\n")
     with pytest.raises(InputError, match=match):
         TrackConfig.from_file(p)
+
+
+def test_config_built_in_code_is_validated_too():
+    from dataclasses import replace
+
+    for name in ("min_step", "refine_settle"):
+        with pytest.raises(InputError, match=rf"TrackConfig.{name}: must be >= 0, got -1"):
+            replace(TrackConfig(), **{name: -1}).validate()
 
 
 def test_fd_variables_take_finite_differences_beside_ad(data):
