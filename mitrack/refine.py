@@ -20,12 +20,13 @@ class RefineResult(OptimResult):
     Attributes
     ----------
     curvature : ndarray
-        d2 score / dx2 from the last round's parabola (score per unit^2); nan if not fitted.
+        d2 score / dx2 from the parabola of the last round that refined the variable
+        (score per unit^2); nan if not fitted.
     se : ndarray
-        Standard error of the last round's vertex estimate (variable units); inf where the
+        Standard error of that round's vertex estimate (variable units); inf where the
         curvature is not positive, nan where ``sigma_f`` is unknown.
     vertex : ndarray
-        The last round's unclamped vertex (absolute, variable units); nan if none.
+        That round's unclamped vertex (absolute, variable units); nan if none.
     sigma_f : float
         Score noise used for ``se``; ``sigma_f_dof`` residual dof behind it (0 if given).
     """
@@ -90,9 +91,9 @@ def quadratic_refine(f, q, idx, steps, lower, upper, seed, *, f0=None, rounds=3,
         se = sigma_f * h * sqrt((f+ - f0)**2 + (f0 - f-)**2 + (f- - f+)**2) / D**2
 
     which is ``sigma_f / (sqrt(2) k h)`` at the vertex (f- = f+). ``curvature`` and ``se``
-    come from the last round's fit, so ``se`` describes its vertex; the kept point, the
-    best of all rounds, scatters no more (conservative). Trust it while ``se << h``. A
-    settled variable's statistics come from the round that settled it.
+    come from the last round's fit (a settled variable's from the round that settled it),
+    so ``se`` describes its vertex; the kept point, the best of all rounds, scatters no
+    more (conservative). Trust it while ``se << h``.
 
     Noise: if ``sigma_f`` is None it is estimated at no extra cost from each variable's
     last round.
