@@ -104,7 +104,9 @@ class TrackConfig:
         fields, render seeds 0-2), one round against two cost 344-379 against 450-485
         renders per pass with RMS errors within 0.1 mm and 0.05 deg except seed 0's
         height (4.77 against 4.69 mm) and seed 1's A-P (2.55 against 2.35); the default
-        0.25 keeps the halved second round for the variables still moving.
+        0.25 keeps the halved second round for the variables still moving: in full runs
+        (seeds 0-2, with the baked light) it refined 3-5 of the 10 variables, and the
+        refinement cost 100-106 renders per field against 180 for two full rounds.
     min_step : float
         Shortest line-search move of the gradient passes, in increments (of the variable
         moving most): no shorter trial is scored, and the descent ends (or tries its
