@@ -22,10 +22,18 @@ from .body import BodyModel
 
 def axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rotation matrix (3, 3) of ``angle`` radians about the unit ``axis`` (right hand)."""
-    a = np.asarray(axis, float)
-    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    c, s = np.cos(angle), np.sin(angle)
-    return c * np.eye(3) + s * K + (1 - c) * np.outer(a, a)
+    return axis_rotations(np.asarray(axis, float)[None], np.array([angle], float))[0]
+
+
+def axis_rotations(axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Rotation matrices (n, 3, 3) of ``angles[k]`` radians about the unit ``axes[k]`` (n, 3)."""
+    a = np.asarray(axes, float)
+    t = np.asarray(angles, float)
+    K = np.zeros((len(a), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -a[:, 2], a[:, 1], -a[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = a[:, 2], -a[:, 1], a[:, 0]
+    c, s = np.cos(t)[:, None, None], np.sin(t)[:, None, None]
+    return c * np.eye(3) + s * K + (1 - c) * (a[:, :, None] * a[:, None, :])
 
 
 class Kinematics:
@@ -43,6 +51,11 @@ class Kinematics:
         self.orientation = [i for i, v in enumerate(var) if v.kind == "orientation"]
         self.joints = [body.joint_variables(s) for s in range(len(body.segments))]
         self.axes = np.array([v.axis for v in var], dtype=float)
+        ell = body.ellipsoids
+        self._ell_segment = np.array([e.segment for e in ell], int)
+        self._ell_rotation = np.array([e.rotation for e in ell], float).reshape(len(ell), 3, 3)
+        self._ell_centre = np.array([e.centre for e in ell], float).reshape(len(ell), 3)
+        self._last = None  # (pose bytes, R, p) of the last segment_transforms call
 
     # ------------------------------------------------------------------ numpy path
     def segment_transforms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -57,9 +70,14 @@ class Kinematics:
         -------
         R : ndarray, shape (n_segments, 3, 3)
         p : ndarray, shape (n_segments, 3)
-            Lab frame, metres.
+            Lab frame, metres. Read-only: the last pose's transforms are kept, since
+            posing a scene asks for them twice (vertices and normals).
         """
         q = np.asarray(q, float)
+        key = q.tobytes()
+        if self._last is not None and self._last[0] == key:
+            return self._last[1], self._last[2]
+        rot = axis_rotations(self.axes, q)
         S = len(self.body.segments)
         R = np.zeros((S, 3, 3))
         p = np.zeros((S, 3))
@@ -67,15 +85,18 @@ class Kinematics:
             if seg.parent < 0:
                 Rs = np.eye(3)
                 for i in self.orientation:
-                    Rs = Rs @ axis_rotation(self.axes[i], q[i])
+                    Rs = Rs @ rot[i]
                 ps = sum((q[i] * self.axes[i] for i in self.translation), np.zeros(3))
             else:
                 Rp, pp = R[seg.parent], p[seg.parent]
                 Rs = Rp
                 for i in self.joints[s]:
-                    Rs = Rs @ axis_rotation(self.axes[i], q[i])
+                    Rs = Rs @ rot[i]
                 ps = pp + Rp @ seg.origin
             R[s], p[s] = Rs, ps
+        R.setflags(write=False)
+        p.setflags(write=False)
+        self._last = (key, R, p)
         return R, p
 
     def joint_centres(self, q: np.ndarray) -> np.ndarray:
@@ -104,9 +125,8 @@ class Kinematics:
     def ellipsoid_transforms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World axes (E, 3, 3) and centres (E, 3) of every ellipsoid."""
         R, p = self.segment_transforms(q)
-        Rs = np.array([R[e.segment] @ e.rotation for e in self.body.ellipsoids])
-        cs = np.array([p[e.segment] + R[e.segment] @ e.centre for e in self.body.ellipsoids])
-        return Rs, cs
+        Re = R[self._ell_segment]
+        return Re @ self._ell_rotation, p[self._ell_segment] + np.einsum("eij,ej->ei", Re, self._ell_centre)
 
     def mass_centre(self, q: np.ndarray) -> np.ndarray:
         """Whole-body mass centre in the lab frame (metres), shape (3,)."""
