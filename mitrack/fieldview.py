@@ -124,7 +124,7 @@ class FieldView:
         full = Renderer(scene)
         scene.set_pose(q_start)
         verts = scene.world_vertices(q_start)
-        self.crops, self.targets, self.windows, self.fg = [], [], [], []
+        self.crops, self.targets, self.windows, self.fg, self.ad_boxes = [], [], [], [], []
         model_masks = [full.mask(c) for c in range(len(scene.cameras))]
         for c, cam in enumerate(scene.cameras):
             depth = max(float(np.median(cam.depth(verts))), 0.5)
@@ -137,6 +137,8 @@ class FieldView:
             self.crops.append(box)
             self.targets.append(np.ascontiguousarray(targets[c][sl]))
             self.windows.append(np.ascontiguousarray(window[sl]))
+            self.ad_boxes.append(self._ad_box(window[sl], targets[c][sl], plates[c][sl], model_masks[c][sl],
+                                              margin, fg[sl]) if shadows else None)  # fmt: skip
             # the part classes take the body's pixels: away from the start pose's mask, pixels
             # only darker than the plate with its colour are a cast shadow (at take-off it
             # touches the feet, and is grey like the tights); close to it they may be the body
@@ -144,8 +146,28 @@ class FieldView:
             body = without_shadows(fg, targets[c], plates[c], model_masks[c], close)
             self.fg.append(np.ascontiguousarray(near_mask(body, model_masks[c], margin)[sl]))
         self.renderer = Renderer(scene, crops=self.crops)
+        self.ad_renderer = None
+        if any(b is not None for b in self.ad_boxes):
+            self.ad_renderer = Renderer(scene, crops=[c if b is None else (c[0] + b[0], c[1] + b[1], b[2], b[3])
+                                                      for c, b in zip(self.crops, self.ad_boxes)])  # fmt: skip
         self._parts = None
         self._q_start = np.array(q_start, float)
+
+    @staticmethod
+    def _ad_box(window, target, plate, model_mask, margin: int, fg):
+        """The part of a window with shadows that can have a derivative, as a box in the
+        crop, or None for all of it.
+
+        ``studio_projective`` differentiates the body's shading and outline, not the motion
+        of cast shadows (:mod:`mitrack.integrator`), so the floor's pixels away from the
+        body add nothing to an AD gradient: the box holds the window without them (the
+        body's foreground and the start pose's mask, dilated by the margin). In the half-
+        twist's side view a window with the shadows spans the whole width of the image.
+        """
+        body = region_of_interest(target, plate, margin, model_mask, shadows=False, fg=fg) & window
+        box = crop_box(body)
+        h, w = window.shape
+        return None if box == (0, 0, w, h) else box
 
     @property
     def pixels(self) -> int:
@@ -156,8 +178,10 @@ class FieldView:
                   window_pixels: bool = True) -> Objective:  # fmt: skip
         """The colour score of poses against this view (a fresh evaluation counter)."""
         windows = self.windows if settings.region == "window" else None
+        ad = settings.region == "window" and self.ad_renderer is not None
         return Objective(self.scene, self.targets, settings, spp=spp, segments=segments, renderer=self.renderer,
-                         windows=windows, integrator=integrator, window_pixels=window_pixels)  # fmt: skip
+                         windows=windows, integrator=integrator, window_pixels=window_pixels,
+                         ad_boxes=self.ad_boxes if ad else None, ad_renderer=self.ad_renderer if ad else None)  # fmt: skip
 
     # ------------------------------------------------------------------ part colours
     def part_classes(self):

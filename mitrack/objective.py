@@ -49,11 +49,22 @@ class Objective:
         With the ``window`` score, render only the windows' pixels for forward scores
         (the same estimator as the images; at the half-twist's 0.5 scale the windows fill
         17-49 % of their bounding boxes). False renders the boxes.
+    ad_boxes : list of tuple or None, optional
+        With the ``window`` score, the part ``(x, y, width, height)`` of each camera's
+        images (this objective's pixel coordinates; None: all of it) that the
+        differentiable renders cover. Pixels outside it must have no derivative: the
+        window's cast shadow on the floor away from the body, whose motion
+        ``studio_projective`` does not differentiate (:class:`mitrack.fieldview.FieldView`).
+        Each box's pixels keep their share of the window's mean, so the gradient is the
+        whole window's.
+    ad_renderer : Renderer, optional
+        Renderer of the ``ad_boxes`` (made here if not given; a view shares one).
     """
 
     def __init__(self, scene: Scene, targets, settings: ScoreSettings = ScoreSettings(),
                  spp: int = 16, segments=None, cameras=None, renderer: Renderer | None = None,
-                 windows=None, integrator: str | None = None, window_pixels: bool = True):  # fmt: skip
+                 windows=None, integrator: str | None = None, window_pixels: bool = True,
+                 ad_boxes=None, ad_renderer: Renderer | None = None):  # fmt: skip
         self.scene = scene
         self.renderer = renderer or Renderer(scene)
         self.targets = [np.asarray(t, np.float32) for t in targets]
@@ -75,12 +86,26 @@ class Objective:
         self._targets_dr = None
         self._windows_dr = None
         self.window_pixels = bool(window_pixels)
+        self.ad_boxes, self.ad_renderer = None, self.renderer
+        if ad_boxes is not None and any(b is not None for b in ad_boxes):
+            if settings.region != "window":
+                raise ValueError(f"Objective(): ad_boxes need the window score, not {settings.region!r}")
+            self.ad_boxes = [None if b is None else tuple(int(v) for v in b) for b in ad_boxes]
+            self.ad_renderer = ad_renderer or Renderer(scene, crops=_absolute(self.renderer, self.ad_boxes))
+            for c in self.cameras:
+                box = self.ad_boxes[c]
+                want = self.renderer.size(c) if box is None else tuple(box[2:])
+                if self.ad_renderer.size(c) != want:
+                    raise ValueError(f"Objective(): ad_renderer's images of camera {c} are "
+                                     f"{self.ad_renderer.size(c)} px, its AD box {want}")  # fmt: skip
+        self._ad_targets_dr = None
         self.evaluations = 0  # forward pose evaluations (each renders every camera)
         self._last = None  # (key, value) of the last forward score
 
     @property
     def renders(self) -> int:
-        return self.renderer.renders
+        extra = self.ad_renderer.renders if self.ad_renderer is not self.renderer else 0
+        return self.renderer.renders + extra
 
     def value(self, q: np.ndarray, seed: int = 0, spp: int | None = None) -> float:
         """Forward score of pose ``q`` (mean over cameras).
@@ -192,7 +217,7 @@ class Objective:
             for c in self.cameras:
                 masks[c] = self._mask(c)
                 if sign_spp:
-                    hi = self.renderer.image(c, spp=sign_spp, seed=seed + 104729,
+                    hi = self.ad_renderer.image(c, spp=sign_spp, seed=seed + 104729,
                                              integrator=self.scene.spec.render.ad_integrator)  # fmt: skip
                     signs[c] = mi.TensorXf(hi)
         qd = mi.Float64(np.asarray(q, float))
@@ -215,14 +240,36 @@ class Objective:
             self._targets_dr = [None if t is None else mi.TensorXf(t) for t in self.targets]
         return self._targets_dr
 
+    def _ad_targets(self) -> list:
+        """The targets inside the AD boxes as ``mi.TensorXf`` (H, W, 3), made once."""
+        import mitsuba as mi
+
+        if self.ad_boxes is None:
+            return self._targets_tensors()
+        if self._ad_targets_dr is None:
+            self._ad_targets_dr = [None if t is None else mi.TensorXf(np.ascontiguousarray(self._in_ad_box(c, t)))
+                                   for c, t in enumerate(self.targets)]  # fmt: skip
+        return self._ad_targets_dr
+
+    def _in_ad_box(self, c: int, a: np.ndarray) -> np.ndarray:
+        """The part of camera ``c``'s array ``a`` (H, W, ...) inside its AD box."""
+        box = None if self.ad_boxes is None else self.ad_boxes[c]
+        if box is None:
+            return a
+        x, y, w, h = box
+        return a[y:y + h, x:x + w]
+
     def _score_dr(self, spp: int, seed: int, masks: dict, signs: dict | None = None):
-        """The differentiable mean score over cameras of the scene as posed (Dr.Jit Float)."""
-        targets = self._targets_tensors()
+        """The differentiable mean score over cameras of the scene as posed (Dr.Jit Float),
+        rendered in the AD boxes (each pixel weighted as in the whole window's mean)."""
+        targets = self._ad_targets()
         total = 0.0
         for c in self.cameras:
-            img = self.renderer.image_dr(c, spp=spp, seed=seed)
-            total = total + score_view_dr(img, targets[c], masks.get(c), self.settings,
-                                          (signs or {}).get(c))  # fmt: skip
+            img = self.ad_renderer.image_dr(c, spp=spp, seed=seed)
+            mask, count = masks.get(c), None
+            if mask is not None:
+                mask, count = self._in_ad_box(c, mask), int(np.count_nonzero(mask))
+            total = total + score_view_dr(img, targets[c], mask, self.settings, (signs or {}).get(c), count)
         return total / len(self.cameras)
 
     def gradient_vertices(self, q: np.ndarray, seed: int = 0, spp: int | None = None) -> tuple[float, np.ndarray]:
@@ -253,6 +300,19 @@ class Objective:
         self.evaluations += 1
         sc.set_pose(q, self.segments)  # leave the scene in a plain (non-AD) state
         return float(np.array(total).ravel()[0]), grad
+
+
+def _absolute(renderer: Renderer, boxes) -> list:
+    """Boxes in ``renderer``'s image coordinates -> crops of the whole images."""
+    out = []
+    for c, box in enumerate(boxes):
+        base = None if renderer.crops is None else renderer.crops[c]
+        if box is None:
+            out.append(base)
+        else:
+            x0, y0 = (0, 0) if base is None else base[:2]
+            out.append((x0 + box[0], y0 + box[1], box[2], box[3]))
+    return out
 
 
 #: Relative resolution of AD gradients (see :func:`quantise_gradient`).

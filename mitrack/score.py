@@ -203,10 +203,14 @@ def colour_difference_dr(model, target, s: ScoreSettings):
     return d
 
 
-def score_view_dr(model, target, mask=None, s: ScoreSettings = ScoreSettings(), sign_model=None):
+def score_view_dr(model, target, mask=None, s: ScoreSettings = ScoreSettings(), sign_model=None,
+                  count: int | None = None):  # fmt: skip
     """Differentiable score of one view (a width-1 Dr.Jit Float).
 
-    ``mask`` is a numpy (H, W) bool array held fixed (see the module notes).
+    ``mask`` is a numpy (H, W) bool array held fixed (see the module notes). ``count``
+    (default: the mask's pixels) is the number of pixels the mean is taken over: a render
+    of part of a view's window (:class:`mitrack.objective.Objective`'s AD boxes) gives its
+    pixels' share of the whole window's score.
     """
     import drjit as dr
     import mitsuba as mi
@@ -216,7 +220,7 @@ def score_view_dr(model, target, mask=None, s: ScoreSettings = ScoreSettings(), 
         return dr.mean(d, axis=None)
     if mask is None:
         raise ValueError(f"score.score_view_dr(): the {s.region} score needs a mask")
-    n = max(int(np.count_nonzero(mask)), 1)
+    n = max(int(np.count_nonzero(mask) if count is None else count), 1)
     w = mi.TensorXf(np.asarray(mask, np.float32) / n)
     return dr.sum(d * w, axis=None)
 

@@ -157,3 +157,58 @@ def test_crop_boxes_take_their_sizes_from_the_ladder():
     assert x <= 48 and y <= 28 and x + w >= 101 and y + h >= 73  # pad of 2 px kept
     window[:] = True
     assert crop_box(window) == (0, 0, 192, 144)  # capped at the image
+
+
+def test_ad_box_keeps_the_body_and_leaves_a_far_cast_shadow_out():
+    plate = np.full((90, 160, 3), 0.2, np.float32)
+    target = plate.copy()
+    target[30:60, 20:40] = (0.6, 0.4, 0.3)  # the body
+    target[70:80, 110:150] *= 0.3  # its cast shadow, far away on the floor
+    model = np.zeros((90, 160), bool)
+    model[32:58, 22:38] = True
+    from mitrack.score import foreground, region_of_interest
+
+    fg = foreground(target, plate)
+    window = region_of_interest(target, plate, 4, model, shadows=True, fg=fg)
+    assert window[75, 130]  # the window holds the shadow...
+    x, y, w, h = FieldView._ad_box(window, target, plate, model, 4, fg)
+    assert x <= 20 - 4 and y <= 30 - 4 and x + w >= 40 + 4 and y + h >= 60 + 4  # ...the box the body
+    assert x + w < 110 and w * h < 0.25 * window.size  # and not the shadow
+    no_shadow = region_of_interest(target, plate, 4, model, shadows=False, fg=fg)
+    bx, by, bw, bh = crop_box(no_shadow)  # a view's crop of a window without far shadows
+    sl = (slice(by, by + bh), slice(bx, bx + bw))
+    assert FieldView._ad_box(no_shadow[sl], target[sl], plate[sl], model[sl], 4, fg[sl]) is None
+
+
+def test_gradient_in_ad_boxes_is_the_whole_windows_gradient(setup):
+    """Rendering the AD gradient only where the body can be leaves the window score's
+    gradient as it was: exactly so for boxes of the whole view, within the sampling noise
+    for boxes around the body (pixels away from it have no derivative)."""
+    from mitrack.objective import Objective
+    from mitrack.score import ScoreSettings
+
+    body, spec, scene = setup
+    V = body.variables
+    q_true = V.pack(POSE, display=True)
+    plates, targets = _plates_and_targets(spec, scene, q_true)
+    q = V.pack({**POSE, "pelvis_vertical": 1.12, "somersault": 23}, display=True)
+    scene.set_pose(q_true)
+    r = Renderer(scene)
+    windows = [np.ones_like(r.mask(c)) for c in range(len(spec.cameras))]  # the whole image
+    boxes = [crop_box(r.mask(c), pad=10) for c in range(len(spec.cameras))]
+    assert all(w * h < 0.6 * 120 * 90 for _, _, w, h in boxes)
+    settings = ScoreSettings(w_rgb=1.0, w_norm=0.0, region="window")
+    idx = V.indices(["pelvis_vertical", "somersault"])
+
+    def grads(ad_boxes, seeds):
+        obj = Objective(scene, targets, settings, spp=4, windows=windows, integrator="studio", ad_boxes=ad_boxes)
+        return np.array([obj.gradient_ad(q, idx, seed=s, spp=8)[1] for s in seeds])
+
+    plain = grads(None, range(4))
+    whole = [(0, 0, 120, 90)] * len(spec.cameras)
+    np.testing.assert_array_equal(grads(whole, range(4)), plain)
+    boxed = grads(boxes, range(4))
+    assert boxed.shape == plain.shape
+    spread = plain.std(0) + boxed.std(0)
+    assert np.all(np.abs(boxed.mean(0) - plain.mean(0)) <= 3 * spread / 2 + 0.05 * np.abs(plain.mean(0)))
+    assert np.all(np.abs(plain.mean(0)) > 2 * plain.std(0))  # every component is seen above the noise
