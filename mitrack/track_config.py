@@ -174,6 +174,14 @@ class TrackConfig:
         changing illumination wants the paper's equal weights.
     window_margin : float
         Dilation of the window, metres at the body (converted to pixels per camera).
+    final_window_margin : float
+        The passes at ``scale`` after the coarse ones score a window of their own, made at
+        the pose they start from and dilated by this much (metres; 0: they keep the
+        field's window, made at the start estimate and dilated by ``window_margin``). By
+        then the body is within a few millimetres of its end point: the 0.15 m of motion
+        the start estimate's window allows for (arms move up to 70 deg between frames)
+        is rendered for nothing. On the half-twist at 0.5 scale, 0.05 m left 55-60 % of
+        the windows' pixels (fields 1, 5, 9: 22-29k against 40-53k in three views).
     crop : bool
         Render only the windows' bounding boxes (same scores, a fraction of the cost).
     window_pixels : bool
@@ -310,6 +318,7 @@ class TrackConfig:
     indirect_samples: int = 64
     region: str = "window"
     window_margin: float = 0.15
+    final_window_margin: float = 0.05
     w_rgb: float = 1.0
     w_norm: float = 0.0
     metric: bool = True
@@ -403,7 +412,7 @@ class TrackConfig:
             raise InputError(f"{where}.valley_search: {self.valley_search!r} is not newton or lines")
         if not self.valley_step > 0:
             raise InputError(f"{where}.valley_step: must be > 0, got {self.valley_step}")
-        for name in ("min_step", "refine_settle"):
+        for name in ("min_step", "refine_settle", "window_margin", "final_window_margin"):
             if not getattr(self, name) >= 0:
                 raise InputError(f"{where}.{name}: must be >= 0, got {getattr(self, name)}")
         if self.region not in ("masked", "full", "window"):

@@ -150,25 +150,28 @@ class Tracker(StageSearch):
             self._scenes[key] = [empty.image(c, spp=64, seed=4242) for c in range(len(self.spec.cameras))]
         return self._scenes[key]
 
-    def view(self, frame: int, scale: float, q_window: np.ndarray) -> FieldView:
+    def view(self, frame: int, scale: float, q_window: np.ndarray, final: bool = False) -> FieldView:
         """The field's targets, windows and crops at ``scale`` (cached for the field).
 
-        ``q_window`` is the pose whose mask joins the windows (the field's start estimate).
+        ``q_window`` is the pose whose mask joins the windows: the field's start estimate,
+        or with ``final`` the pose entering the final passes, whose windows are dilated by
+        ``final_window_margin`` instead of ``window_margin``.
         """
         cfg = self.config
-        key = (frame, scale, "view")
+        final = final and cfg.final_window_margin > 0
+        key = (frame, scale, "final" if final else "view")
         if key not in self._targets:
             # the cast shadows (body height) only in the final scale's windows: the coarse
             # passes need the basin, not the last millimetres, and render half the area
+            margin = cfg.final_window_margin if final else cfg.window_margin
             self._targets[key] = FieldView(self.scene(scale), self.targets(frame, scale), self.plate(scale),
-                                           q_window, cfg.window_margin, crop=cfg.crop,
-                                           shadows=scale == cfg.scale)  # fmt: skip
+                                           q_window, margin, crop=cfg.crop, shadows=scale == cfg.scale)  # fmt: skip
         return self._targets[key]
 
-    def objective(self, frame: int, scale: float, segments, q_start) -> Objective:
+    def objective(self, frame: int, scale: float, segments, q_start, final: bool = False) -> Objective:
         cfg = self.config
-        return self.view(frame, scale, q_start).objective(cfg.score_settings, cfg.spp, segments, cfg.integrator,
-                                                          cfg.window_pixels)  # fmt: skip
+        return self.view(frame, scale, q_start, final).objective(cfg.score_settings, cfg.spp, segments,
+                                                                 cfg.integrator, cfg.window_pixels)  # fmt: skip
 
     def _grad(self, obj: Objective, f, ad: bool, fine: bool = True, scheme: str | None = None):
         """Gradient function for :func:`mitrack.optimize.gradient_descent`: Dr.Jit AD (kinds
@@ -280,10 +283,14 @@ class Tracker(StageSearch):
         # limbs are estimated by now and carry much of the pose signal): one at the coarse
         # scale, then ``passes - 1`` at ``scale``; increments halve from pass to pass
         plan = cfg.joint_passes
+        q_final = None  # the pose entering the final passes, whose window is made there
         for p, (scale, iterations, rounds) in enumerate(plan, start=1):
             if p > 1 and scale == cfg.scale and plan[p - 2][0] != scale:
                 self.bake(q)  # the body's indirect light at the coarse passes' result
-            obj = self.objective(frame, scale, None, q_start)
+            if scale == cfg.scale and p > 1 and q_final is None:
+                q_final = q.copy()
+            obj = self.objective(frame, scale, None, q_start) if q_final is None else \
+                self.objective(frame, scale, None, q_final, final=True)  # fmt: skip
             seed = cfg.seed + 1009 * frame + 101 * p
             record = {"pass": p, "stage": "all", "scale": scale}
             q, n = self._optimise(obj, q, self.tracked, 0.5**p, lo, hi, seed, iterations, rounds, history, se, record)
@@ -307,7 +314,7 @@ class Tracker(StageSearch):
                                            history, se, dict(record, stage="unscanned"))  # fmt: skip
                     evaluations += m
                 evaluations += obj.evaluations - n  # the scan's and the repeated pass's
-        final = self.objective(frame, cfg.scale, None, q_start)
+        final = self.objective(frame, cfg.scale, None, q_start if q_final is None else q_final, q_final is not None)
         score = final.value(q, seed=cfg.seed + 1009 * frame + 7)
         return FieldResult(frame, [float(x) for x in q], score, se, time.perf_counter() - t0,
                            Renderer.total_renders - renders0, evaluations + 1, history)  # fmt: skip

@@ -121,6 +121,7 @@ def test_killed_run_resumes_to_the_same_result(data, tmp_path):
     ("valley_step = 0.0", r"t.toml: track.valley_step: must be > 0, got 0.0"),
     ("min_step = -0.1", r"t.toml: track.min_step"),
     ("refine_settle = -1.0", r"t.toml: track.refine_settle"),
+    ("final_window_margin = -0.05", r"t.toml: track.final_window_margin"),
 ])  # fmt: skip
 def test_config_is_strict(tmp_path, text, match):
     p = tmp_path / "t.toml"
@@ -132,7 +133,7 @@ def test_config_is_strict(tmp_path, text, match):
 def test_config_built_in_code_is_validated_too():
     from dataclasses import replace
 
-    for name in ("min_step", "refine_settle"):
+    for name in ("min_step", "refine_settle", "window_margin", "final_window_margin"):
         with pytest.raises(InputError, match=rf"TrackConfig.{name}: must be >= 0, got -1"):
             replace(TrackConfig(), **{name: -1}).validate()
 
@@ -658,3 +659,40 @@ def test_joint_passes_follow_the_config():
                                                                                      (0.5, 8, 2)]  # fmt: skip
     assert replace(TrackConfig(), coarse_scale=0.0).joint_passes == [(0.5, 8, 2)]
     assert replace(TrackConfig(), passes=1).first_scale == 0.5
+
+
+def test_final_passes_score_a_narrower_window_made_where_they_start(data, monkeypatch):
+    """The passes at the final scale make their window at the pose they start from, dilated
+    by ``final_window_margin``; with 0 they keep the field's window of the start estimate."""
+    from dataclasses import replace
+
+    ds = Dataset.load(data / "ds")
+    made = []
+    view = Tracker.view
+
+    def recording(self, frame, scale, q_window, final=False):
+        n = len(self._targets)
+        out = view(self, frame, scale, q_window, final)
+        if len(self._targets) > n and scale == self.config.scale:
+            made.append((final and self.config.final_window_margin > 0, np.array(q_window), out))
+        return out
+
+    monkeypatch.setattr(Tracker, "view", recording)
+    pixels = {}
+    for margin in (0.05, 0.0):
+        cfg = replace(_config(data), final_window_margin=margin, gradient_iterations=0, coarse_iterations=1,
+                      joint_iterations=1, refine_rounds=1, valley_directions=0)  # fmt: skip
+        tr = Tracker(ds, cfg, log=lambda *a: None)
+        made.clear()
+        res = tr.track_field(0, int(ds.frames[0]), [])
+        finals = [m for m in made if m[0]]
+        coarse_end = next(h for h in res.history if h.get("pass") == 1 and h.get("stage") == "all")
+        if margin:
+            assert len(finals) == 1  # one window for the final passes and the field's final score
+            _, q_window, final_view = finals[0]
+            np.testing.assert_allclose(q_window[tr.tracked], coarse_end["q"])
+            pixels[margin] = sum(int(w.sum()) for w in final_view.windows)
+        else:
+            assert finals == [] and len(made) == 1  # the start estimate's window only
+            pixels[margin] = sum(int(w.sum()) for w in made[0][2].windows)
+    assert pixels[0.05] < 0.9 * pixels[0.0]
