@@ -85,5 +85,6 @@ def bake_indirect(scene, samples: int = 64, seed: int = 0, offset_m: float = 1e-
     if ambient > 0 and occlude_ambient:
         light += (bsdf.eval_diffuse_reflectance(si, hit) - 1.0) * ambient
     light = dr.select(hit, light, 0.0)
+    dr.eval(light)  # one kernel for the three channels (converted one by one, each traced them again)
     out = np.stack([np.array(light[i], np.float64) for i in range(3)], 1)
     return out.reshape(nv, samples, 3).mean(1).astype(np.float32)
