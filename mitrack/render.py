@@ -70,6 +70,16 @@ class Renderer:
         self.crops = None if crops is None else [None if c is None else tuple(int(v) for v in c) for c in crops]
         self._rays = {}
 
+    def within(self, boxes) -> "Renderer":
+        """A renderer of parts of this one's images: ``boxes[c] = (x, y, width, height)`` in
+        this renderer's pixels of camera ``c``, or None for all of them."""
+        crops = []
+        for c, box in enumerate(boxes):
+            base = None if self.crops is None else self.crops[c]
+            x0, y0 = (0, 0) if base is None else base[:2]
+            crops.append(base if box is None else (x0 + int(box[0]), y0 + int(box[1]), int(box[2]), int(box[3])))
+        return Renderer(self.scene, crops=crops)
+
     def size(self, cam: int) -> tuple[int, int]:
         """(width, height) of the images this renderer makes for camera ``cam``."""
         if self.crops is not None and self.crops[cam] is not None:
@@ -177,21 +187,27 @@ class Renderer:
         import mitsuba as mi
 
         s = self.scene
-        sensor = self.sensor(cam)
-        w, h = self.size(cam)
+        # the whole image's sensor, the crop's offset and the image's size as data: one
+        # kernel serves every window (a crop's sensor, or its size as a constant, compiled
+        # the kernel again for each new window: 0.4 s per camera)
+        sensor = s.sensors[cam]
+        W, H = s.cameras[cam].size
+        x0, y0 = (0, 0) if self.crops is None or self.crops[cam] is None else self.crops[cam][:2]
         n = dr.width(xs)
         sampler = self._sampler().clone()
         sampler.set_sample_count(int(spp))
         sampler.set_samples_per_wavefront(int(spp))
         sampler.seed(int(seed), n * int(spp))
         k = dr.arange(mi.UInt32, n * int(spp)) // dr.opaque(mi.UInt32, int(spp))
-        pos = mi.Point2f(mi.Float(dr.gather(mi.UInt32, xs, k)), mi.Float(dr.gather(mi.UInt32, ys, k)))
-        pos = (pos + sampler.next_2d()) * mi.ScalarPoint2f(1.0 / w, 1.0 / h)
+        pos = mi.Point2f(mi.Float(dr.gather(mi.UInt32, xs, k) + dr.opaque(mi.UInt32, int(x0))),
+                         mi.Float(dr.gather(mi.UInt32, ys, k) + dr.opaque(mi.UInt32, int(y0))))  # fmt: skip
+        pos = (pos + sampler.next_2d()) * mi.Point2f(dr.opaque(mi.Float, 1.0 / W), dr.opaque(mi.Float, 1.0 / H))
         ray, weight = sensor.sample_ray(sensor.shutter_open(), 0.0, pos, mi.Point2f(0.5))
         L, _, _ = s.integrator(integrator).sample(s.mi_scene, sampler, ray, None, mi.Bool(True))
         self.renders += 1
         Renderer.total_renders += 1
-        return L * weight * mi.Color3f(*np.broadcast_to(np.asarray(s.gains[cam], float), 3).tolist())
+        gain = np.broadcast_to(np.asarray(s.gains[cam], float), 3).tolist()
+        return L * weight * mi.Color3f(*(dr.opaque(mi.Float, g) for g in gain))
 
     def _sampler(self):
         import mitsuba as mi
