@@ -6,8 +6,10 @@ One :class:`Objective` binds a scene, its renderer, the target images of one fie
 * :meth:`Objective.value`: the forward score of a pose (renders every camera; with the
   masked score, also the model masks), at a given spp and seed;
 * :meth:`Objective.gradient_ad`: the Dr.Jit derivative of the score w.r.t. chosen pose
-  variables, through the scene's projective integrator; optionally with the signs of the
-  L1 terms taken from a higher-spp forward render (removes most of the noise bias);
+  variables, through the scene's projective integrator: for the window score from the
+  windows' pixels and the body's outline, without films (:mod:`mitrack.windowgrad`),
+  otherwise from films of the images (or of the AD boxes); optionally with the signs of
+  the L1 terms taken from a higher-spp forward render (removes most of the noise bias);
 * :meth:`Objective.gradient_vertices`: the same derivative w.r.t. every posed mesh vertex
   (lab frame), for variables that move vertices other than the pose (body shape,
   :mod:`mitrack.customise`);
@@ -91,7 +93,7 @@ class Objective:
             if settings.region != "window":
                 raise ValueError(f"Objective(): ad_boxes need the window score, not {settings.region!r}")
             self.ad_boxes = [None if b is None else tuple(int(v) for v in b) for b in ad_boxes]
-            self.ad_renderer = ad_renderer or Renderer(scene, crops=_absolute(self.renderer, self.ad_boxes))
+            self.ad_renderer = ad_renderer or self.renderer.within(self.ad_boxes)
             for c in self.cameras:
                 box = self.ad_boxes[c]
                 want = self.renderer.size(c) if box is None else tuple(box[2:])
@@ -223,7 +225,10 @@ class Objective:
         qd = mi.Float64(np.asarray(q, float))
         dr.enable_grad(qd)
         self.scene.set_pose_dr(qd, self.segments)
-        total = self._score_dr(spp, seed, masks, signs)
+        if self._filmless(sign_spp):
+            total = self._window_score_dr(spp, seed)
+        else:
+            total = self._score_dr(spp, seed, masks, signs)
         dr.backward(total)
         grad = quantise_gradient(np.array(dr.grad(qd), dtype=float)[np.asarray(indices)])
         value = float(np.array(total).ravel()[0])
@@ -239,6 +244,38 @@ class Objective:
         if self._targets_dr is None:
             self._targets_dr = [None if t is None else mi.TensorXf(t) for t in self.targets]
         return self._targets_dr
+
+    def _filmless(self, sign_spp=None) -> bool:
+        """Whether AD gradients take :func:`mitrack.windowgrad.window_loss_dr` (window score
+        rendered by pixel lists, an integrator that differentiates its samples directly)
+        rather than films of the (AD) boxes."""
+        if not (self.settings.region == "window" and self.window_pixels and not sign_spp):
+            return False
+        integ = self.scene.integrator(self.scene.spec.render.ad_integrator)
+        return hasattr(integ, "proj_detail") and not getattr(integ, "radiative_backprop", True)
+
+    def _window_score_dr(self, spp: int, seed: int):
+        """The differentiable mean window score over cameras, without films
+        (:func:`mitrack.windowgrad.window_loss_dr`; outline samples: ``edge_spp`` per
+        window pixel, or ``spp``)."""
+        import drjit as dr
+        import mitsuba as mi
+
+        from .windowgrad import window_loss_dr
+
+        integ = self.scene.integrator(self.scene.spec.render.ad_integrator)
+        edge = int(self.scene.spec.render.edge_spp) or int(spp)
+        total = 0.0
+        for c, (xs, ys, target, n) in zip(self.cameras, self._window_sets()):
+            if n == 0:
+                continue
+            crop = None if self.renderer.crops is None else self.renderer.crops[c]
+            x0, y0 = (0, 0) if crop is None else crop[:2]
+            # the crop's offset as data, not a constant of the kernels (which compile once)
+            xs, ys = xs + dr.opaque(mi.UInt32, x0), ys + dr.opaque(mi.UInt32, y0)
+            total = total + window_loss_dr(self.scene, c, xs, ys, target, 1.0 / n, self.settings, integ, spp, seed,
+                                           edge_samples(n * edge), self.scene.gains[c])  # fmt: skip
+        return total / len(self.cameras)
 
     def _ad_targets(self) -> list:
         """The targets inside the AD boxes as ``mi.TensorXf`` (H, W, 3), made once."""
@@ -302,17 +339,14 @@ class Objective:
         return float(np.array(total).ravel()[0]), grad
 
 
-def _absolute(renderer: Renderer, boxes) -> list:
-    """Boxes in ``renderer``'s image coordinates -> crops of the whole images."""
-    out = []
-    for c, box in enumerate(boxes):
-        base = None if renderer.crops is None else renderer.crops[c]
-        if box is None:
-            out.append(base)
-        else:
-            x0, y0 = (0, 0) if base is None else base[:2]
-            out.append((x0 + box[0], y0 + box[1], box[2], box[3]))
-    return out
+def edge_samples(n: int) -> int:
+    """Outline samples for ``n`` asked: the next of ``256 * 2**(k / 2)`` (at most 41 % more).
+
+    The outline kernel's sampler takes its sample count as a constant, so each new count
+    compiles it again (about 1 s per camera); from this ladder a run meets a handful.
+    """
+    k = max(int(np.ceil(2 * np.log2(max(int(n), 1) / 256))), 0)
+    return int(256 * np.ceil(2 ** (k / 2)))
 
 
 #: Relative resolution of AD gradients (see :func:`quantise_gradient`).

@@ -200,8 +200,10 @@ def test_gradient_in_ad_boxes_is_the_whole_windows_gradient(setup):
     settings = ScoreSettings(w_rgb=1.0, w_norm=0.0, region="window")
     idx = V.indices(["pelvis_vertical", "somersault"])
 
-    def grads(ad_boxes, seeds):
-        obj = Objective(scene, targets, settings, spp=4, windows=windows, integrator="studio", ad_boxes=ad_boxes)
+    def grads(ad_boxes, seeds):  # films of the boxes (the renders of window_pixels = False)
+        obj = Objective(scene, targets, settings, spp=4, windows=windows, integrator="studio", ad_boxes=ad_boxes,
+                        window_pixels=False)  # fmt: skip
+        assert not obj._filmless()
         return np.array([obj.gradient_ad(q, idx, seed=s, spp=8)[1] for s in seeds])
 
     plain = grads(None, range(4))

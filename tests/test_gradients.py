@@ -78,3 +78,39 @@ def test_quantise_gradient_keeps_a_direction_to_a_thousandth():
     assert qg[0] == pytest.approx(g[0], rel=1e-3) and qg[3] == 0.0
     assert np.array_equal(quantise_gradient(g * (1 + 1e-9)), qg)  # run-to-run jitter is absorbed
     assert np.array_equal(quantise_gradient(np.zeros(3)), np.zeros(3))
+
+
+def test_window_gradient_without_films_is_the_film_gradient(mi):
+    """The window score's AD gradient from pixel lists and outline samples
+    (:mod:`mitrack.windowgrad`) estimates what Mitsuba's film gradient does, and agrees in
+    sign and scale with central finite differences."""
+    from mitrack.body import default_body_path, load_body
+    from mitrack.config import scenes_dir
+    from mitrack.objective import Objective
+    from mitrack.render import Renderer
+    from mitrack.scene import Scene, load_scene
+    from mitrack.score import ScoreSettings
+
+    body = load_body(default_body_path())
+    spec = load_scene(scenes_dir() / "tiny-test.toml").with_render(ad_integrator="studio_projective", edge_spp=1)
+    scene = Scene(spec, body, scale=1.0)
+    V = body.variables
+    pose = {"pelvis_vertical": 1.1, "somersault": 20, "twist": 30, "l_arm_abduction": 100}
+    scene.set_pose(V.pack(pose, display=True))
+    r = Renderer(scene)
+    targets = [r.image(c, spp=64, seed=4, integrator="studio") for c in range(len(spec.cameras))]
+    windows = [np.ones_like(r.mask(c)) for c in range(len(spec.cameras))]
+    q = V.pack({**pose, "pelvis_vertical": 1.12, "somersault": 23, "l_arm_abduction": 95}, display=True)
+    idx = V.indices(["pelvis_vertical", "somersault", "l_arm_abduction"])
+    settings = ScoreSettings(w_rgb=1.0, w_norm=0.0, region="window")
+    objs = [Objective(scene, targets, settings, spp=8, windows=windows, integrator="studio", window_pixels=wp)
+            for wp in (True, False)]  # fmt: skip
+    assert objs[0]._filmless() and not objs[1]._filmless()
+    pix, film = (np.array([o.gradient_ad(q, idx, seed=s, spp=8)[1] for s in range(6)]) for o in objs)
+    se = np.sqrt((pix.var(0) + film.var(0)) / 6)
+    assert np.all(np.abs(pix.mean(0) - film.mean(0)) <= 3 * se + 0.1 * np.abs(film.mean(0)))
+    steps = np.array([0.004, math.radians(0.5), math.radians(0.5)])
+    fd = objs[0].gradient_fd(q, idx, steps, seed=5, spp=64)
+    for k, i in enumerate(idx):  # the floor's cast shadow, whose motion AD leaves out, lowers the height's ratio
+        lo, hi = AD_RATIO_BAND[V.variables[i].kind]
+        assert lo <= pix.mean(0)[k] / fd[k] <= hi, (V.variables[i].name, pix.mean(0)[k], fd[k])

@@ -1,0 +1,140 @@
+"""Dr.Jit gradients of a window score from the window's pixels and the body's outline.
+
+``mi.render`` differentiates an image through a film: its kernels take the film's size as a
+constant, so every new window size compiles them again (about 1.5 s per camera for a
+``studio_projective`` gradient on 2 AVX2 cores, a third of a cold half-twist run), and they
+trace every pixel of the box around a window. :func:`window_loss_dr` differentiates the
+same score without a film, in two terms that together are the projective estimator of
+Mitsuba's ``direct_projective`` (Zhang et al. 2023):
+
+* the *interior*: ``spp`` rays through each of the window's pixels (listed, in the full
+  image's sensor, as :meth:`mitrack.render.Renderer.pixel_samples`), shaded by the
+  integrator's ``sample`` in AD mode (the derivative of the shading at fixed visibility);
+* the *outline*: ``n_edge`` points sampled on the silhouette edges the camera sees
+  (``ProjectiveDetail`` of the integrator), each the radiance step across the edge times
+  the edge's normal motion, mapped to the pixel it projects into and weighted there by the
+  score's derivative with respect to that pixel's colour (zero outside the window).
+
+Pixel positions enter the kernels as data, so one compiled kernel serves every window of a
+run. The estimator is Mitsuba's (its outline term splats the same samples into an image
+that the backward pass weights by the same per-pixel derivatives); the test suite compares
+the two.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def window_loss_dr(scene, cam: int, xs, ys, target, weight: float, settings, integrator, spp: int,
+                   seed: int, n_edge: int, gain):  # fmt: skip
+    """A camera's window score, with Dr.Jit derivatives attached to the scene's parameters.
+
+    Parameters
+    ----------
+    scene : mitrack.scene.Scene
+        Posed with :meth:`~mitrack.scene.Scene.set_pose_dr`.
+    cam : int
+    xs, ys : mi.UInt32, shape (n,)
+        The window's pixels, columns and rows of the *whole* image at the scene's scale.
+    target : mi.Color3f, shape (n,)
+        The target's colour at those pixels (image units).
+    weight : float
+        Each pixel's weight in the score (1 / the window's pixel count).
+    settings : mitrack.score.ScoreSettings
+    integrator : mi.ad.integrators.direct_projective.DirectProjectiveIntegrator
+        A projective integrator (``studio_projective``).
+    spp : int
+        Interior samples per pixel.
+    seed : int
+    n_edge : int
+        Outline samples (0: no outline term).
+    gain : sequence of 3 float
+        The camera's exposure gain and white balance (radiance -> image units).
+
+    Returns
+    -------
+    mi.Float, width 1
+        The score's value at the interior samples; its derivatives are those of the score.
+    """
+    import drjit as dr
+    import mitsuba as mi
+
+    from .render import pixel_means
+    from .score import colour_difference_dr
+
+    sensor = scene.sensors[cam]
+    W, H = (int(v) for v in scene.cameras[cam].size)
+    # numbers that change from window to window enter the kernels opaque (as data)
+    g = mi.Color3f(*(dr.opaque(mi.Float, v) for v in np.broadcast_to(np.asarray(gain, float), 3).tolist()))
+    weight = dr.opaque(mi.Float, float(weight))
+    n = dr.width(xs)
+    spp = int(spp)
+    sampler = _sampler(seed, n * spp, spp)
+    with dr.suspend_grad():
+        k = dr.arange(mi.UInt32, n * spp) // dr.opaque(mi.UInt32, spp)
+        pos = mi.Point2f(mi.Float(dr.gather(mi.UInt32, xs, k)), mi.Float(dr.gather(mi.UInt32, ys, k)))
+        pos = (pos + sampler.next_2d()) * mi.Point2f(dr.opaque(mi.Float, 1.0 / W), dr.opaque(mi.Float, 1.0 / H))
+        ray, ray_weight = sensor.sample_ray(sensor.shutter_open(), 0.0, pos, mi.Point2f(0.5))
+        L, _, _, _ = integrator.sample(dr.ADMode.Backward, scene.mi_scene, sampler, ray, 0, None, None,
+                                       mi.Bool(True), False, None)  # fmt: skip
+    means = pixel_means(L * ray_weight * g, spp)
+    loss = dr.sum(colour_difference_dr(means, target, settings)) * weight
+    if not n_edge:
+        return loss
+    # d score / d pixel colour at the interior samples' colours, scattered into the image
+    m0 = mi.Color3f(dr.detach(means))
+    dr.enable_grad(m0)
+    dr.backward(dr.sum(colour_difference_dr(m0, target, settings)) * weight)
+    dscore = [dr.zeros(mi.Float, W * H) for _ in range(3)]
+    index = ys * W + xs
+    for ch in range(3):
+        dr.scatter(dscore[ch], dr.detach(dr.grad(m0)[ch]), index)
+    return loss + _outline_term(scene, sensor, integrator, dscore, W, H, g, seed, int(n_edge))
+
+
+def _outline_term(scene, sensor, integrator, dscore, W: int, H: int, gain, seed: int, n: int):
+    """The outline's contribution: ``(W H / n) sum_s dscore[pixel(s)] . dL_s``, where
+    ``dL_s`` is sample ``s``'s radiance step times its normal motion over its density,
+    in the film's ``[0, 1]^2`` coordinates (Mitsuba's ``render_primarily_visible_silhouette``
+    splats the same values, divided by the samples per pixel, into an image of ``W x H``)."""
+    import drjit as dr
+    import mitsuba as mi
+
+    ms = scene.mi_scene
+    detail = integrator.proj_detail
+    sampler = _sampler(0xFFFFFFFF ^ int(seed), n, 1)
+    with dr.suspend_grad():
+        detail.init_primarily_visible_silhouette(ms, sensor)
+        centre = sensor.world_transform() @ mi.Point3f(0)
+        ss = detail.sample_primarily_visible_silhouette(ms, centre, sampler.next_2d(), True)
+        active = ss.is_valid() & (ss.pdf > 0)
+        J = detail.sensor_jacobian(sensor, ss)
+        dL, _ = detail.eval_primary_silhouette_radiance_difference(ms, sampler, ss, sensor, active=active)
+        active &= dr.any(dL != 0)
+        it = dr.zeros(mi.Interaction3f)
+        it.p = ss.p
+        ds, _ = sensor.sample_direction(it, mi.Point2f(0))
+        px = mi.Int32(dr.floor(ds.uv.x))
+        py = mi.Int32(dr.floor(ds.uv.y))
+        active &= (px >= 0) & (px < W) & (py >= 0) & (py < H)
+        pix = mi.UInt32(dr.select(active, py * W + px, 0))
+        d = [dr.gather(mi.Float, dscore[ch], pix, active) for ch in range(3)]
+        w = (dL * gain) * J * dr.rcp(ss.pdf) * dr.opaque(mi.Float, float(W * H) / n)
+        w = dr.select(active, w, 0.0)
+    si = dr.zeros(mi.SurfaceInteraction3f)
+    si.p = ss.p
+    si.prim_index = ss.prim_index
+    si.uv = ss.uv
+    motion = dr.dot(ss.shape.differential_motion(dr.detach(si), active), ss.n)
+    return dr.sum((d[0] * w[0] + d[1] * w[1] + d[2] * w[2]) * motion)
+
+
+def _sampler(seed: int, n: int, spp: int):
+    import mitsuba as mi
+
+    s = mi.load_dict({"type": "independent"})
+    s.set_sample_count(int(spp))
+    s.set_samples_per_wavefront(int(spp))
+    s.seed(int(seed), int(n))
+    return s
