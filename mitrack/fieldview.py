@@ -146,10 +146,7 @@ class FieldView:
             body = without_shadows(fg, targets[c], plates[c], model_masks[c], close)
             self.fg.append(np.ascontiguousarray(near_mask(body, model_masks[c], margin)[sl]))
         self.renderer = Renderer(scene, crops=self.crops)
-        self.ad_renderer = None
-        if any(b is not None for b in self.ad_boxes):
-            self.ad_renderer = Renderer(scene, crops=[c if b is None else (c[0] + b[0], c[1] + b[1], b[2], b[3])
-                                                      for c, b in zip(self.crops, self.ad_boxes)])  # fmt: skip
+        self.ad_renderer = self.renderer.within(self.ad_boxes) if any(b is not None for b in self.ad_boxes) else None
         self._parts = None
         self._q_start = np.array(q_start, float)
 
@@ -178,10 +175,11 @@ class FieldView:
                   window_pixels: bool = True) -> Objective:  # fmt: skip
         """The colour score of poses against this view (a fresh evaluation counter)."""
         windows = self.windows if settings.region == "window" else None
-        ad = settings.region == "window" and self.ad_renderer is not None
+        ad = settings.region == "window" and self.ad_renderer is not None  # boxes for the window score only
         return Objective(self.scene, self.targets, settings, spp=spp, segments=segments, renderer=self.renderer,
                          windows=windows, integrator=integrator, window_pixels=window_pixels,
-                         ad_boxes=self.ad_boxes if ad else None, ad_renderer=self.ad_renderer if ad else None)  # fmt: skip
+                         ad_boxes=self.ad_boxes if ad else None,
+                         ad_renderer=self.ad_renderer if ad else None)  # fmt: skip
 
     # ------------------------------------------------------------------ part colours
     def part_classes(self):
@@ -223,14 +221,25 @@ class FieldView:
         seg_of_part = mesh.segment[first]
         segment_classes = [set(part_class[seg_of_part == i].tolist()) for i in range(len(self.scene.body.segments))]
         # reference chromaticities of the *rendered* model (lamp colour, shading)
+        import drjit as dr
+        import mitsuba as mi
+
+        from .render import pixel_means
+
         sc, r = self.scene, self.renderer
         sc.set_pose(self._q_start)
         sums = np.zeros((len(refs), 3))
         for c in range(len(sc.cameras)):
-            img, lab = r.image(c, spp=16, seed=77), r.labels(c)
+            lab = r.labels(c)
             ok = lab >= 0
+            if not ok.any():
+                continue
+            ys, xs = np.nonzero(ok)  # the model's pixels only, by pixel lists (no film to compile per crop)
+            samples = r.pixel_samples(c, mi.UInt32(xs.astype(np.uint32)), mi.UInt32(ys.astype(np.uint32)), 16, 77)
+            dr.eval(samples)
+            img = np.array(pixel_means(samples, 16), np.float64).reshape(3, -1).T
             cls = part_class[lab[ok]]
-            px = img[ok] / img[ok].sum(-1, keepdims=True).clip(1e-6)
+            px = img / img.sum(-1, keepdims=True).clip(1e-6)
             for j in range(len(refs)):
                 sums[j] += px[cls == j].sum(0) if (cls == j).any() else 0
         counts = sums.sum(1, keepdims=True)

@@ -222,13 +222,16 @@ class Renderer:
         import mitsuba as mi
 
         if cam not in self._rays:
+            # as in pixel_samples: the whole image's sensor, sizes and offsets as data
             w, h = self.size(cam)
+            W, H = self.scene.cameras[cam].size
+            x0, y0 = (0, 0) if self.crops is None or self.crops[cam] is None else self.crops[cam][:2]
             idx = dr.arange(mi.UInt32, w * h)
-            x = mi.Float(idx % w) + 0.5
-            y = mi.Float(idx // w) + 0.5
-            ray, _ = self.sensor(cam).sample_ray(
-                0.0, 0.5, mi.Point2f(x / w, y / h), mi.Point2f(0.5, 0.5)
-            )
+            row = idx // dr.opaque(mi.UInt32, w)
+            x = mi.Float(idx - row * dr.opaque(mi.UInt32, w) + dr.opaque(mi.UInt32, x0)) + 0.5
+            y = mi.Float(row + dr.opaque(mi.UInt32, y0)) + 0.5
+            pos = mi.Point2f(x * dr.opaque(mi.Float, 1.0 / W), y * dr.opaque(mi.Float, 1.0 / H))
+            ray, _ = self.scene.sensors[cam].sample_ray(0.0, 0.5, pos, mi.Point2f(0.5, 0.5))
             dr.eval(ray)
             self._rays[cam] = ray
         return self._rays[cam]
