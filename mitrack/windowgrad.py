@@ -87,7 +87,7 @@ def window_loss_dr(scene, cam: int, xs, ys, target, weight: float, settings, int
     dr.enable_grad(m0)
     dr.backward(dr.sum(colour_difference_dr(m0, target, settings)) * weight)
     dscore = [dr.zeros(mi.Float, W * H) for _ in range(3)]
-    index = ys * W + xs
+    index = ys * dr.opaque(mi.UInt32, W) + xs
     for ch in range(3):
         dr.scatter(dscore[ch], dr.detach(dr.grad(m0)[ch]), index)
     return loss + _outline_term(scene, sensor, integrator, dscore, W, H, g, seed, int(n_edge))
@@ -117,8 +117,9 @@ def _outline_term(scene, sensor, integrator, dscore, W: int, H: int, gain, seed:
         ds, _ = sensor.sample_direction(it, mi.Point2f(0))
         px = mi.Int32(dr.floor(ds.uv.x))
         py = mi.Int32(dr.floor(ds.uv.y))
-        active &= (px >= 0) & (px < W) & (py >= 0) & (py < H)
-        pix = mi.UInt32(dr.select(active, py * W + px, 0))
+        w, h = dr.opaque(mi.Int32, W), dr.opaque(mi.Int32, H)  # one kernel for every image size
+        active &= (px >= 0) & (px < w) & (py >= 0) & (py < h)
+        pix = mi.UInt32(dr.select(active, py * w + px, 0))
         d = [dr.gather(mi.Float, dscore[ch], pix, active) for ch in range(3)]
         w = (dL * gain) * J * dr.rcp(ss.pdf) * dr.opaque(mi.Float, float(W * H) / n)
         w = dr.select(active, w, 0.0)
