@@ -46,10 +46,13 @@ class TrackConfig:
         one seed's noise, and twice the samples halve its variance. The number of renders
         does not change; each costs more.
     ad_edge_spp : int
-        Outline samples per pixel of ``studio_projective``'s projective term (0: ``ad_spp``).
-        Mitsuba draws them per pixel although the outline is a curve: with 1 instead of 4
-        a gradient at 0.5 scale took 0.54-0.66 s instead of 1.4-1.6 s (3 views, 2 AVX2
-        cores) with the same cosine against central differences (0.99).
+        Outline samples per pixel of ``studio_projective``'s projective term (0: ``ad_spp``):
+        per window pixel for the window score's gradients without films
+        (:mod:`mitrack.windowgrad`; the count rounded up on a ladder of ``256 * 2**(k/2)``),
+        per pixel of the film otherwise. Mitsuba draws them per pixel although the outline
+        is a curve: with 1 instead of 4 a film gradient at 0.5 scale took 0.54-0.66 s
+        instead of 1.4-1.6 s (3 views, 2 AVX2 cores) with the same cosine against central
+        differences (0.99).
     ad_integrator : str
         Integrator of the Dr.Jit gradients: ``studio_projective`` (the ``studio``
         shading with projective sampling of the silhouette edges: its primal image is the
