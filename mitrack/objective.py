@@ -275,6 +275,7 @@ class Objective:
             xs, ys = xs + dr.opaque(mi.UInt32, x0), ys + dr.opaque(mi.UInt32, y0)
             total = total + window_loss_dr(self.scene, c, xs, ys, target, 1.0 / n, self.settings, integ, spp, seed,
                                            edge_samples(n * edge), self.scene.gains[c])  # fmt: skip
+            self.renderer.count()  # a differentiable render of this camera, as with films
         return total / len(self.cameras)
 
     def _ad_targets(self) -> list:

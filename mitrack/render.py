@@ -70,6 +70,12 @@ class Renderer:
         self.crops = None if crops is None else [None if c is None else tuple(int(v) for v in c) for c in crops]
         self._rays = {}
 
+    def count(self, n: int = 1) -> None:
+        """Count ``n`` colour renders (one camera each) made for this renderer elsewhere
+        (the filmless gradients of :mod:`mitrack.windowgrad`)."""
+        self.renders += int(n)
+        Renderer.total_renders += int(n)
+
     def within(self, boxes) -> "Renderer":
         """A renderer of parts of this one's images: ``boxes[c] = (x, y, width, height)`` in
         this renderer's pixels of camera ``c``, or None for all of them."""

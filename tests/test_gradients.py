@@ -107,6 +107,7 @@ def test_window_gradient_without_films_is_the_film_gradient(mi):
             for wp in (True, False)]  # fmt: skip
     assert objs[0]._filmless() and not objs[1]._filmless()
     pix, film = (np.array([o.gradient_ad(q, idx, seed=s, spp=8)[1] for s in range(6)]) for o in objs)
+    assert objs[0].renders == objs[1].renders == 6 * len(spec.cameras)  # one render per camera, counted alike
     se = np.sqrt((pix.var(0) + film.var(0)) / 6)
     assert np.all(np.abs(pix.mean(0) - film.mean(0)) <= 3 * se + 0.1 * np.abs(film.mean(0)))
     steps = np.array([0.004, math.radians(0.5), math.radians(0.5)])
