@@ -193,8 +193,9 @@ class TrackConfig:
         the half-twist's windows (body and cast shadows, dilated) fill 17-49 % of their
         boxes. The AD gradients then render the windows' pixels and the body's outline
         without films (:mod:`mitrack.windowgrad`), so that no kernel is compiled again for
-        a new window: with films, a run on an empty kernel cache spent a third of its time
-        compiling (26.8 against 20.0 s per field, the same run again).
+        a new window: with films, a run whose final windows had sizes new to the kernel cache
+        spent a quarter of its time compiling (26.8 against 20.0 s per field for the same
+        run repeated).
     indirect_samples : int
         Directions per vertex with which the body's one-bounce indirect light is baked
         (:mod:`mitrack.indirect`): at each field's start estimate, and again at the coarse
