@@ -207,9 +207,10 @@ class TrackConfig:
         0-2, with ``min_step`` and ``refine_settle`` as now) pelvis lateral 0.99 / 1.13 /
         0.67 against 1.65 / 1.67 / 2.27 mm RMS, height 2.61 / 3.63 / 2.83 against 3.75 /
         3.60 / 3.93, right arm 0.35 / 0.34 / 0.27 against 0.43 / 0.27 / 0.33 deg. It
-        costs two bakes per field (0.65 s each on 2 AVX2 cores) and the light's
-        interpolation at every hit: a fine forward evaluation 105 against 78 ms, an AD
-        gradient 1.0 against 0.79 s.
+        costs two bakes per field (0.15 s each on 2 AVX2 cores; 0.65-1.2 s before they
+        evaluated their channels in one kernel) and the light's interpolation at every
+        hit: a fine forward evaluation 105 against 78 ms, a film AD gradient 1.0 against
+        0.79 s (field 5, the start estimate's window).
     metric : bool
         Start each field's first gradient pass from the inverse of the image-motion metric
         (:func:`mitrack.fieldview.motion_metric`) instead of the diagonal of squared
