@@ -201,6 +201,11 @@ class FieldView:
         target : list of ndarray (H, W) int8, one per camera
             Class of each target pixel, -1 for background or unknown.
         """
+        import drjit as dr
+        import mitsuba as mi
+
+        from .render import pixel_means
+
         if self._parts is not None:
             return self._parts
         mesh = self.scene.mesh
@@ -221,11 +226,6 @@ class FieldView:
         seg_of_part = mesh.segment[first]
         segment_classes = [set(part_class[seg_of_part == i].tolist()) for i in range(len(self.scene.body.segments))]
         # reference chromaticities of the *rendered* model (lamp colour, shading)
-        import drjit as dr
-        import mitsuba as mi
-
-        from .render import pixel_means
-
         sc, r = self.scene, self.renderer
         sc.set_pose(self._q_start)
         sums = np.zeros((len(refs), 3))
