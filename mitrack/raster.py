@@ -111,14 +111,16 @@ class EllipsoidRaster:
             drawn &= np.isin(self.segment, np.asarray(list(segments), int))
         shift = 4
         f = float(1 << shift)
-        for k in np.flatnonzero(drawn)[np.argsort(-depth[drawn])]:  # far to near
-            cx, cy = centre[k]
-            a, b = axes[k]
-            if not (-a - 2 < cx < w + a + 2 and -a - 2 < cy < h + a + 2):
-                continue
-            a, b = max(a - AXIS_TRIM, 0.0), max(b - AXIS_TRIM, 0.0)
-            cv2.ellipse(img, (int(round(cx * f)), int(round(cy * f))), (int(round(a * f)), int(round(b * f))),
-                        float(angle[k]), 0.0, 360.0, int(k + 1), -1, cv2.LINE_8, shift)  # fmt: skip
+        # OpenCV's fixed-point arguments for all ellipses at once (np.rint rounds half to
+        # even, as round() did per ellipse: the same maps, a third of the time)
+        a, cx, cy = axes[:, 0], centre[:, 0], centre[:, 1]
+        inside = (-a - 2 < cx) & (cx < w + a + 2) & (-a - 2 < cy) & (cy < h + a + 2)
+        c_fix = np.rint(np.nan_to_num(centre) * f).astype(np.int64).tolist()  # nan: not drawn
+        ab_fix = np.rint(np.nan_to_num(np.maximum(axes - AXIS_TRIM, 0.0)) * f).astype(np.int64).tolist()
+        angles = angle.tolist()
+        for k in np.flatnonzero(drawn)[np.argsort(-depth[drawn])].tolist():  # far to near
+            if inside[k]:
+                cv2.ellipse(img, tuple(c_fix[k]), tuple(ab_fix[k]), angles[k], 0.0, 360.0, k + 1, -1, cv2.LINE_8, shift)
         return img.astype(np.int32) - 1
 
 
