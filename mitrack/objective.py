@@ -261,7 +261,7 @@ class Objective:
         import drjit as dr
         import mitsuba as mi
 
-        from .windowgrad import window_loss_dr
+        from .windowgrad import edge_samples, window_loss_dr
 
         integ = self.scene.integrator(self.scene.spec.render.ad_integrator)
         edge = int(self.scene.spec.render.edge_spp) or int(spp)
@@ -338,16 +338,6 @@ class Objective:
         self.evaluations += 1
         sc.set_pose(q, self.segments)  # leave the scene in a plain (non-AD) state
         return float(np.array(total).ravel()[0]), grad
-
-
-def edge_samples(n: int) -> int:
-    """Outline samples for ``n`` asked: the next of ``256 * 2**(k / 2)`` (at most 41 % more).
-
-    The outline kernel's sampler takes its sample count as a constant, so each new count
-    compiles it again (about 1 s per camera); from this ladder a run meets a handful.
-    """
-    k = max(int(np.ceil(2 * np.log2(max(int(n), 1) / 256))), 0)
-    return int(256 * np.ceil(2 ** (k / 2)))
 
 
 #: Relative resolution of AD gradients (see :func:`quantise_gradient`).

@@ -132,6 +132,16 @@ def _outline_term(scene, sensor, integrator, dscore, W: int, H: int, gain, seed:
     return dr.sum((d[0] * w[0] + d[1] * w[1] + d[2] * w[2]) * motion)
 
 
+def edge_samples(n: int) -> int:
+    """Outline samples for ``n`` asked: the next of ``256 * 2**(k / 2)`` (at most 41 % more).
+
+    The outline kernel's sampler takes its sample count as a constant, so each new count
+    compiles it again (about 1 s per camera); from this ladder a run meets a handful.
+    """
+    k = max(int(np.ceil(2 * np.log2(max(int(n), 1) / 256))), 0)
+    return int(256 * np.ceil(2 ** (k / 2)))
+
+
 def _sampler(seed: int, n: int, spp: int):
     import mitsuba as mi
 
