@@ -258,9 +258,6 @@ class Objective:
         """The differentiable mean window score over cameras, without films
         (:func:`mitrack.windowgrad.window_loss_dr`; outline samples: ``edge_spp`` per
         window pixel, or ``spp``)."""
-        import drjit as dr
-        import mitsuba as mi
-
         from .windowgrad import edge_samples, window_loss_dr
 
         integ = self.scene.integrator(self.scene.spec.render.ad_integrator)
@@ -269,12 +266,8 @@ class Objective:
         for c, (xs, ys, target, n) in zip(self.cameras, self._window_sets()):
             if n == 0:
                 continue
-            crop = None if self.renderer.crops is None else self.renderer.crops[c]
-            x0, y0 = (0, 0) if crop is None else crop[:2]
-            # the crop's offset as data, not a constant of the kernels (which compile once)
-            xs, ys = xs + dr.opaque(mi.UInt32, x0), ys + dr.opaque(mi.UInt32, y0)
-            total = total + window_loss_dr(self.scene, c, xs, ys, target, 1.0 / n, self.settings, integ, spp, seed,
-                                           edge_samples(n * edge), self.scene.gains[c])  # fmt: skip
+            total = total + window_loss_dr(self.renderer, c, xs, ys, target, 1.0 / n, self.settings, integ, spp,
+                                           seed, edge_samples(n * edge))  # fmt: skip
             self.renderer.count()  # a differentiable render of this camera, as with films
         return total / len(self.cameras)
 

@@ -81,10 +81,15 @@ class Renderer:
         this renderer's pixels of camera ``c``, or None for all of them."""
         crops = []
         for c, box in enumerate(boxes):
-            base = None if self.crops is None else self.crops[c]
-            x0, y0 = (0, 0) if base is None else base[:2]
-            crops.append(base if box is None else (x0 + int(box[0]), y0 + int(box[1]), int(box[2]), int(box[3])))
+            x0, y0 = self.offset(c)
+            crops.append(self.crops[c] if box is None else
+                         (x0 + int(box[0]), y0 + int(box[1]), int(box[2]), int(box[3])))  # fmt: skip
         return Renderer(self.scene, crops=crops)
+
+    def offset(self, cam: int) -> tuple[int, int]:
+        """Pixel ``(x, y)`` of the whole image at which this renderer's images of ``cam`` start."""
+        crop = None if self.crops is None else self.crops[cam]
+        return (0, 0) if crop is None else (int(crop[0]), int(crop[1]))
 
     def size(self, cam: int) -> tuple[int, int]:
         """(width, height) of the images this renderer makes for camera ``cam``."""
@@ -189,38 +194,58 @@ class Renderer:
             Gains applied, pixel-major: samples ``k * spp ... k * spp + spp - 1`` belong to
             pixel ``k`` (:func:`pixel_means`).
         """
-        import drjit as dr
         import mitsuba as mi
 
         s = self.scene
-        # the whole image's sensor, the crop's offset and the image's size as data: one
-        # kernel serves every window (a crop's sensor, or its size as a constant, compiled
-        # the kernel again for each new window: 0.4 s per camera)
-        sensor = s.sensors[cam]
-        W, H = s.cameras[cam].size
-        x0, y0 = (0, 0) if self.crops is None or self.crops[cam] is None else self.crops[cam][:2]
-        n = dr.width(xs)
-        sampler = self._sampler().clone()
-        sampler.set_sample_count(int(spp))
-        sampler.set_samples_per_wavefront(int(spp))
-        sampler.seed(int(seed), n * int(spp))
-        k = dr.arange(mi.UInt32, n * int(spp)) // dr.opaque(mi.UInt32, int(spp))
-        pos = mi.Point2f(mi.Float(dr.gather(mi.UInt32, xs, k) + dr.opaque(mi.UInt32, int(x0))),
-                         mi.Float(dr.gather(mi.UInt32, ys, k) + dr.opaque(mi.UInt32, int(y0))))  # fmt: skip
-        pos = (pos + sampler.next_2d()) * mi.Point2f(dr.opaque(mi.Float, 1.0 / W), dr.opaque(mi.Float, 1.0 / H))
-        ray, weight = sensor.sample_ray(sensor.shutter_open(), 0.0, pos, mi.Point2f(0.5))
+        sampler, ray, weight = self.pixel_rays(cam, xs, ys, spp, seed)
         L, _, _ = s.integrator(integrator).sample(s.mi_scene, sampler, ray, None, mi.Bool(True))
         self.renders += 1
         Renderer.total_renders += 1
-        gain = np.broadcast_to(np.asarray(s.gains[cam], float), 3).tolist()
-        return L * weight * mi.Color3f(*(dr.opaque(mi.Float, g) for g in gain))
+        return L * weight * self.gain_dr(cam)
 
-    def _sampler(self):
+    def pixel_rays(self, cam: int, xs, ys, spp: int, seed: int):
+        """Camera rays through listed pixels, ``spp`` uniform positions in each (box filter),
+        pixel-major as in :meth:`pixel_samples`; ``(sampler, ray, weight)``, the sampler
+        seeded for the integrator to go on with.
+
+        The whole image's sensor is used, with the crop's offset and the image's size as
+        data: one kernel serves every window (a crop's sensor, or its size as a constant,
+        compiled the kernel again for each new window: 0.4 s per camera).
+        """
+        import drjit as dr
+        import mitsuba as mi
+
+        sensor = self.scene.sensors[cam]
+        W, H = self.scene.cameras[cam].size
+        x0, y0 = self.offset(cam)
+        n = dr.width(xs)
+        sampler = self.sampler(seed, n * int(spp), int(spp))
+        k = dr.arange(mi.UInt32, n * int(spp)) // dr.opaque(mi.UInt32, int(spp))
+        pos = mi.Point2f(mi.Float(dr.gather(mi.UInt32, xs, k) + dr.opaque(mi.UInt32, x0)),
+                         mi.Float(dr.gather(mi.UInt32, ys, k) + dr.opaque(mi.UInt32, y0)))  # fmt: skip
+        pos = (pos + sampler.next_2d()) * mi.Point2f(dr.opaque(mi.Float, 1.0 / W), dr.opaque(mi.Float, 1.0 / H))
+        ray, weight = sensor.sample_ray(sensor.shutter_open(), 0.0, pos, mi.Point2f(0.5))
+        return sampler, ray, weight
+
+    def gain_dr(self, cam: int):
+        """Camera ``cam``'s exposure gain and white balance as an opaque ``mi.Color3f``."""
+        import drjit as dr
+        import mitsuba as mi
+
+        gain = np.broadcast_to(np.asarray(self.scene.gains[cam], float), 3).tolist()
+        return mi.Color3f(*(dr.opaque(mi.Float, g) for g in gain))
+
+    def sampler(self, seed: int, n: int, spp: int):
+        """An ``independent`` sampler seeded with ``seed`` for ``n`` samples, ``spp`` per pixel."""
         import mitsuba as mi
 
         if self._base_sampler is None:
             self._base_sampler = mi.load_dict({"type": "independent"})
-        return self._base_sampler
+        s = self._base_sampler.clone()
+        s.set_sample_count(int(spp))
+        s.set_samples_per_wavefront(int(spp))
+        s.seed(int(seed), int(n))
+        return s
 
     # ------------------------------------------------------------------ masks
     def _pixel_rays(self, cam: int):
@@ -231,7 +256,7 @@ class Renderer:
             # as in pixel_samples: the whole image's sensor, sizes and offsets as data
             w, h = self.size(cam)
             W, H = self.scene.cameras[cam].size
-            x0, y0 = (0, 0) if self.crops is None or self.crops[cam] is None else self.crops[cam][:2]
+            x0, y0 = self.offset(cam)
             idx = dr.arange(mi.UInt32, w * h)
             row = idx // dr.opaque(mi.UInt32, w)
             x = mi.Float(idx - row * dr.opaque(mi.UInt32, w) + dr.opaque(mi.UInt32, x0)) + 0.5

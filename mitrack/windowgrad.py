@@ -27,17 +27,18 @@ from __future__ import annotations
 import numpy as np
 
 
-def window_loss_dr(scene, cam: int, xs, ys, target, weight: float, settings, integrator, spp: int,
-                   seed: int, n_edge: int, gain):  # fmt: skip
+def window_loss_dr(renderer, cam: int, xs, ys, target, weight: float, settings, integrator, spp: int,
+                   seed: int, n_edge: int):  # fmt: skip
     """A camera's window score, with Dr.Jit derivatives attached to the scene's parameters.
 
     Parameters
     ----------
-    scene : mitrack.scene.Scene
-        Posed with :meth:`~mitrack.scene.Scene.set_pose_dr`.
+    renderer : mitrack.render.Renderer
+        Of the scene, posed with :meth:`~mitrack.scene.Scene.set_pose_dr`; its crops give
+        the pixel coordinates.
     cam : int
     xs, ys : mi.UInt32, shape (n,)
-        The window's pixels, columns and rows of the *whole* image at the scene's scale.
+        The window's pixels, columns and rows of the renderer's images of ``cam``.
     target : mi.Color3f, shape (n,)
         The target's colour at those pixels (image units).
     weight : float
@@ -50,8 +51,6 @@ def window_loss_dr(scene, cam: int, xs, ys, target, weight: float, settings, int
     seed : int
     n_edge : int
         Outline samples (0: no outline term).
-    gain : sequence of 3 float
-        The camera's exposure gain and white balance (radiance -> image units).
 
     Returns
     -------
@@ -64,19 +63,14 @@ def window_loss_dr(scene, cam: int, xs, ys, target, weight: float, settings, int
     from .render import pixel_means
     from .score import colour_difference_dr
 
-    sensor = scene.sensors[cam]
+    scene = renderer.scene
     W, H = (int(v) for v in scene.cameras[cam].size)
+    g = renderer.gain_dr(cam)
     # numbers that change from window to window enter the kernels opaque (as data)
-    g = mi.Color3f(*(dr.opaque(mi.Float, v) for v in np.broadcast_to(np.asarray(gain, float), 3).tolist()))
     weight = dr.opaque(mi.Float, float(weight))
-    n = dr.width(xs)
     spp = int(spp)
-    sampler = _sampler(seed, n * spp, spp)
     with dr.suspend_grad():
-        k = dr.arange(mi.UInt32, n * spp) // dr.opaque(mi.UInt32, spp)
-        pos = mi.Point2f(mi.Float(dr.gather(mi.UInt32, xs, k)), mi.Float(dr.gather(mi.UInt32, ys, k)))
-        pos = (pos + sampler.next_2d()) * mi.Point2f(dr.opaque(mi.Float, 1.0 / W), dr.opaque(mi.Float, 1.0 / H))
-        ray, ray_weight = sensor.sample_ray(sensor.shutter_open(), 0.0, pos, mi.Point2f(0.5))
+        sampler, ray, ray_weight = renderer.pixel_rays(cam, xs, ys, spp, seed)
         L, _, _, _ = integrator.sample(dr.ADMode.Backward, scene.mi_scene, sampler, ray, 0, None, None,
                                        mi.Bool(True), False, None)  # fmt: skip
     means = pixel_means(L * ray_weight * g, spp)
@@ -88,13 +82,15 @@ def window_loss_dr(scene, cam: int, xs, ys, target, weight: float, settings, int
     dr.enable_grad(m0)
     dr.backward(dr.sum(colour_difference_dr(m0, target, settings)) * weight)
     dscore = [dr.zeros(mi.Float, W * H) for _ in range(3)]
-    index = ys * dr.opaque(mi.UInt32, W) + xs
+    x0, y0 = renderer.offset(cam)
+    index = (ys + dr.opaque(mi.UInt32, y0)) * dr.opaque(mi.UInt32, W) + xs + dr.opaque(mi.UInt32, x0)
     for ch in range(3):
         dr.scatter(dscore[ch], dr.detach(dr.grad(m0)[ch]), index)
-    return loss + _outline_term(scene, sensor, integrator, dscore, W, H, g, seed, int(n_edge))
+    sampler = renderer.sampler(0xFFFFFFFF ^ int(seed), int(n_edge), 1)
+    return loss + _outline_term(scene, scene.sensors[cam], integrator, dscore, W, H, g, sampler, int(n_edge))
 
 
-def _outline_term(scene, sensor, integrator, dscore, W: int, H: int, gain, seed: int, n: int):
+def _outline_term(scene, sensor, integrator, dscore, W: int, H: int, gain, sampler, n: int):
     """The outline's contribution: ``(W H / n) sum_s dscore[pixel(s)] . dL_s``, where
     ``dL_s`` is sample ``s``'s radiance step times its normal motion over its density,
     in the film's ``[0, 1]^2`` coordinates (Mitsuba's ``render_primarily_visible_silhouette``
@@ -104,7 +100,6 @@ def _outline_term(scene, sensor, integrator, dscore, W: int, H: int, gain, seed:
 
     ms = scene.mi_scene
     detail = integrator.proj_detail
-    sampler = _sampler(0xFFFFFFFF ^ int(seed), n, 1)
     with dr.suspend_grad():
         detail.init_primarily_visible_silhouette(ms, sensor)
         centre = sensor.world_transform() @ mi.Point3f(0)
@@ -141,12 +136,3 @@ def edge_samples(n: int) -> int:
     k = max(int(np.ceil(2 * np.log2(max(int(n), 1) / 256))), 0)
     return int(256 * np.ceil(2 ** (k / 2)))
 
-
-def _sampler(seed: int, n: int, spp: int):
-    import mitsuba as mi
-
-    s = mi.load_dict({"type": "independent"})
-    s.set_sample_count(int(spp))
-    s.set_samples_per_wavefront(int(spp))
-    s.seed(int(seed), int(n))
-    return s
