@@ -142,33 +142,36 @@ class Objective:
                 for c, d in zip(self.cameras, diffs)]  # fmt: skip
 
     def _window_values(self, spp: int, seed: int) -> list:
-        """Per-camera window scores, rendering the windows' pixels only
-        (:meth:`mitrack.render.Renderer.pixel_samples`); every camera in one evaluation."""
+        """Per-camera window scores, rendering the windows' pixels only, every camera in
+        one kernel (:meth:`mitrack.render.Renderer.list_samples`)."""
         import drjit as dr
 
         from .render import pixel_means
 
-        sets = self._window_sets()
-        samples = [None if n == 0 else self.renderer.pixel_samples(c, xs, ys, spp, seed, self.integrator)
-                   for c, (xs, ys, _, n) in zip(self.cameras, sets)]  # fmt: skip
-        dr.eval(*[x for x in samples if x is not None])
-        diffs = [None if x is None else colour_difference_dr(pixel_means(x, spp), t, self.settings)
-                 for x, (_, _, t, _) in zip(samples, sets)]  # fmt: skip
-        dr.eval(*[d for d in diffs if d is not None])
-        return [float("inf") if d is None else float(np.array(d, np.float32).mean(dtype=np.float64)) for d in diffs]
+        pixels, target = self._window_lists()[0]
+        if not sum(pixels.counts):
+            return [float("inf")] * len(self.cameras)
+        samples = self.renderer.list_samples(pixels, spp, seed, self.integrator)
+        dr.eval(samples)
+        diff = np.array(colour_difference_dr(pixel_means(samples, spp), target, self.settings), np.float32)
+        return [float(diff[s].mean(dtype=np.float64)) if n else float("inf")
+                for s, n in zip(pixels.slices(), pixels.counts)]  # fmt: skip
 
-    def _window_sets(self) -> list:
-        """Per camera: the window's pixel columns and rows (``mi.UInt32``), the target at
-        them (``mi.Color3f``) and their number; made once."""
+    def _window_lists(self):
+        """The windows' pixels, made once: ``(every, per_camera)``. ``every`` is every
+        camera's pixels in one :class:`mitrack.render.PixelList` and the target at them
+        (``mi.Color3f``); ``per_camera`` holds, per camera, a one-camera list, its target
+        colours and the window's pixel count."""
         import mitsuba as mi
 
         if self._windows_dr is None:
-            self._windows_dr = []
-            for c in self.cameras:
-                ys, xs = np.nonzero(self.windows[c])
-                t = self.targets[c][ys, xs].astype(np.float32)
-                self._windows_dr.append((mi.UInt32(xs.astype(np.uint32)), mi.UInt32(ys.astype(np.uint32)),
-                                         mi.Color3f(np.ascontiguousarray(t.T)), len(xs)))  # fmt: skip
+            px = [np.nonzero(self.windows[c])[::-1] for c in self.cameras]  # (columns, rows)
+            tg = [self.targets[c][ys, xs].astype(np.float32) for c, (xs, ys) in zip(self.cameras, px)]
+            colour = lambda t: mi.Color3f(np.ascontiguousarray(t.T))  # noqa: E731
+            every = (self.renderer.pixel_list(self.cameras, *zip(*px)), colour(np.concatenate(tg)))
+            per = [(self.renderer.pixel_list([c], [xs], [ys]), colour(t), len(xs))
+                   for c, (xs, ys), t in zip(self.cameras, px, tg)]  # fmt: skip
+            self._windows_dr = (every, per)
         return self._windows_dr
 
     def forget(self) -> None:
@@ -263,11 +266,11 @@ class Objective:
         integ = self.scene.integrator(self.scene.spec.render.ad_integrator)
         edge = int(self.scene.spec.render.edge_spp) or int(spp)
         total = 0.0
-        for c, (xs, ys, target, n) in zip(self.cameras, self._window_sets()):
+        for pixels, target, n in self._window_lists()[1]:
             if n == 0:
                 continue
-            total = total + window_loss_dr(self.renderer, c, xs, ys, target, 1.0 / n, self.settings, integ, spp,
-                                           seed, edge_samples(n * edge))  # fmt: skip
+            total = total + window_loss_dr(self.renderer, pixels, target, 1.0 / n, self.settings, integ, spp, seed,
+                                           edge_samples(n * edge))  # fmt: skip
             self.renderer.count()  # a differentiable render of this camera, as with films
         return total / len(self.cameras)
 

@@ -175,57 +175,92 @@ class Renderer:
         return img * self._gain(cam)
 
     # ------------------------------------------------------------------ pixel lists
-    def pixel_samples(self, cam: int, xs, ys, spp: int, seed: int, integrator: str | None = None):
-        """Radiance samples of listed pixels of camera ``cam`` only (lazy ``mi.Color3f``).
-
-        The same estimator as :meth:`image` (box filter: ``spp`` uniform positions in each
-        pixel, the sensor's rays, the integrator's ``sample``), without a film: a score over
-        a window that covers 20-50 % of its bounding box renders only the window.
+    def pixel_list(self, cams, xs, ys) -> "PixelList":
+        """Listed pixels of several cameras, to render in one kernel (:meth:`list_samples`).
 
         Parameters
         ----------
-        xs, ys : mi.UInt32, shape (n,)
-            Pixel columns and rows in this renderer's images (crop coordinates).
-        spp, seed : int
+        cams : sequence of int
+            Cameras, in list order.
+        xs, ys : sequence of ndarray of int
+            Per camera, the pixel columns and rows in this renderer's images of it (crop
+            coordinates); empty arrays are allowed.
+        """
+        import mitsuba as mi
+
+        cams = tuple(int(c) for c in cams)
+        if not (len(cams) == len(xs) == len(ys)):
+            raise ValueError(f"Renderer.pixel_list(): {len(cams)} cameras, {len(xs)} column and {len(ys)} row lists")
+        cols, rows, counts = [], [], []
+        for c, x, y in zip(cams, xs, ys):
+            x, y = np.asarray(x, np.int64).ravel(), np.asarray(y, np.int64).ravel()
+            if x.shape != y.shape:
+                raise ValueError(f"Renderer.pixel_list(): camera {c} has {x.size} columns and {y.size} rows")
+            x0, y0 = self.offset(c)
+            cols.append(x + x0)
+            rows.append(y + y0)
+            counts.append(int(x.size))
+        which = np.repeat(np.arange(len(cams), dtype=np.uint32), counts)
+        return PixelList(cams, tuple(counts), mi.UInt32(np.concatenate(cols).astype(np.uint32)),
+                         mi.UInt32(np.concatenate(rows).astype(np.uint32)), mi.UInt32(which))  # fmt: skip
+
+    def list_samples(self, pixels: "PixelList", spp: int, seed: int, integrator: str | None = None):
+        """Radiance samples of a :class:`PixelList` (lazy ``mi.Color3f``): the estimator
+        of :meth:`image` (box filter: ``spp`` uniform positions in each pixel, each
+        camera's rays, the integrator's ``sample``), without films, every camera traced in
+        one call (tracing the integrator once per camera cost 3-5 ms each).
 
         Returns
         -------
         mi.Color3f, shape (n * spp,)
             Gains applied, pixel-major: samples ``k * spp ... k * spp + spp - 1`` belong to
-            pixel ``k`` (:func:`pixel_means`).
+            listed pixel ``k`` (:func:`pixel_means`). Counts one render per camera.
         """
         import mitsuba as mi
 
         s = self.scene
-        sampler, ray, weight = self.pixel_rays(cam, xs, ys, spp, seed)
+        sampler, ray, weight = self.list_rays(pixels, spp, seed)
         L, _, _ = s.integrator(integrator).sample(s.mi_scene, sampler, ray, None, mi.Bool(True))
-        self.renders += 1
-        Renderer.total_renders += 1
-        return L * weight * self.gain_dr(cam)
+        self.count(sum(1 for n in pixels.counts if n))
+        return L * weight
 
-    def pixel_rays(self, cam: int, xs, ys, spp: int, seed: int):
-        """Camera rays through listed pixels, ``spp`` uniform positions in each (box filter),
-        pixel-major as in :meth:`pixel_samples`; ``(sampler, ray, weight)``, the sampler
-        seeded for the integrator to go on with.
+    def list_rays(self, pixels: "PixelList", spp: int, seed: int):
+        """Camera rays through a :class:`PixelList`'s pixels, ``spp`` uniform positions in
+        each (box filter), pixel-major as in :meth:`list_samples`; ``(sampler, ray,
+        weight)``, ``weight`` with each camera's gain, the sampler seeded for the integrator
+        to go on with.
 
-        The whole image's sensor is used, with the crop's offset and the image's size as
-        data: one kernel serves every window (a crop's sensor, or its size as a constant,
-        compiled the kernel again for each new window: 0.4 s per camera).
+        The whole images' sensors are used, with the images' sizes as data: one kernel
+        serves every window (a crop's sensor, or its size as a constant, compiled the
+        kernel again for each new window: 0.4 s per camera).
         """
         import drjit as dr
         import mitsuba as mi
 
-        sensor = self.scene.sensors[cam]
-        W, H = self.scene.cameras[cam].size
-        x0, y0 = self.offset(cam)
-        n = dr.width(xs)
-        sampler = self.sampler(seed, n * int(spp), int(spp))
-        k = dr.arange(mi.UInt32, n * int(spp)) // dr.opaque(mi.UInt32, int(spp))
-        pos = mi.Point2f(mi.Float(dr.gather(mi.UInt32, xs, k) + dr.opaque(mi.UInt32, x0)),
-                         mi.Float(dr.gather(mi.UInt32, ys, k) + dr.opaque(mi.UInt32, y0)))  # fmt: skip
-        pos = (pos + sampler.next_2d()) * mi.Point2f(dr.opaque(mi.Float, 1.0 / W), dr.opaque(mi.Float, 1.0 / H))
-        ray, weight = sensor.sample_ray(sensor.shutter_open(), 0.0, pos, mi.Point2f(0.5))
+        n = dr.width(pixels.xs)
+        spp = int(spp)
+        sampler = self.sampler(seed, n * spp, spp)
+        k = dr.arange(mi.UInt32, n * spp) // dr.opaque(mi.UInt32, spp)
+        pix = mi.Point2f(mi.Float(dr.gather(mi.UInt32, pixels.xs, k)), mi.Float(dr.gather(mi.UInt32, pixels.ys, k)))
+        pix = pix + sampler.next_2d()
+        which = dr.gather(mi.UInt32, pixels.camera, k) if len(pixels.cameras) > 1 else None
+        ray = weight = None
+        for j, c in enumerate(pixels.cameras):
+            sensor = self.scene.sensors[c]
+            W, H = self.scene.cameras[c].size
+            pos = pix * mi.Point2f(dr.opaque(mi.Float, 1.0 / W), dr.opaque(mi.Float, 1.0 / H))
+            r, w = sensor.sample_ray(sensor.shutter_open(), 0.0, pos, mi.Point2f(0.5))
+            w = w * self.gain_dr(c)
+            if ray is None:
+                ray, weight = r, w
+            else:
+                ray, weight = dr.select(which == j, r, ray), dr.select(which == j, w, weight)
         return sampler, ray, weight
+
+    def pixel_samples(self, cam: int, xs, ys, spp: int, seed: int, integrator: str | None = None):
+        """:meth:`list_samples` of camera ``cam``'s pixels ``xs``, ``ys`` (ndarray or
+        ``mi.UInt32`` of columns and rows in this renderer's images), shape (n * spp,)."""
+        return self.list_samples(self.pixel_list([cam], [np.asarray(xs)], [np.asarray(ys)]), spp, seed, integrator)
 
     def gain_dr(self, cam: int):
         """Camera ``cam``'s exposure gain and white balance as an opaque ``mi.Color3f``."""
@@ -303,8 +338,36 @@ class Renderer:
         )
 
 
+@dataclass(frozen=True)
+class PixelList:
+    """Pixels of several cameras' images, listed for one kernel (:meth:`Renderer.pixel_list`).
+
+    Attributes
+    ----------
+    cameras : tuple of int
+        The cameras, in list order.
+    counts : tuple of int
+        Pixels of each camera; camera ``cameras[j]``'s come after those of ``cameras[:j]``.
+    xs, ys : mi.UInt32, shape (n,)
+        Columns and rows in the camera's *whole* image (crop offsets added).
+    camera : mi.UInt32, shape (n,)
+        Position in ``cameras`` of each pixel's camera.
+    """
+
+    cameras: tuple
+    counts: tuple
+    xs: object
+    ys: object
+    camera: object
+
+    def slices(self) -> list:
+        """Per camera, the ``slice`` of the list holding its pixels."""
+        ends = np.cumsum(self.counts)
+        return [slice(int(e - n), int(e)) for e, n in zip(ends, self.counts)]
+
+
 def pixel_means(samples, spp: int):
-    """Per-pixel means (``mi.Color3f``, shape (n,)) of :meth:`Renderer.pixel_samples`;
+    """Per-pixel means (``mi.Color3f``, shape (n,)) of :meth:`Renderer.list_samples`;
     evaluate the samples first (one kernel), or each channel renders them again."""
     import drjit as dr
     import mitsuba as mi

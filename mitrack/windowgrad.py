@@ -9,7 +9,7 @@ same score without a film, in two terms that together are the projective estimat
 Mitsuba's ``direct_projective`` (Zhang et al. 2023):
 
 * the *interior*: ``spp`` rays through each of the window's pixels (listed, in the full
-  image's sensor, as :meth:`mitrack.render.Renderer.pixel_samples`), shaded by the
+  image's sensor, as :meth:`mitrack.render.Renderer.list_samples`), shaded by the
   integrator's ``sample`` in AD mode (the derivative of the shading at fixed visibility);
 * the *outline*: ``n_edge`` points sampled on the silhouette edges the camera sees
   (``ProjectiveDetail`` of the integrator), each the radiance step across the edge times
@@ -27,8 +27,8 @@ from __future__ import annotations
 import numpy as np
 
 
-def window_loss_dr(renderer, cam: int, xs, ys, target, weight: float, settings, integrator, spp: int,
-                   seed: int, n_edge: int):  # fmt: skip
+def window_loss_dr(renderer, pixels, target, weight: float, settings, integrator, spp: int, seed: int,
+                   n_edge: int):  # fmt: skip
     """A camera's window score, with Dr.Jit derivatives attached to the scene's parameters.
 
     Parameters
@@ -36,9 +36,8 @@ def window_loss_dr(renderer, cam: int, xs, ys, target, weight: float, settings, 
     renderer : mitrack.render.Renderer
         Of the scene, posed with :meth:`~mitrack.scene.Scene.set_pose_dr`; its crops give
         the pixel coordinates.
-    cam : int
-    xs, ys : mi.UInt32, shape (n,)
-        The window's pixels, columns and rows of the renderer's images of ``cam``.
+    pixels : mitrack.render.PixelList
+        The window's pixels, of one camera (:meth:`~mitrack.render.Renderer.pixel_list`).
     target : mi.Color3f, shape (n,)
         The target's colour at those pixels (image units).
     weight : float
@@ -63,17 +62,20 @@ def window_loss_dr(renderer, cam: int, xs, ys, target, weight: float, settings, 
     from .render import pixel_means
     from .score import colour_difference_dr
 
+    if len(pixels.cameras) != 1:
+        raise ValueError(f"window_loss_dr(): one camera's pixels, got cameras {pixels.cameras}")
     scene = renderer.scene
+    cam = pixels.cameras[0]
     W, H = (int(v) for v in scene.cameras[cam].size)
     g = renderer.gain_dr(cam)
     # numbers that change from window to window enter the kernels opaque (as data)
     weight = dr.opaque(mi.Float, float(weight))
     spp = int(spp)
     with dr.suspend_grad():
-        sampler, ray, ray_weight = renderer.pixel_rays(cam, xs, ys, spp, seed)
+        sampler, ray, ray_weight = renderer.list_rays(pixels, spp, seed)  # gain included
         L, _, _, _ = integrator.sample(dr.ADMode.Backward, scene.mi_scene, sampler, ray, 0, None, None,
                                        mi.Bool(True), False, None)  # fmt: skip
-    means = pixel_means(L * ray_weight * g, spp)
+    means = pixel_means(L * ray_weight, spp)
     loss = dr.sum(colour_difference_dr(means, target, settings)) * weight
     if not n_edge:
         return loss
@@ -82,8 +84,7 @@ def window_loss_dr(renderer, cam: int, xs, ys, target, weight: float, settings, 
     dr.enable_grad(m0)
     dr.backward(dr.sum(colour_difference_dr(m0, target, settings)) * weight)
     dscore = [dr.zeros(mi.Float, W * H) for _ in range(3)]
-    x0, y0 = renderer.offset(cam)
-    index = (ys + dr.opaque(mi.UInt32, y0)) * dr.opaque(mi.UInt32, W) + xs + dr.opaque(mi.UInt32, x0)
+    index = pixels.ys * dr.opaque(mi.UInt32, W) + pixels.xs  # whole-image coordinates
     for ch in range(3):
         dr.scatter(dscore[ch], dr.detach(dr.grad(m0)[ch]), index)
     sampler = renderer.sampler(0xFFFFFFFF ^ int(seed), int(n_edge), 1)

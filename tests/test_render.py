@@ -182,3 +182,34 @@ def test_pixel_samples_estimate_the_image_at_listed_pixels(mi, tiny, body):
     again = r.pixel_samples(0, X, Y, spp=4, seed=9, integrator="studio")
     other = r.pixel_samples(0, X, Y, spp=4, seed=9, integrator="studio")
     assert np.array_equal(np.array(again), np.array(other))
+
+
+def test_a_pixel_list_of_several_cameras_estimates_each_cameras_image(mi, tiny, body):
+    """Pixels of two cameras (one cropped) rendered in one list: each camera's part shows
+    its own image there, with its own gain, and the list keeps the cameras' order."""
+    import drjit as dr
+
+    from mitrack.render import pixel_means
+
+    scene = Scene(tiny, body)
+    scene.gains = scene.gains * np.array([[1.0], [2.5]])  # each camera keeps its own gain
+    scene.set_pose(body.variables.pack({"pelvis_vertical": 1.0, "l_arm_abduction": 60}, display=True))
+    w, h = scene.cameras[0].size
+    r = Renderer(scene, crops=[(8, 4, w - 16, h - 8), None])
+    cams, cols, rows, refs = [1, 0], [], [], []
+    for c in cams:
+        img = r.image(c, spp=256, seed=1, integrator="studio")
+        lab = r.labels(c)
+        ys, xs = np.nonzero((lab >= 0) | (np.arange(lab.size).reshape(lab.shape) % 5 == 0))
+        cols.append(xs)
+        rows.append(ys)
+        refs.append(img[ys, xs])
+    pixels = r.pixel_list(cams, cols, rows)
+    assert pixels.cameras == (1, 0) and pixels.counts == tuple(len(x) for x in cols)
+    samples = r.list_samples(pixels, spp=256, seed=5, integrator="studio")
+    dr.eval(samples)
+    mean = np.array(pixel_means(samples, 256)).T
+    for s, ref in zip(pixels.slices(), refs):
+        assert np.abs(mean[s] - ref).mean() < 0.03 * ref.mean()  # antialiasing noise only
+    with pytest.raises(ValueError, match="pixel_list"):
+        r.pixel_list([0, 1], [cols[0]], [rows[0]])
