@@ -75,7 +75,9 @@ def window_loss_dr(renderer, pixels, target, weight: float, settings, integrator
         sampler, ray, ray_weight = renderer.list_rays(pixels, spp, seed)  # gain included
         L, _, _, _ = integrator.sample(dr.ADMode.Backward, scene.mi_scene, sampler, ray, 0, None, None,
                                        mi.Bool(True), False, None)  # fmt: skip
-    means = pixel_means(L * ray_weight, spp)
+    samples = L * ray_weight
+    dr.eval(samples)  # one kernel: unevaluated, each channel's mean would trace the samples again
+    means = pixel_means(samples, spp)
     loss = dr.sum(colour_difference_dr(means, target, settings)) * weight
     if not n_edge:
         return loss
