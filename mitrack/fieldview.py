@@ -124,7 +124,8 @@ class FieldView:
         full = Renderer(scene)
         scene.set_pose(q_start)
         verts = scene.world_vertices(q_start)
-        self.crops, self.targets, self.windows, self.fg, self.ad_boxes = [], [], [], [], []
+        self.crops, self.targets, self.windows, self.ad_boxes = [], [], [], []
+        self._fg_args, self._fg = [], None  # the part classes' foreground, made when first asked (fg)
         model_masks = [full.mask(c) for c in range(len(scene.cameras))]
         for c, cam in enumerate(scene.cameras):
             depth = max(float(np.median(cam.depth(verts))), 0.5)
@@ -139,16 +140,25 @@ class FieldView:
             self.windows.append(np.ascontiguousarray(window[sl]))
             self.ad_boxes.append(self._ad_box(window[sl], targets[c][sl], plates[c][sl], model_masks[c][sl],
                                               margin, fg[sl]) if shadows else None)  # fmt: skip
-            # the part classes take the body's pixels: away from the start pose's mask, pixels
-            # only darker than the plate with its colour are a cast shadow (at take-off it
-            # touches the feet, and is grey like the tights); close to it they may be the body
             close = int(np.ceil(SHADOW_KEEP_M * cam.fx / depth))
-            body = without_shadows(fg, targets[c], plates[c], model_masks[c], close)
-            self.fg.append(np.ascontiguousarray(near_mask(body, model_masks[c], margin)[sl]))
+            self._fg_args.append((fg, targets[c], plates[c], model_masks[c], close, margin, sl))
         self.renderer = Renderer(scene, crops=self.crops)
         self.ad_renderer = self.renderer.within(self.ad_boxes) if any(b is not None for b in self.ad_boxes) else None
         self._parts = None
         self._q_start = np.array(q_start, float)
+
+    @property
+    def fg(self) -> list:
+        """Per camera (crop coordinates), the target's body pixels for the part classes, (H,
+        W) bool: the foreground near the start pose's mask, without the cast shadows away
+        from it (pixels only darker than the plate, with its colour: at take-off the shadow
+        touches the feet, and is grey like the tights); close to the mask they may be the
+        body. Made on first use: only the scale of the part silhouettes needs it."""
+        if self._fg is None:
+            self._fg = [np.ascontiguousarray(near_mask(without_shadows(fg, t, p, m, close), m, margin)[sl])
+                        for fg, t, p, m, close, margin, sl in self._fg_args]  # fmt: skip
+            self._fg_args = None
+        return self._fg
 
     @staticmethod
     def _ad_box(window, target, plate, model_mask, margin: int, fg):
