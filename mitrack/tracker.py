@@ -143,11 +143,22 @@ class Tracker(StageSearch):
             self.scene(scale).set_indirect(light)
 
     def plate(self, scale: float) -> list:
-        """Renders of the empty studio (the background plates), per camera."""
+        """Renders of the empty studio (the background plates), per camera (64 spp, box
+        filter). A plate at a coarser scale whose pixels are blocks of ``scale``'s (an
+        integer ratio, sizes divisible) is the block mean of the finer plate: the same
+        estimator of each pixel's mean, with the finer plate's samples."""
         key = ("plate", scale)
         if key not in self._scenes:
-            empty = Renderer(Scene(self.spec, None, scale=scale))
-            self._scenes[key] = [empty.image(c, spp=64, seed=4242) for c in range(len(self.spec.cameras))]
+            fine = self.config.scale
+            k = fine / scale
+            sizes = [(c.scaled(scale).size, c.scaled(fine).size) for c in self.spec.cameras]
+            if scale < fine and k == round(k) and all(f == (w * round(k), h * round(k)) for (w, h), f in sizes):
+                k = round(k)
+                self._scenes[key] = [p.reshape(p.shape[0] // k, k, p.shape[1] // k, k, 3).mean((1, 3), dtype=np.float64)
+                                     .astype(np.float32) for p in self.plate(fine)]  # fmt: skip
+            else:
+                empty = Renderer(Scene(self.spec, None, scale=scale))
+                self._scenes[key] = [empty.image(c, spp=64, seed=4242) for c in range(len(self.spec.cameras))]
         return self._scenes[key]
 
     def view(self, frame: int, scale: float, q_window: np.ndarray, final: bool = False) -> FieldView:

@@ -696,3 +696,29 @@ def test_final_passes_score_a_narrower_window_made_where_they_start(data, monkey
             assert finals == [] and len(made) == 1  # the start estimate's window only
             pixels[margin] = sum(int(w.sum()) for w in made[0][2].windows)
     assert pixels[0.05] < 0.9 * pixels[0.0]
+
+
+def test_a_coarse_plate_is_the_block_mean_of_the_fine_one(data):
+    """Where the coarse scale's pixels are 2x2 blocks of the fine scale's, the coarse plate
+    is the fine plate's block mean: the same box-filtered empty studio as a coarse render
+    (up to noise), and nothing rendered for it."""
+    from mitrack.render import Renderer
+    from mitrack.scene import Scene
+
+    ds = Dataset.load(data / "ds")
+    cfg = _config(data)
+    assert (cfg.scale, cfg.coarse_scale) == (1.0, 0.5)  # the tiny studio's 120x90 images, 60x45
+    tr = Tracker(ds, cfg, log=lambda *a: None)
+    fine = tr.plate(1.0)
+    renders = Renderer.total_renders
+    coarse = tr.plate(0.5)
+    assert Renderer.total_renders == renders
+    rendered = Renderer(Scene(tr.spec, None, scale=0.5))
+    for c, (f, p) in enumerate(zip(fine, coarse)):
+        h, w = f.shape[0] // 2, f.shape[1] // 2
+        assert p.shape == (h, w, 3)
+        np.testing.assert_allclose(p, f.reshape(h, 2, w, 2, 3).mean((1, 3)), rtol=1e-6, atol=1e-7)
+        ref, other = rendered.image(c, spp=256, seed=3), rendered.image(c, spp=256, seed=5)
+        # as close to a 256-spp coarse render as another one is (the block mean has 4 x 64)
+        assert np.abs(p - ref).mean() < 1.25 * np.abs(other - ref).mean()
+        assert abs((p - ref).mean()) < 0.1 * np.abs(other - ref).mean()  # no bias
