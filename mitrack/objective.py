@@ -148,7 +148,7 @@ class Objective:
 
         from .render import pixel_means
 
-        pixels, target = self._window_lists()[0]
+        pixels, target = self._window_list()
         if not sum(pixels.counts):
             return [float("inf")] * len(self.cameras)
         samples = self.renderer.list_samples(pixels, spp, seed, self.integrator)
@@ -157,21 +157,16 @@ class Objective:
         return [float(diff[s].mean(dtype=np.float64)) if n else float("inf")
                 for s, n in zip(pixels.slices(), pixels.counts)]  # fmt: skip
 
-    def _window_lists(self):
-        """The windows' pixels, made once: ``(every, per_camera)``. ``every`` is every
-        camera's pixels in one :class:`mitrack.render.PixelList` and the target at them
-        (``mi.Color3f``); ``per_camera`` holds, per camera, a one-camera list, its target
-        colours and the window's pixel count."""
+    def _window_list(self):
+        """Every camera's window pixels in one :class:`mitrack.render.PixelList` and the
+        target at them (``mi.Color3f``), made once."""
         import mitsuba as mi
 
         if self._windows_dr is None:
             px = [np.nonzero(self.windows[c])[::-1] for c in self.cameras]  # (columns, rows)
-            tg = [self.targets[c][ys, xs].astype(np.float32) for c, (xs, ys) in zip(self.cameras, px)]
-            colour = lambda t: mi.Color3f(np.ascontiguousarray(t.T))  # noqa: E731
-            every = (self.renderer.pixel_list(self.cameras, *zip(*px)), colour(np.concatenate(tg)))
-            per = [(self.renderer.pixel_list([c], [xs], [ys]), colour(t), len(xs))
-                   for c, (xs, ys), t in zip(self.cameras, px, tg)]  # fmt: skip
-            self._windows_dr = (every, per)
+            tg = np.concatenate([self.targets[c][ys, xs].astype(np.float32) for c, (xs, ys) in zip(self.cameras, px)])
+            pixels = self.renderer.pixel_list(self.cameras, *zip(*px))
+            self._windows_dr = (pixels, mi.Color3f(np.ascontiguousarray(tg.T)))
         return self._windows_dr
 
     def forget(self) -> None:
@@ -265,14 +260,13 @@ class Objective:
 
         integ = self.scene.integrator(self.scene.spec.render.ad_integrator)
         edge = int(self.scene.spec.render.edge_spp) or int(spp)
-        total = 0.0
-        for pixels, target, n in self._window_lists()[1]:
-            if n == 0:
-                continue
-            total = total + window_loss_dr(self.renderer, pixels, target, 1.0 / n, self.settings, integ, spp, seed,
-                                           edge_samples(n * edge))  # fmt: skip
-            self.renderer.count()  # a differentiable render of this camera, as with films
-        return total / len(self.cameras)
+        pixels, target = self._window_list()
+        if not sum(pixels.counts):
+            return 0.0
+        weights = [1.0 / (n * len(self.cameras)) if n else 0.0 for n in pixels.counts]
+        edges = [edge_samples(n * edge) if n else 0 for n in pixels.counts]
+        self.renderer.count(sum(1 for n in pixels.counts if n))  # a differentiable render per camera, as with films
+        return window_loss_dr(self.renderer, pixels, target, weights, self.settings, integ, spp, seed, edges)
 
     def _ad_targets(self) -> list:
         """The targets inside the AD boxes as ``mi.TensorXf`` (H, W, 3), made once."""

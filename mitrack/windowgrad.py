@@ -27,9 +27,9 @@ from __future__ import annotations
 import numpy as np
 
 
-def window_loss_dr(renderer, pixels, target, weight: float, settings, integrator, spp: int, seed: int,
-                   n_edge: int):  # fmt: skip
-    """A camera's window score, with Dr.Jit derivatives attached to the scene's parameters.
+def window_loss_dr(renderer, pixels, target, weights, settings, integrator, spp: int, seed: int, n_edges):
+    """Window scores of several cameras, weighted and summed, with Dr.Jit derivatives
+    attached to the scene's parameters; the interior of every camera in one trace.
 
     Parameters
     ----------
@@ -37,19 +37,20 @@ def window_loss_dr(renderer, pixels, target, weight: float, settings, integrator
         Of the scene, posed with :meth:`~mitrack.scene.Scene.set_pose_dr`; its crops give
         the pixel coordinates.
     pixels : mitrack.render.PixelList
-        The window's pixels, of one camera (:meth:`~mitrack.render.Renderer.pixel_list`).
+        The windows' pixels (:meth:`~mitrack.render.Renderer.pixel_list`).
     target : mi.Color3f, shape (n,)
         The target's colour at those pixels (image units).
-    weight : float
-        Each pixel's weight in the score (1 / the window's pixel count).
+    weights : sequence of float
+        Per camera of ``pixels``, the weight of each of its pixels in the score (e.g. 1 /
+        (its window's pixel count x the cameras' number)).
     settings : mitrack.score.ScoreSettings
     integrator : mi.ad.integrators.direct_projective.DirectProjectiveIntegrator
         A projective integrator (``studio_projective``).
     spp : int
         Interior samples per pixel.
     seed : int
-    n_edge : int
-        Outline samples (0: no outline term).
+    n_edges : sequence of int
+        Outline samples per camera (0: no outline term).
 
     Returns
     -------
@@ -62,35 +63,38 @@ def window_loss_dr(renderer, pixels, target, weight: float, settings, integrator
     from .render import pixel_means
     from .score import colour_difference_dr
 
-    if len(pixels.cameras) != 1:
-        raise ValueError(f"window_loss_dr(): one camera's pixels, got cameras {pixels.cameras}")
     scene = renderer.scene
-    cam = pixels.cameras[0]
-    W, H = (int(v) for v in scene.cameras[cam].size)
-    g = renderer.gain_dr(cam)
-    # numbers that change from window to window enter the kernels opaque (as data)
-    weight = dr.opaque(mi.Float, float(weight))
+    # numbers that change from window to window enter the kernels as data
+    weight = dr.gather(mi.Float, mi.Float(np.asarray(weights, np.float32)), pixels.camera)
     spp = int(spp)
     with dr.suspend_grad():
-        sampler, ray, ray_weight = renderer.list_rays(pixels, spp, seed)  # gain included
+        sampler, ray, ray_weight = renderer.list_rays(pixels, spp, seed)  # gains included
         L, _, _, _ = integrator.sample(dr.ADMode.Backward, scene.mi_scene, sampler, ray, 0, None, None,
                                        mi.Bool(True), False, None)  # fmt: skip
     samples = L * ray_weight
     dr.eval(samples)  # one kernel: unevaluated, each channel's mean would trace the samples again
     means = pixel_means(samples, spp)
-    loss = dr.sum(colour_difference_dr(means, target, settings)) * weight
-    if not n_edge:
+    loss = dr.sum(colour_difference_dr(means, target, settings) * weight)
+    if not any(n_edges):
         return loss
-    # d score / d pixel colour at the interior samples' colours, scattered into the image
+    # d score / d pixel colour at the interior samples' colours, scattered into each image
     m0 = mi.Color3f(dr.detach(means))
     dr.enable_grad(m0)
-    dr.backward(dr.sum(colour_difference_dr(m0, target, settings)) * weight)
-    dscore = [dr.zeros(mi.Float, W * H) for _ in range(3)]
-    index = pixels.ys * dr.opaque(mi.UInt32, W) + pixels.xs  # whole-image coordinates
-    for ch in range(3):
-        dr.scatter(dscore[ch], dr.detach(dr.grad(m0)[ch]), index)
-    sampler = renderer.sampler(0xFFFFFFFF ^ int(seed), int(n_edge), 1)
-    return loss + _outline_term(scene, scene.sensors[cam], integrator, dscore, W, H, g, sampler, int(n_edge))
+    dr.backward(dr.sum(colour_difference_dr(m0, target, settings) * weight))
+    dmean = dr.detach(dr.grad(m0))
+    for j, (cam, n_edge) in enumerate(zip(pixels.cameras, n_edges)):
+        if not n_edge:
+            continue
+        W, H = (int(v) for v in scene.cameras[cam].size)
+        dscore = [dr.zeros(mi.Float, W * H) for _ in range(3)]
+        index = pixels.ys * dr.opaque(mi.UInt32, W) + pixels.xs  # whole-image coordinates
+        mine = pixels.camera == dr.opaque(mi.UInt32, j)
+        for ch in range(3):
+            dr.scatter(dscore[ch], dmean[ch], index, mine)
+        sampler = renderer.sampler(0xFFFFFFFF ^ int(seed), int(n_edge), 1)
+        loss = loss + _outline_term(scene, scene.sensors[cam], integrator, dscore, W, H, renderer.gain_dr(cam),
+                                    sampler, int(n_edge))  # fmt: skip
+    return loss
 
 
 def _outline_term(scene, sensor, integrator, dscore, W: int, H: int, gain, sampler, n: int):
