@@ -284,7 +284,7 @@ def line_search(f, q, direction, idx, lower, upper, seed, f0=None, initial_step=
 
 def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, *, f0=None,
                      method="bfgs", max_line_evals=8, min_step=1e-3, inverse_hessian=None,
-                     fallback=None):  # fmt: skip
+                     fallback=None, extra_iterations=0, extra_gain=1e-3):  # fmt: skip
     """Multi-variable descent along preconditioned gradient directions with line searches.
 
     The gradient serves as a direction only (AD magnitudes may be off by a factor 0.5-2
@@ -302,7 +302,13 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
         ``gradient`` shape (m,), score per variable unit. ``value`` is ignored: it may come
         from another render than ``f``, and acceptance must compare like with like.
     iterations : int
-        Most gradient evaluations.
+        Most gradient evaluations, unless the descent is still moving (``extra_iterations``).
+    extra_iterations : int
+        Up to this many more while the last line search lowered the score by at least
+        ``extra_gain`` of its value (a descent cut off in mid-valley, not one creeping
+        along a converged one).
+    extra_gain : float
+        Relative score decrease of the last line search that earns one more iteration.
     method : {"bfgs", "cg", "steepest"}
     max_line_evals : int
         Bracketing evaluations per line search.
@@ -340,7 +346,10 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
         Hinv = _vec(fname, "inverse_hessian", inverse_hessian, idx.size**2).reshape(idx.size, idx.size)
     rescue = False  # the next gradient comes from ``fallback``
     scaled = False  # has Hinv been scaled to an observed curvature pair yet?
-    for _ in range(int(iterations)):
+    gain = float("inf")  # relative score decrease of the last accepted line search
+    for it in range(int(iterations) + max(int(extra_iterations), 0)):
+        if it >= int(iterations) and not gain >= extra_gain:
+            break
         out = (fallback if rescue else grad)(q, idx, seed)
         ngrad += 1
         if not (isinstance(out, tuple) and len(out) == 2):
@@ -391,6 +400,7 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
             hist.append(dict(phase="gradient", evaluations=fc.n, score=fq, step=0.0,
                              reason="no improvement"))  # fmt: skip
             break
+        gain = (fq - ls.score) / abs(fq) if fq else 0.0
         t, prev, q, fq = ls.history[-1]["step"], (x, g, z, d), ls.q, ls.score
         hist.append(dict(phase="gradient", evaluations=fc.n, score=fq, step=t, fallback=rescue))
         if t < min_step and fallback is not None and not rescue:

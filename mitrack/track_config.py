@@ -100,6 +100,14 @@ class TrackConfig:
         1, and seed 1's lost field 9 (twist and right arm 6 deg off) tracked, for about
         25 % more renders (with 6, seed 2 lost both arms of field 1 in the part
         silhouettes, which the stage vetting of pass 0 now catches).
+    extra_iterations, extra_gain : int, float
+        A gradient pass may take up to ``extra_iterations`` steps beyond its count while
+        its last line search lowered the score by at least ``extra_gain`` of its value
+        (:func:`mitrack.optimize.gradient_descent`). In the half-twist's frame 1 (render
+        seed 0) the coarse pass left the twist 4 deg off and the fine pass was still
+        lowering the score by 0.3-0.6 % a step when its 8 steps ran out: re-run from the
+        same start, it ended 2.3 deg off after 8 steps, 1.6 after 12 and 0.6 after 16,
+        where the converged fields gained under 0.02 % a step.
     refine_settle : float
         A variable that moved less than this many of a round's increments in a
         refinement round is not refined in the later rounds (0: every variable in every
@@ -304,6 +312,8 @@ class TrackConfig:
     coarse_fallback: bool = False
     joint_iterations: int = 8
     refine_rounds: int = 2
+    extra_iterations: int = 4
+    extra_gain: float = 1e-3
     step_m: float = 0.01
     step_deg: float = 2.0
     max_angle_change_deg: float = 8.0
@@ -429,5 +439,7 @@ class TrackConfig:
             raise InputError(f"{where}.scale: must lie in (0, 4], got {self.scale}")
         if min(self.spp, self.ad_spp, self.passes) < 1:
             raise InputError(f"{where}: spp, ad_spp and passes must be >= 1")
+        if self.extra_iterations < 0 or not self.extra_gain >= 0:
+            raise InputError(f"{where}: extra_iterations and extra_gain must be >= 0")
         if self.ad_edge_spp < 0:
             raise InputError(f"{where}.ad_edge_spp: must be >= 0, got {self.ad_edge_spp}")

@@ -347,7 +347,8 @@ class Tracker(StageSearch):
             fallback = self._grad(obj, f, False, scheme=cfg.fallback_scheme) if use else None
             res = opt.gradient_descent(f, self._grad(obj, f, how == "ad", fine), q, idx, steps, lo, hi, seed,
                                        iterations=iterations, fallback=fallback, min_step=cfg.min_step,
-                                       inverse_hessian=None if hinv is None else hinv[1])  # fmt: skip
+                                       inverse_hessian=None if hinv is None else hinv[1],
+                                       extra_iterations=cfg.extra_iterations, extra_gain=cfg.extra_gain)  # fmt: skip
             # the next (finer) pass over the same variables starts from this curvature estimate
             self._hinv = None if res.inverse_hessian is None else (tuple(idx), res.inverse_hessian)
             if cfg.valley_directions and record["scale"] == cfg.scale:
