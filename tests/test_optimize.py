@@ -213,6 +213,28 @@ def test_gradient_descent_converges_with_a_wrong_magnitude_gradient(kind_scale):
         assert step_error(r.q) < 1e-9 and r.gradient_evaluations <= 7  # n steps + the check
 
 
+def test_a_descent_still_moving_takes_its_extra_iterations_and_a_converged_one_does_not():
+    """Past ``iterations`` the descent goes on (at most ``extra_iterations`` more) only while
+    its last line search lowered the score by ``extra_gain`` of its value."""
+    grad = lambda q, idx, s: (None, HESS @ (q - QSTAR))  # noqa: E731
+    kw = dict(method="steepest", iterations=2)
+    base = op.gradient_descent(bowl, grad, Q0, IDX, STEPS, LO, HI, 0, **kw)
+    more = op.gradient_descent(bowl, grad, Q0, IDX, STEPS, LO, HI, 0, extra_iterations=3, extra_gain=1e-3, **kw)
+    assert base.gradient_evaluations == 2 and more.gradient_evaluations == 5  # still gaining: all 3 taken
+    assert more.score < base.score
+    strict = op.gradient_descent(bowl, grad, Q0, IDX, STEPS, LO, HI, 0, extra_iterations=3, extra_gain=10.0, **kw)
+    assert strict.gradient_evaluations == 2 and strict.score == base.score  # no step gains 1000 %
+    # the extra steps stop after the first line search that gains less than extra_gain
+    full = op.gradient_descent(bowl, grad, Q0, IDX, STEPS, LO, HI, 0, method="steepest", iterations=8)
+    scores = [bowl(Q0)] + [h["score"] for h in full.history]
+    gains = [(a - b) / a for a, b in zip(scores, scores[1:])]
+    threshold = float(np.median(gains))
+    expect = 1 + next(i for i, g in enumerate(gains) if g < threshold)
+    cut = op.gradient_descent(bowl, grad, Q0, IDX, STEPS, LO, HI, 0, method="steepest", iterations=1,
+                              extra_iterations=7, extra_gain=threshold)  # fmt: skip
+    assert 1 < expect < 8 and cut.gradient_evaluations == expect
+
+
 def test_a_carried_inverse_hessian_follows_the_valley_from_the_first_step():
     grad = lambda q, idx, s: (None, HESS @ (q - QSTAR))  # noqa: E731
     coarse = op.gradient_descent(bowl, grad, Q0, IDX, STEPS, LO, HI, 0, iterations=4)
