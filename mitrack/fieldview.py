@@ -212,7 +212,6 @@ class FieldView:
             Class of each target pixel, -1 for background or unknown.
         """
         import drjit as dr
-        import mitsuba as mi
 
         from .render import pixel_means
 
@@ -245,7 +244,7 @@ class FieldView:
             if not ok.any():
                 continue
             ys, xs = np.nonzero(ok)  # the model's pixels only, by pixel lists (no film to compile per crop)
-            samples = r.pixel_samples(c, mi.UInt32(xs.astype(np.uint32)), mi.UInt32(ys.astype(np.uint32)), 16, 77)
+            samples = r.pixel_samples(c, xs, ys, 16, 77)
             dr.eval(samples)
             img = np.array(pixel_means(samples, 16), np.float64).reshape(3, -1).T
             cls = part_class[lab[ok]]

@@ -197,7 +197,7 @@ class TrackConfig:
         Render only the windows' bounding boxes (same scores, a fraction of the cost).
     window_pixels : bool
         Forward scores render only the windows' pixels, not their bounding boxes
-        (:meth:`mitrack.render.Renderer.pixel_samples`; the same estimator). At 0.5 scale
+        (:meth:`mitrack.render.Renderer.list_samples`; the same estimator). At 0.5 scale
         the half-twist's windows (body and cast shadows, dilated) fill 17-49 % of their
         boxes. The AD gradients then render the windows' pixels and the body's outline
         without films (:mod:`mitrack.windowgrad`), so that no kernel is compiled again for
@@ -439,7 +439,9 @@ class TrackConfig:
             raise InputError(f"{where}.scale: must lie in (0, 4], got {self.scale}")
         if min(self.spp, self.ad_spp, self.passes) < 1:
             raise InputError(f"{where}: spp, ad_spp and passes must be >= 1")
-        if self.extra_iterations < 0 or not self.extra_gain >= 0:
-            raise InputError(f"{where}: extra_iterations and extra_gain must be >= 0")
+        if self.extra_iterations < 0:
+            raise InputError(f"{where}.extra_iterations: must be >= 0, got {self.extra_iterations}")
+        if not self.extra_gain >= 0:
+            raise InputError(f"{where}.extra_gain: must be >= 0, got {self.extra_gain}")
         if self.ad_edge_spp < 0:
             raise InputError(f"{where}.ad_edge_spp: must be >= 0, got {self.ad_edge_spp}")

@@ -122,6 +122,8 @@ def test_killed_run_resumes_to_the_same_result(data, tmp_path):
     ("min_step = -0.1", r"t.toml: track.min_step"),
     ("refine_settle = -1.0", r"t.toml: track.refine_settle"),
     ("final_window_margin = -0.05", r"t.toml: track.final_window_margin"),
+    ("extra_iterations = -1", r"t.toml: track.extra_iterations: must be >= 0, got -1"),
+    ("extra_gain = -0.001", r"t.toml: track.extra_gain: must be >= 0(\.0)?, got -0.001"),
 ])  # fmt: skip
 def test_config_is_strict(tmp_path, text, match):
     p = tmp_path / "t.toml"
