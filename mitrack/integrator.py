@@ -43,18 +43,25 @@ INDIRECT_ATTRIBUTE = "vertex_indirect"  # per-vertex baked indirect light (mitra
 
 def lamps(scene, si, bsdf, ctx, active):
     """Light from every delta lamp of ``scene`` leaving ``si`` towards ``si.wi``, each lamp
-    with its shadow ray (``mi.Spectrum``, radiance)."""
+    with its shadow ray (``mi.Spectrum``, radiance).
+
+    No shadow ray is traced where the lamp and the viewer are on opposite sides of the
+    shading frame: the scenes' BSDFs (``diffuse``, ``twosided`` diffuse) reflect nothing
+    there, so the image is the same bit for bit, with fewer rays (the body's far sides).
+    """
     import drjit as dr
     import mitsuba as mi
 
     out = mi.Spectrum(0.0)
+    cos_i = mi.Frame3f.cos_theta(si.wi)
     for em in scene.emitters():
         if not mi.has_flag(em.flags(), mi.EmitterFlags.Delta):
             continue
         ds, weight = em.sample_direction(si, mi.Point2f(0.5, 0.5), active)
-        lit = active & (ds.pdf > 0)
+        wo = si.to_local(ds.d)
+        lit = active & (ds.pdf > 0) & (cos_i * mi.Frame3f.cos_theta(wo) > 0)
         lit &= ~scene.ray_test(si.spawn_ray_to(ds.p), lit)
-        f = bsdf.eval(ctx, si, si.to_local(ds.d), lit)
+        f = bsdf.eval(ctx, si, wo, lit)
         out += dr.select(lit, f * weight, 0.0)
     return out
 
