@@ -213,7 +213,8 @@ class Objective:
         spp = int(spp or self.spp)
         masks, signs = {}, {}
         if self.settings.region != "full" or sign_spp:
-            self.scene.set_pose(q, self.segments)
+            if self.settings.region == "masked" or sign_spp:  # window masks need no pose
+                self.scene.set_pose(q, self.segments)
             for c in self.cameras:
                 masks[c] = self._mask(c)
                 if sign_spp:
@@ -322,6 +323,7 @@ class Objective:
         dr.enable_grad(wd)
         sc.params[sc.vertex_key] = wd
         sc.params.update()
+        sc.pose = None  # the mesh now holds AD vertices: the restore below must re-pose
         total = self._score_dr(int(spp or self.spp), seed, masks)
         dr.backward(total)
         grad = np.array(dr.grad(wd), dtype=float).reshape(-1, 3)

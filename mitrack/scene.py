@@ -308,7 +308,7 @@ class Scene:
             self.body_shape.add_attribute(INDIRECT_ATTRIBUTE, 3, values)
             self.params = mi.traverse(self.mi_scene)
             if self.pose is not None:
-                self.set_pose(self.pose, self.visible)
+                self._repose()
         else:
             self.params[key] = values
             self.params.update()
@@ -324,7 +324,12 @@ class Scene:
             raise ValueError("Scene.set_mesh(): the new mesh must have the body mesh's vertices and faces")
         self.mesh = mesh
         if self.pose is not None:
-            self.set_pose(self.pose, self.visible)
+            self._repose()
+
+    def _repose(self) -> None:
+        """Pose the body again in its current pose (after its mesh or parameters changed)."""
+        pose, self.pose = self.pose, None
+        self.set_pose(pose, self.visible)
 
     # ------------------------------------------------------------------ posing
     def vertex_scale(self, segments=None) -> np.ndarray:
@@ -341,16 +346,24 @@ class Scene:
         return self.kin.transform_points(q, pts, self.mesh.segment)
 
     def set_pose(self, q: np.ndarray, segments=None) -> None:
-        """Pose the body (numpy path). ``segments``: indices to draw (None: all)."""
+        """Pose the body (numpy path). ``segments``: indices to draw (None: all).
+
+        The body already in that pose with those segments is left as it is: each update
+        rebuilds the scene's BVH (about 10 ms at the default tessellation). Whatever
+        writes the mesh by other means sets ``pose`` to None (:meth:`set_pose_dr` does).
+        """
         import mitsuba as mi
 
         q = np.asarray(q, float)
+        visible = None if segments is None else tuple(segments)
+        if self.pose is not None and visible == self.visible and np.array_equal(q, self.pose):
+            return
         v = self.world_vertices(q, segments)
         n = self.kin.rotate_vectors(q, self.mesh.normals, self.mesh.segment)
         self.params[self.vertex_key] = mi.Float(v.astype(np.float32).ravel())
         self.params[self.normal_key] = mi.Float(n.astype(np.float32).ravel())
         self.params.update()
-        self.pose, self.visible = q.copy(), None if segments is None else tuple(segments)
+        self.pose, self.visible = q.copy(), visible
 
     def set_pose_dr(self, q_dr, segments=None) -> None:
         """Pose the body from a Dr.Jit ``Float64`` pose that may carry gradients."""

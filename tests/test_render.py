@@ -70,6 +70,68 @@ def test_labels_and_masks(mi, tiny, body):
     assert np.all(tm[lab2 < 0] == 0) and np.all(tm[lab2 >= 0] == img[lab2 >= 0])
 
 
+def test_posing_again_in_the_same_pose_rebuilds_nothing(mi, tiny, body):
+    """A repeated pose leaves the scene as it is; other segments, a new mesh or an AD
+    gradient in between make the next call pose it again."""
+    from dataclasses import replace as dc_replace
+
+    scene = Scene(tiny, body)
+    V = body.variables
+    q = V.pack({"pelvis_vertical": 1.0, "l_arm_abduction": 60}, display=True)
+    updates = []
+    update = scene.params.update
+    scene.params.update = lambda *a, **k: (updates.append(1), update(*a, **k))[1]
+
+    def vertices():
+        return np.array(scene.params[scene.vertex_key]).reshape(-1, 3)
+
+    scene.set_pose(q)
+    assert len(updates) == 1
+    scene.set_pose(q.copy())
+    assert len(updates) == 1
+    legs = body.segments_for_variables(["pelvis_ap", "l_thigh_elevation"])
+    scene.set_pose(q, legs)
+    scene.set_pose(q, legs)
+    assert len(updates) == 2
+    scene.set_pose(q)
+    posed = vertices()
+    assert len(updates) == 3 and np.allclose(posed, scene.world_vertices(q), atol=1e-6)
+    scene.set_mesh(dc_replace(scene.mesh, vertices=scene.mesh.vertices * 1.1))
+    assert len(updates) == 4 and not np.allclose(vertices(), posed, atol=1e-3)
+    scene.set_pose(q)  # the new mesh in the same pose: nothing more to do
+    assert len(updates) == 4 and np.allclose(vertices(), scene.world_vertices(q), atol=1e-6)
+    scene.set_pose_dr(mi.Float64(q))
+    scene.set_pose(q)
+    assert len(updates) == 6 and scene.pose is not None
+
+
+def test_studio_skips_shadow_rays_that_cannot_light_and_renders_the_same(mi, tiny, body, monkeypatch):
+    """``lamps`` traces no shadow ray where lamp and viewer are on opposite sides: the
+    image equals, bit for bit, one that traces every lamp's shadow ray."""
+    import drjit as dr
+
+    from mitrack import integrator
+
+    def every_ray(scene, si, bsdf, ctx, active):
+        out = mi.Spectrum(0.0)
+        for em in scene.emitters():
+            if mi.has_flag(em.flags(), mi.EmitterFlags.Delta):
+                ds, weight = em.sample_direction(si, mi.Point2f(0.5, 0.5), active)
+                lit = active & (ds.pdf > 0)
+                lit &= ~scene.ray_test(si.spawn_ray_to(ds.p), lit)
+                out += dr.select(lit, bsdf.eval(ctx, si, si.to_local(ds.d), lit) * weight, 0.0)
+        return out
+
+    scene = Scene(tiny, body)
+    scene.set_pose(body.variables.pack({"pelvis_vertical": 1.0, "l_arm_abduction": 60, "twist": 40}, display=True))
+    r = Renderer(scene)
+    skipped = [r.image(c, spp=4, seed=9, integrator="studio") for c in range(len(tiny.cameras))]
+    monkeypatch.setattr(integrator, "lamps", every_ray)
+    traced = [r.image(c, spp=4, seed=9, integrator="studio") for c in range(len(tiny.cameras))]
+    for a, b in zip(skipped, traced):
+        assert a.max() > 0.05 and np.array_equal(a, b)
+
+
 def test_doubling_lamp_power_doubles_lit_pixels(mi, tiny):
     lamp = tiny.lamps[0]
     a = Scene(replace(tiny, ambient=0.0), None)
