@@ -284,7 +284,7 @@ def line_search(f, q, direction, idx, lower, upper, seed, f0=None, initial_step=
 
 def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, *, f0=None,
                      method="bfgs", max_line_evals=8, min_step=1e-3, inverse_hessian=None,
-                     fallback=None, extra_iterations=0, extra_gain=1e-3):  # fmt: skip
+                     fallback=None, extra_iterations=0, extra_gain=1e-3, reseeds=0):  # fmt: skip
     """Multi-variable descent along preconditioned gradient directions with line searches.
 
     The gradient serves as a direction only (AD magnitudes may be off by a factor 0.5-2
@@ -326,6 +326,13 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
         differences behind a Dr.Jit ``grad``): where no line search along ``grad``'s
         directions improves, its direction is tried before giving up, and the descent
         goes on with ``grad``. Each use is a ``"fallback"`` record in the history.
+    reseeds : int
+        Where no line search along ``grad``'s directions improves, ``grad`` is asked again
+        at a fresh seed (``seed + 7919 k``, ``k`` = 1, 2, ...) before the ``fallback`` or
+        the stop, up to this many times per descent (a ``"reseed"`` record each); the
+        line searches keep ``seed``. For a Monte Carlo gradient whose noise has a heavy
+        tail near the minimum, where the true gradient is small: one seed's direction can
+        point uphill while the next one's does not.
 
     Returns
     -------
@@ -345,12 +352,13 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
     if inverse_hessian is not None and method == "bfgs":
         Hinv = _vec(fname, "inverse_hessian", inverse_hessian, idx.size**2).reshape(idx.size, idx.size)
     rescue = False  # the next gradient comes from ``fallback``
+    reseeded, gseed = 0, seed  # fresh gradient seeds used so far; the seed grad is asked at
     scaled = False  # has Hinv been scaled to an observed curvature pair yet?
     gain = float("inf")  # relative score decrease of the last accepted line search
     for it in range(int(iterations) + max(int(extra_iterations), 0)):
         if it >= int(iterations) and not gain >= extra_gain:
             break
-        out = (fallback if rescue else grad)(q, idx, seed)
+        out = (fallback if rescue else grad)(q, idx, seed if rescue else gseed)
         ngrad += 1
         if not (isinstance(out, tuple) and len(out) == 2):
             raise TypeError(f"{fname}(): grad must return (value, gradient), got {out!r}")
@@ -393,6 +401,11 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
                 d, Hinv = dk, (None if k else Hinv)  # steepest had to rescue: forget
                 break
         if ls is None or not ls.improved:
+            if not rescue and reseeded < int(reseeds):
+                reseeded += 1
+                gseed, prev = seed + 7919 * reseeded, None  # another noise draw: no curvature pair
+                hist.append(dict(phase="reseed", evaluations=fc.n, score=fq, step=0.0, seed=gseed))
+                continue
             if fallback is not None and not rescue:
                 rescue, prev = True, None  # another gradient's direction, no curvature pair
                 hist.append(dict(phase="fallback", evaluations=fc.n, score=fq, step=0.0))

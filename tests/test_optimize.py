@@ -261,6 +261,36 @@ def test_a_fallback_gradient_rescues_a_descent_whose_gradient_points_uphill():
     assert scores == sorted(scores, reverse=True)  # still monotone
 
 
+def test_a_fresh_gradient_seed_rescues_a_descent_whose_one_seed_points_uphill():
+    """A Monte Carlo gradient whose draw at the line searches' seed points uphill: with
+    ``reseeds`` the descent asks again at another seed, keeps the score's seed for its line
+    searches, and goes on; without, it stops where it started."""
+    asked = []
+
+    def grad(q, idx, s):
+        asked.append(s)
+        sign = -1.0 if s == 11 else 1.0  # this seed's draw is the bad one
+        return None, sign * (HESS @ (q - QSTAR))
+
+    f = lambda q, s: (asked.append(("f", s)), bowl(q))[1]  # noqa: E731
+    stuck = op.gradient_descent(f, grad, Q0, IDX, STEPS, LO, HI, 11, iterations=10)
+    assert not stuck.improved and np.array_equal(stuck.q, Q0)
+    asked.clear()
+    moved = op.gradient_descent(f, grad, Q0, IDX, STEPS, LO, HI, 11, iterations=10, reseeds=2)
+    assert moved.score < 1e-6 * bowl(Q0)
+    reseeds = [h for h in moved.history if h["phase"] == "reseed"]
+    assert reseeds[0]["seed"] == 11 + 7919 and moved.history.index(reseeds[0]) == 0
+    assert len(reseeds) <= 2  # the second, if any, only confirms the stop at the minimum
+    assert {s for s in asked if not isinstance(s, tuple)} <= {11, 11 + 7919, 11 + 2 * 7919}
+    assert {s for _, s in (a for a in asked if isinstance(a, tuple))} == {11}  # the score keeps its seed
+    scores = [h["score"] for h in moved.history]
+    assert scores == sorted(scores, reverse=True)
+    always = lambda q, idx, s: (None, -(HESS @ (q - QSTAR)))  # noqa: E731  (every seed uphill)
+    capped = op.gradient_descent(bowl, always, Q0, IDX, STEPS, LO, HI, 11, iterations=10, reseeds=2)
+    assert not capped.improved and sum(h["phase"] == "reseed" for h in capped.history) == 2
+    assert capped.gradient_evaluations == 3
+
+
 def test_gradient_descent_with_finite_differences_and_noise_is_monotone():
     f = lambda q, s: bowl(q) + seeded_noise(q, s, 1e-4)  # noqa: E731
     grad = lambda q, idx, s: (None, op.fd_gradient(f, q, idx, 0.1 * STEPS, s))  # noqa: E731
