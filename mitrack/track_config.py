@@ -45,6 +45,22 @@ class TrackConfig:
         score is flat (the arms beside the body, the pike valley) the end point follows
         one seed's noise, and twice the samples halve its variance. The number of renders
         does not change; each costs more.
+    coarse_ad_spp : int
+        Samples per pixel of the AD renders at ``coarse_scale`` (0: ``ad_spp``). Default 16:
+        near the coarse pass's end, where the true gradient is small, the interior term's
+        noise at 4 spp has a heavy tail. At the coarse result of the half-twist's field 6
+        (render seed 0, 2026-12-18), 20 seeds of the AD gradient had a cosine of -0.12 to
+        0.98 (median 0.89) with central differences at 32 spp, at 16 spp 0.87-0.98 (median
+        0.96; 4 outline samples per pixel instead of 1 did not help), for 0.097 against
+        0.089 s a gradient (3 views, 2 AVX-512 cores). The pass reuses one seed, and there
+        the unlucky one pointed uphill: the coarse descent stopped 2 % above the truth's
+        score (pelvis 12.7 mm low, arms 1 deg off) and the fine pass, capped at its
+        iterations, inherited most of it. Over the 11 fields (render seeds 0-2) 16
+        against 4: pelvis A-P 1.78 / 3.70 / 2.33 against 3.69 / 4.23 / 2.66 mm RMS, height
+        3.16 / 3.59 / 3.74 against 4.19 / 3.76 / 2.80, right arm 0.31 / 0.37 / 0.37 against
+        0.57 / 0.46 / 0.31 deg, left arm 0.35 / 0.44 / 0.37 against 0.51 / 0.64 / 0.45,
+        thighs 0.33-0.42 against 0.39-0.45, for 687 / 641 / 693 against 643 / 681 / 659
+        renders per field.
     ad_edge_spp : int
         Outline samples per pixel of ``studio_projective``'s projective term (0: ``ad_spp``):
         per window pixel for the window score's gradients without films
@@ -108,6 +124,15 @@ class TrackConfig:
         lowering the score by 0.3-0.6 % a step when its 8 steps ran out: re-run from the
         same start, it ended 2.3 deg off after 8 steps, 1.6 after 12 and 0.6 after 16,
         where the converged fields gained under 0.02 % a step.
+    reseeds : int
+        Fresh gradient seeds a joint pass may ask for where no line search along its
+        gradient improves (:func:`mitrack.optimize.gradient_descent`), before the
+        finite-difference fallback or the stop. Default 0: with ``coarse_ad_spp`` 16, 2
+        reseeds gave (half-twist, render seeds 0-2) right arm 0.41 / 0.27 / 0.28 deg RMS
+        against 0.31 / 0.37 / 0.37, height 2.73 / 3.09 / 2.26 mm against 3.16 / 3.59 /
+        3.74, 719 / 637 / 668 renders per field against 687 / 641 / 693: no gain beyond
+        the seeds' spread; with 4 coarse spp, 2 reseeds gave right arm 0.53 / 0.33 / 0.45
+        against 0.57 / 0.46 / 0.31.
     refine_settle : float
         A variable that moved less than this many of a round's increments in a
         refinement round is not refined in the later rounds (0: every variable in every
@@ -300,6 +325,7 @@ class TrackConfig:
     integrator: str = "studio"
     spp: int = 8
     ad_spp: int = 4
+    coarse_ad_spp: int = 16
     sign_spp: int = 0
     ad_integrator: str = "studio_projective"
     ad_edge_spp: int = 1
@@ -314,6 +340,7 @@ class TrackConfig:
     refine_rounds: int = 2
     extra_iterations: int = 4
     extra_gain: float = 1e-3
+    reseeds: int = 0
     step_m: float = 0.01
     step_deg: float = 2.0
     max_angle_change_deg: float = 8.0
@@ -441,6 +468,10 @@ class TrackConfig:
             raise InputError(f"{where}: spp, ad_spp and passes must be >= 1")
         if self.extra_iterations < 0:
             raise InputError(f"{where}.extra_iterations: must be >= 0, got {self.extra_iterations}")
+        if self.coarse_ad_spp < 0:
+            raise InputError(f"{where}.coarse_ad_spp: must be >= 0, got {self.coarse_ad_spp}")
+        if self.reseeds < 0:
+            raise InputError(f"{where}.reseeds: must be >= 0, got {self.reseeds}")
         if not self.extra_gain >= 0:
             raise InputError(f"{where}.extra_gain: must be >= 0, got {self.extra_gain}")
         if self.ad_edge_spp < 0:

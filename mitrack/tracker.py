@@ -191,6 +191,7 @@ class Tracker(StageSearch):
         ``fd_scheme``)."""
         cfg = self.config
         fd_mask = self.fd_mask if (fine or cfg.fd_variables_coarse) else np.zeros_like(self.fd_mask)
+        ad_spp = cfg.ad_spp if (fine or not cfg.coarse_ad_spp) else cfg.coarse_ad_spp
 
         def grad(q, idx, seed):
             kinds = self.kinds[idx]
@@ -198,7 +199,7 @@ class Tracker(StageSearch):
             g = np.zeros(len(idx))
             value = float("nan")
             if ad_mask.any():
-                value, g_ad = obj.gradient_ad(q, idx[ad_mask], seed=seed, spp=cfg.ad_spp,
+                value, g_ad = obj.gradient_ad(q, idx[ad_mask], seed=seed, spp=ad_spp,
                                               sign_spp=cfg.sign_spp or None)  # fmt: skip
                 g[ad_mask] = g_ad
             if (~ad_mask).any():
@@ -348,7 +349,8 @@ class Tracker(StageSearch):
             res = opt.gradient_descent(f, self._grad(obj, f, how == "ad", fine), q, idx, steps, lo, hi, seed,
                                        iterations=iterations, fallback=fallback, min_step=cfg.min_step,
                                        inverse_hessian=None if hinv is None else hinv[1],
-                                       extra_iterations=cfg.extra_iterations, extra_gain=cfg.extra_gain)  # fmt: skip
+                                       extra_iterations=cfg.extra_iterations, extra_gain=cfg.extra_gain,
+                                       reseeds=cfg.reseeds)  # fmt: skip
             # the next (finer) pass over the same variables starts from this curvature estimate
             self._hinv = None if res.inverse_hessian is None else (tuple(idx), res.inverse_hessian)
             if cfg.valley_directions and record["scale"] == cfg.scale:

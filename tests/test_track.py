@@ -124,6 +124,8 @@ def test_killed_run_resumes_to_the_same_result(data, tmp_path):
     ("final_window_margin = -0.05", r"t.toml: track.final_window_margin"),
     ("extra_iterations = -1", r"t.toml: track.extra_iterations: must be >= 0, got -1"),
     ("extra_gain = -0.001", r"t.toml: track.extra_gain: must be >= 0(\.0)?, got -0.001"),
+    ("reseeds = -1", r"t.toml: track.reseeds: must be >= 0, got -1"),
+    ("coarse_ad_spp = -4", r"t.toml: track.coarse_ad_spp: must be >= 0, got -4"),
 ])  # fmt: skip
 def test_config_is_strict(tmp_path, text, match):
     p = tmp_path / "t.toml"
@@ -170,6 +172,31 @@ def test_fd_variables_take_finite_differences_beside_ad(data):
     assert g[k] == pytest.approx(3.0) if cfg.fd_variables_coarse else g[k] == 7.0
     with pytest.raises(InputError, match="fd_variables: unknown pose variable 'pelvis_heigth'"):
         Tracker(Dataset.load(data / "ds"), replace(cfg, fd_variables=("pelvis_heigth",)), log=lambda *a: None)
+
+
+def test_coarse_gradients_take_their_own_samples_per_pixel(data):
+    """``coarse_ad_spp`` sets the AD samples of the coarse passes' gradients (0: ``ad_spp``);
+    the final scale's keep ``ad_spp``."""
+    from dataclasses import replace
+
+    asked = []
+
+    class Fake:
+        def gradient_ad(self, q, sub, seed, spp, sign_spp):
+            asked.append(spp)
+            return 0.0, np.ones(len(sub))
+
+        def value(self, q, seed):
+            return 0.0
+
+    for coarse, expect in [(0, 4), (16, 16)]:
+        cfg = replace(TrackConfig(), ad_spp=4, coarse_ad_spp=coarse, fd_variables=())
+        tr = Tracker(Dataset.load(data / "ds"), cfg, log=lambda *a: None)
+        q, idx = np.zeros(len(tr.V.variables)), tr.V.indices(PELVIS)
+        asked.clear()
+        tr._grad(Fake(), Fake().value, True, fine=False)(q, idx, 0)
+        tr._grad(Fake(), Fake().value, True, fine=True)(q, idx, 0)
+        assert asked == [expect, 4]
 
 
 def test_stage_plan_naming_an_unknown_variable_exits_2(data, tmp_path, capsys):
