@@ -333,19 +333,23 @@ class Objective:
 
 
 #: Relative resolution of AD gradients (see :func:`quantise_gradient`).
-GRADIENT_QUANTUM_BITS = 10
+GRADIENT_QUANTUM_BITS = 7
 
 
 def quantise_gradient(g: np.ndarray, bits: int = GRADIENT_QUANTUM_BITS) -> np.ndarray:
     """Round a gradient to multiples of ``2**(e - bits)``, ``2**e <= max |g| < 2**(e+1)``.
 
     Dr.Jit's backward pass sums the contributions of many rays with atomic additions from
-    several threads, so the same render gives gradients that differ by about 1e-8
-    (relative) from run to run, and a search that takes them as directions would not be
-    reproducible (nor would ``--resume`` reproduce an uninterrupted run). Rounded to about
-    0.1 % of the largest component, with a power-of-two quantum that the 1e-8 cannot move,
-    two runs give the same directions unless a component lies within 1e-8 of a rounding
-    boundary (about one component in 1e5). A direction needs no more precision.
+    several threads, so the same render gives gradients that differ from run to run, and a
+    search that takes them as directions would not be reproducible (nor would ``--resume``
+    reproduce an uninterrupted run). Rounded to a power-of-two quantum of 0.4-0.8 % of the
+    largest component (7 bits), two runs give the same directions unless a component lies
+    within the jitter of a rounding boundary. The jitter, relative to the largest
+    component, was 1.4e-7 for the half-twist's coarse gradients at 16 spp and 7e-8 for
+    the fine ones at 4 spp (2 cores, 2026-12-18): with 10 bits (0.05-0.1 %) about one
+    component in 3000 could round either way, and two runs of the 11 fields parted in
+    field 7; with 7 bits about one in 25000. A direction needs no more precision: the
+    noise of the gradient itself moves it by several percent.
     """
     g = np.asarray(g, float)
     top = np.max(np.abs(g), initial=0.0)

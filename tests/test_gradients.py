@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mitrack.objective import AD_RATIO_BAND, gradient_table, quantise_gradient
+from mitrack.objective import AD_RATIO_BAND, GRADIENT_QUANTUM_BITS, gradient_table, quantise_gradient
 
 TOOL = Path(__file__).resolve().parent.parent / "tools" / "check_gradients.py"
 
@@ -45,7 +45,7 @@ def test_finite_difference_is_symmetric_and_seeded(mi):
 
 
 def test_ad_gradients_are_reproducible(mi):
-    """Atomic sums make raw AD differ by ~1e-8 between runs; the quantised one does not."""
+    """Atomic sums make raw AD differ by 1e-8 to 1e-7 between runs; the quantised one does not."""
     tool = _tool()
     obj, q = tool.build("full", "studio_projective")
     V = obj.scene.body.variables
@@ -71,11 +71,13 @@ def test_outline_samples_follow_edge_spp(mi):
     assert g1 @ g4 / (np.linalg.norm(g1) * np.linalg.norm(g4)) > 0.97, (g1, g4)
 
 
-def test_quantise_gradient_keeps_a_direction_to_a_thousandth():
+def test_quantise_gradient_keeps_a_direction_to_its_quantum():
     g = np.array([3.0e-3, -1.234567e-4, 7.7e-7, 0.0])
     qg = quantise_gradient(g)
-    assert np.all(np.abs(qg - g) <= 2.0**-10 * 2.0**-9)  # |g| max in [2^-9, 2^-8)
-    assert qg[0] == pytest.approx(g[0], rel=1e-3) and qg[3] == 0.0
+    bits = GRADIENT_QUANTUM_BITS
+    assert np.all(np.abs(qg - g) <= 0.5 * 2.0**-bits * 2.0**-9)  # |g| max in [2^-9, 2^-8)
+    assert qg[0] == pytest.approx(g[0], rel=2.0**-bits) and qg[3] == 0.0
+    assert not np.array_equal(qg, g) and 2.0**-bits <= 1e-2  # rounded, to under 1 % of the largest
     assert np.array_equal(quantise_gradient(g * (1 + 1e-9)), qg)  # run-to-run jitter is absorbed
     assert np.array_equal(quantise_gradient(np.zeros(3)), np.zeros(3))
 
