@@ -55,7 +55,8 @@ class TrackConfig:
         0.089 s a gradient (3 views, 2 AVX-512 cores). The pass reuses one seed, and there
         the unlucky one pointed uphill: the coarse descent stopped 2 % above the truth's
         score (pelvis 12.7 mm low, arms 1 deg off) and the fine pass, capped at its
-        iterations, inherited most of it. Over the 11 fields (render seeds 0-2) 16
+        iterations, inherited most of it. Over the 11 fields (render seeds 0-2, AD
+        gradients quantised to 10 bits, see :func:`mitrack.objective.quantise_gradient`) 16
         against 4: pelvis A-P 1.78 / 3.70 / 2.33 against 3.69 / 4.23 / 2.66 mm RMS, height
         3.16 / 3.59 / 3.74 against 4.19 / 3.76 / 2.80, right arm 0.31 / 0.37 / 0.37 against
         0.57 / 0.46 / 0.31 deg, left arm 0.35 / 0.44 / 0.37 against 0.51 / 0.64 / 0.45,
