@@ -352,7 +352,7 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
     if inverse_hessian is not None and method == "bfgs":
         Hinv = _vec(fname, "inverse_hessian", inverse_hessian, idx.size**2).reshape(idx.size, idx.size)
     rescue = False  # the next gradient comes from ``fallback``
-    reseeded, gseed = 0, seed  # fresh gradient seeds used so far; the seed grad is asked at
+    reseeded, gseed = 0, seed  # fresh seeds used so far, and the seed ``grad`` is asked at
     scaled = False  # has Hinv been scaled to an observed curvature pair yet?
     gain = float("inf")  # relative score decrease of the last accepted line search
     for it in range(int(iterations) + max(int(extra_iterations), 0)):

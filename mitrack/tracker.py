@@ -188,7 +188,8 @@ class Tracker(StageSearch):
         """Gradient function for :func:`mitrack.optimize.gradient_descent`: Dr.Jit AD (kinds
         in ``fd_kinds`` excepted, and ``fd_variables`` where ``fine`` or
         ``fd_variables_coarse``) if ``ad``, else finite differences (``scheme``, default
-        ``fd_scheme``)."""
+        ``fd_scheme``). AD renders take ``ad_spp`` samples per pixel where ``fine``, else
+        ``coarse_ad_spp`` (0: ``ad_spp``)."""
         cfg = self.config
         fd_mask = self.fd_mask if (fine or cfg.fd_variables_coarse) else np.zeros_like(self.fd_mask)
         ad_spp = cfg.ad_spp if (fine or not cfg.coarse_ad_spp) else cfg.coarse_ad_spp
