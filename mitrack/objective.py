@@ -347,8 +347,8 @@ def quantise_gradient(g: np.ndarray, bits: int = GRADIENT_QUANTUM_BITS) -> np.nd
     within the jitter of a rounding boundary. The jitter, relative to the largest
     component, was 1.4e-7 for the half-twist's coarse gradients at 16 spp and 7e-8 for
     the fine ones at 4 spp (2 cores, 2026-12-18): with 10 bits (0.05-0.1 %) about one
-    component in 3000 could round either way, and two runs of the 11 fields parted in
-    field 7; with 7 bits about one in 25000. A direction needs no more precision: the
+    component in 2000-3500 could round either way, and two runs of the 11 fields parted in
+    field 7; with 7 bits one in 15000-30000. A direction needs no more precision: the
     noise of the gradient itself moves it by several percent.
     """
     g = np.asarray(g, float)
