@@ -212,6 +212,57 @@ class StageSearch:
             self._hinv = hinv
         return (alt if undo else q), (judge.evaluations - n0 if judge is not obj else 0)
 
+    @staticmethod
+    def _coarse_reference(previous) -> float | None:
+        """Median over the last three fields of the coarse joint pass's end score (pass 1,
+        whole body; the lowest of its retries where there were any), None before the
+        second field."""
+        ends = []
+        for r in previous[-3:]:
+            scores = [h["score"] for h in r.history
+                      if h.get("pass") == 1 and h.get("stage") in ("all", "retry") and "score" in h]  # fmt: skip
+            if scores:
+                ends.append(min(scores))
+        return float(np.median(ends)) if ends else None
+
+    def _retry_coarse(self, obj, q, score, q_entry, cands, previous, effort, lo, hi, seed, history, se, record):
+        """The coarse joint pass again from pass 0's other candidates (``cands`` but
+        ``q_entry``, the pose it started from; the last candidate first), where its end
+        score ``score`` is over ``coarse_retry`` times that of the last fields
+        (:meth:`_coarse_reference`), until an end is back within that bound.
+
+        Returns ``(q, score)``: the end with the lowest score (``q`` if no retry beats
+        it). Each retry is a ``stage="retry"`` record of the history, the kept one marked
+        ``kept``; the BFGS estimate carried to the next pass is the kept end's.
+
+        In the half-twist's field 9 (render seed 1) the start estimate had the twist 29 deg
+        off and the hierarchy's pick the pelvis 28 mm to the side; the coarse pass from that
+        pick ended with the twist 15.6 deg off, scoring 0.0175 (the truth: 0.0131; fields
+        6-8: 0.0145), and the field was lost.
+        """
+        ref = self._coarse_reference(previous)
+        limit = self.config.coarse_retry
+        if not (limit > 0 and ref is not None and score > limit * ref):
+            return q, score
+        best = (score, q, None, self._hinv)
+        tried = [q_entry]
+        for k in reversed(range(len(cands))):  # the whole body's silhouettes first, the start last
+            if any(np.array_equal(cands[k], t) for t in tried):
+                continue
+            tried.append(cands[k])
+            shrink, iterations, rounds = effort
+            self._hinv = None  # each try starts as the pass did, from the image-motion metric
+            qr, _ = self._optimise(obj, cands[k].copy(), self.tracked, shrink, lo, hi, seed, iterations, rounds,
+                                   history, se, dict(record, stage="retry", candidate=k, reference=ref))  # fmt: skip
+            if history[-1]["score"] < best[0]:
+                best = (history[-1]["score"], qr, len(history) - 1, self._hinv)
+            if best[0] <= limit * ref:  # back in line with the last fields: no more tries
+                break
+        self._hinv = best[3]
+        if best[2] is not None:
+            history[best[2]]["kept"] = True
+        return best[1], best[0]
+
     def _align_parts(self, frame, scale, q_start, q, idx, s, lo, hi, seed, check, history, name):
         """Wide-basin start of a stage: part-colour silhouettes, grid scan then stepping.
 

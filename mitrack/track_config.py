@@ -134,6 +134,19 @@ class TrackConfig:
         3.74, 719 / 637 / 668 renders per field against 687 / 641 / 693: no gain beyond
         the seeds' spread; with 4 coarse spp, 2 reseeds gave right arm 0.53 / 0.33 / 0.45
         against 0.57 / 0.46 / 0.31.
+    coarse_retry : float
+        Where the coarse joint pass ends with a score over this many times the median
+        of the last three fields' (0: never), it runs again from pass 0's other
+        candidates, the whole body's part silhouettes first, until an end is back within
+        that bound, and the lowest end goes on
+        (:meth:`mitrack.hierarchy.StageSearch._retry_coarse`). The ratio follows the frames' geometry (in 26 runs of the
+        half-twist it was 0.88-1.16 in fields that tracked, 1.25 and 1.52 in two whose
+        limbs the colour scan then saved, and 1.14 and 1.21 in the two runs that lost
+        field 9). With 1.12 (render seeds 0-2, 2026-12-18): seed 1's field 9 (twist 15.6
+        deg off after the coarse pass, both arms lost in fields 9 and 10) tracked with one
+        retry from the part silhouettes' pose, its coarse score 0.0132 against 0.0175;
+        seed 0 retried fields 2 and 5, seed 2 none; 698 / 680 / 654 renders per field
+        against 669 / 711 / 654 without.
     refine_settle : float
         A variable that moved less than this many of a round's increments in a
         refinement round is not refined in the later rounds (0: every variable in every
@@ -342,6 +355,7 @@ class TrackConfig:
     extra_iterations: int = 4
     extra_gain: float = 1e-3
     reseeds: int = 0
+    coarse_retry: float = 1.12
     step_m: float = 0.01
     step_deg: float = 2.0
     max_angle_change_deg: float = 8.0
@@ -471,6 +485,8 @@ class TrackConfig:
             raise InputError(f"{where}.extra_iterations: must be >= 0, got {self.extra_iterations}")
         if self.coarse_ad_spp < 0:
             raise InputError(f"{where}.coarse_ad_spp: must be >= 0, got {self.coarse_ad_spp}")
+        if not self.coarse_retry >= 0:
+            raise InputError(f"{where}.coarse_retry: must be >= 0, got {self.coarse_retry}")
         if self.reseeds < 0:
             raise InputError(f"{where}.reseeds: must be >= 0, got {self.reseeds}")
         if not self.extra_gain >= 0:

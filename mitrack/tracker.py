@@ -306,13 +306,19 @@ class Tracker(StageSearch):
                 self.objective(frame, scale, None, q_final, final=True)  # fmt: skip
             seed = cfg.seed + 1009 * frame + 101 * p
             record = {"pass": p, "stage": "all", "scale": scale}
+            q_entry = q
             q, n = self._optimise(obj, q, self.tracked, 0.5**p, lo, hi, seed, iterations, rounds, history, se, record)
             evaluations += n
             if p == 1 and scale != cfg.scale:
+                # a coarse score far above the last fields': the pass again from pass 0's
+                # other candidates, keeping the lowest end
+                effort = (0.5**p, iterations, rounds)
+                q, value = self._retry_coarse(obj, q, history[-1]["score"], q_entry, cands, previous, effort,
+                                              lo, hi, seed, history, se, record)  # fmt: skip
                 # the limbs vetted again and scanned on the colour score once the torso is
                 # refined; a moved limb gets the coarse pass again, its torso having fitted
                 # the old one, and must beat the same pass repeated without the move
-                q, value, swapped = self._vet_stages(obj, q, history[-1]["score"], cands, seed)
+                q, value, swapped = self._vet_stages(obj, q, value, cands, seed)
                 q_vetted = q
                 q, moved = self._scan_limbs(obj, q, value, q_start, lo, hi, seed)
                 if swapped:

@@ -126,6 +126,7 @@ def test_killed_run_resumes_to_the_same_result(data, tmp_path):
     ("extra_gain = -0.001", r"t.toml: track.extra_gain: must be >= 0(\.0)?, got -0.001"),
     ("reseeds = -1", r"t.toml: track.reseeds: must be >= 0, got -1"),
     ("coarse_ad_spp = -4", r"t.toml: track.coarse_ad_spp: must be >= 0, got -4"),
+    ("coarse_retry = -1.0", r"t.toml: track.coarse_retry: must be >= 0(\.0)?, got -1.0"),
 ])  # fmt: skip
 def test_config_is_strict(tmp_path, text, match):
     p = tmp_path / "t.toml"
@@ -197,6 +198,56 @@ def test_coarse_gradients_take_their_own_samples_per_pixel(data):
         tr._grad(Fake(), Fake().value, True, fine=False)(q, idx, 0)
         tr._grad(Fake(), Fake().value, True, fine=True)(q, idx, 0)
         assert asked == [expect, 4]
+
+
+def test_a_coarse_pass_ending_far_above_the_last_fields_is_tried_again_from_the_other_candidates():
+    """``coarse_retry``: where the coarse pass's end score is over ``coarse_retry`` times the
+    median of the last three fields', the pass runs again from pass 0's other candidates
+    (the last first, the one it started from skipped) until an end is back within that
+    bound; the lowest end is kept, and marked in the history."""
+    from types import SimpleNamespace
+
+    from mitrack.hierarchy import StageSearch
+
+    def field(*scores):  # a finished field whose coarse pass (and retries) ended at ``scores``
+        recs = [{"pass": 1, "stage": "all" if k == 0 else "retry", "score": v} for k, v in enumerate(scores)]
+        last = {"pass": 2, "stage": "all", "score": 9.0}
+        return SimpleNamespace(history=[{"pass": 0, "stage": "start"}, *recs, last])
+
+    previous = [field(1.0), field(1.4, 1.1), field(0.9), field(1.2)]
+    assert StageSearch._coarse_reference(previous) == pytest.approx(1.1)  # median of 1.1, 0.9, 1.2
+    assert StageSearch._coarse_reference([]) is None
+
+    class Fake(StageSearch):
+        def __init__(self, ends):
+            self.config, self.tracked, self._hinv = SimpleNamespace(coarse_retry=1.12), np.arange(2), "carried"
+            self.ends, self.starts, self.hinvs = ends, [], []
+
+        def _optimise(self, obj, q, idx, shrink, lo, hi, seed, iterations, rounds, history, se, record):
+            self.starts.append(int(q[0]))
+            self.hinvs.append(self._hinv)
+            self._hinv = f"from {int(q[0])}"
+            history.append(dict(record, score=self.ends[int(q[0])]))
+            return q + 100, 0
+
+    cands = [np.array([0.0, 0.0]), np.array([1.0, 0.0]), np.array([2.0, 0.0])]
+
+    def retry(ends, score):  # the pass entered at candidate 1 and ended at ``score``
+        fake, history = Fake(ends), []
+        q, kept = fake._retry_coarse(None, np.array([7.0, 0.0]), score, cands[1], cands, previous, (0.5, 8, 0),
+                                     None, None, 0, history, {}, {"pass": 1, "stage": "all"})  # fmt: skip
+        return fake, q, kept, history
+
+    fake, q, score, _ = retry({0: 1.0, 1: 1.3, 2: 1.25}, 1.2)
+    assert score == 1.2 and q[0] == 7.0 and not fake.starts  # 1.2 <= 1.12 * 1.1: in line, no retry
+    fake, q, score, history = retry({0: 1.0, 1: 1.3, 2: 1.25}, 1.5)
+    assert fake.starts == [2, 0]  # the last candidate first, the entry skipped, on until back in line
+    assert fake.hinvs == [None, None]  # each try from scratch, as the pass itself
+    assert score == 1.0 and q[0] == 100.0 and fake._hinv == "from 0"  # the lowest end and its curvature
+    assert [h.get("kept") for h in history] == [None, True] and {h["stage"] for h in history} == {"retry"}
+    fake, q, score, history = retry({0: 1.6, 1: 1.3, 2: 1.7}, 1.5)
+    assert fake.starts == [2, 0] and score == 1.5 and q[0] == 7.0 and fake._hinv == "carried"  # none beat it
+    assert not any(h.get("kept") for h in history)
 
 
 def test_stage_plan_naming_an_unknown_variable_exits_2(data, tmp_path, capsys):
