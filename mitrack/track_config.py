@@ -116,7 +116,15 @@ class TrackConfig:
         (render seeds 0, 1, 2): pelvis A-P 2.5-2.7 against 4.9-5.3 mm RMS in seeds 0 and
         1, and seed 1's lost field 9 (twist and right arm 6 deg off) tracked, for about
         25 % more renders (with 6, seed 2 lost both arms of field 1 in the part
-        silhouettes, which the stage vetting of pass 0 now catches).
+        silhouettes, which the stage vetting of pass 0 now catches). 10 fine steps
+        against 8 (2026-12-18, AVX-512, with ``coarse_retry``; seeds 0 / 1 / 2): pelvis
+        height 3.12 / 2.98 / 2.23 against 4.06 / 3.46 / 3.32 mm RMS, right arm 0.31 / 0.38
+        / 0.37 against 0.31 / 0.38 / 0.36 deg, for 720 / 710 / 660 against 699 / 680 / 654
+        renders per field: the fine pass had ended on its step count in most fields,
+        short along the pike valley (fields 6 and 7 of seed 0 5.3 and 8.8 mm low, where
+        the same pass started at the truth ends 1.6 and 2.2 mm low at a lower score).
+        ``extra_gain`` 5e-4 instead (seeds 0 / 1): height 3.73 / 4.09 mm, left arm 0.48 /
+        0.73 deg.
     extra_iterations, extra_gain : int, float
         A gradient pass may take up to ``extra_iterations`` steps beyond its count while
         its last line search lowered the score by at least ``extra_gain`` of its value
@@ -146,7 +154,8 @@ class TrackConfig:
         deg off after the coarse pass, both arms lost in fields 9 and 10) tracked with one
         retry from the part silhouettes' pose, its coarse score 0.0132 against 0.0175;
         seed 0 retried fields 2 and 5, seed 2 none; 698 / 680 / 654 renders per field
-        against 669 / 711 / 654 without.
+        against 669 / 711 / 654 without (8 fine steps; with the 10 of ``joint_iterations``
+        no field of the three seeds retried).
     refine_settle : float
         A variable that moved less than this many of a round's increments in a
         refinement round is not refined in the later rounds (0: every variable in every
@@ -350,7 +359,7 @@ class TrackConfig:
     coarse_iterations: int = 8
     coarse_refine_rounds: int = 0
     coarse_fallback: bool = False
-    joint_iterations: int = 8
+    joint_iterations: int = 10
     refine_rounds: int = 2
     extra_iterations: int = 4
     extra_gain: float = 1e-3

@@ -734,10 +734,11 @@ def test_joint_passes_follow_the_config():
     their scales, gradient steps and refinement rounds."""
     from dataclasses import replace
 
-    assert TrackConfig().joint_passes == [(0.25, 8, 0), (0.5, 8, 2)]
-    assert replace(TrackConfig(), passes=3, coarse_refine_rounds=1).joint_passes == [(0.25, 8, 1), (0.5, 8, 2),
-                                                                                     (0.5, 8, 2)]  # fmt: skip
-    assert replace(TrackConfig(), coarse_scale=0.0).joint_passes == [(0.5, 8, 2)]
+    assert TrackConfig().joint_passes == [(0.25, 8, 0), (0.5, 10, 2)]
+    assert replace(TrackConfig(), passes=3, coarse_refine_rounds=1).joint_passes == [(0.25, 8, 1), (0.5, 10, 2),
+                                                                                     (0.5, 10, 2)]  # fmt: skip
+    assert replace(TrackConfig(), coarse_scale=0.0).joint_passes == [(0.5, 10, 2)]
+    assert replace(TrackConfig(), joint_iterations=6, coarse_iterations=5).joint_passes == [(0.25, 5, 0), (0.5, 6, 2)]
     assert replace(TrackConfig(), passes=1).first_scale == 0.5
 
 
