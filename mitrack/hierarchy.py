@@ -233,7 +233,8 @@ class StageSearch:
 
         Returns ``(q, score)``: the end with the lowest score (``q`` if no retry beats
         it). Each retry is a ``stage="retry"`` record of the history, the kept one marked
-        ``kept``; the BFGS estimate carried to the next pass is the kept end's.
+        ``kept``; the BFGS estimate carried to the next pass is the kept end's. Each try is
+        :meth:`_optimise` with the pass's own effort and seed, so ``stepping`` retries too.
 
         In the half-twist's field 9 (render seed 1) the start estimate had the twist 29 deg
         off and the hierarchy's pick the pelvis 28 mm to the side; the coarse pass from that
@@ -244,13 +245,13 @@ class StageSearch:
         limit = self.config.coarse_retry
         if not (limit > 0 and ref is not None and score > limit * ref):
             return q, score
+        shrink, iterations, rounds = effort
         best = (score, q, None, self._hinv)
         tried = [q_entry]
         for k in reversed(range(len(cands))):  # the whole body's silhouettes first, the start last
             if any(np.array_equal(cands[k], t) for t in tried):
                 continue
             tried.append(cands[k])
-            shrink, iterations, rounds = effort
             self._hinv = None  # each try starts as the pass did, from the image-motion metric
             qr, _ = self._optimise(obj, cands[k].copy(), self.tracked, shrink, lo, hi, seed, iterations, rounds,
                                    history, se, dict(record, stage="retry", candidate=k, reference=ref))  # fmt: skip

@@ -147,13 +147,13 @@ class TrackConfig:
         of the last three fields' (0: never), it runs again from pass 0's other
         candidates, the whole body's part silhouettes first, until an end is back within
         that bound, and the lowest end goes on
-        (:meth:`mitrack.hierarchy.StageSearch._retry_coarse`). The ratio follows the frames' geometry (in 26 runs of the
-        half-twist it was 0.88-1.16 in fields that tracked, 1.25 and 1.52 in two whose
-        limbs the colour scan then saved, and 1.14 and 1.21 in the two runs that lost
-        field 9). With 1.12 (render seeds 0-2, 2026-12-18): seed 1's field 9 (twist 15.6
-        deg off after the coarse pass, both arms lost in fields 9 and 10) tracked with one
-        retry from the part silhouettes' pose, its coarse score 0.0132 against 0.0175;
-        seed 0 retried fields 2 and 5, seed 2 none; 698 / 680 / 654 renders per field
+        (:meth:`mitrack.hierarchy.StageSearch._retry_coarse`). The ratio follows the
+        frames' geometry (in 26 runs of the half-twist it was 0.88-1.16 in fields that
+        tracked, 1.25 and 1.52 in two whose limbs the colour scan then saved, and 1.14
+        and 1.21 in the two runs that lost field 9). With 1.12 (render seeds 0-2,
+        2026-12-18): seed 1's field 9 (twist 15.6 deg off after the coarse pass, both
+        arms lost in fields 9 and 10) tracked with one retry from the part silhouettes'
+        pose, its coarse score 0.0132 against 0.0175; seed 0 retried fields 2 and 5, seed 2 none; 698 / 680 / 654 renders per field
         against 669 / 711 / 654 without (8 fine steps; with the 10 of ``joint_iterations``
         no field of the three seeds retried).
     refine_settle : float
