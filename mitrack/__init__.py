@@ -1,7 +1,7 @@
 """mitrack: physically lit analysis-by-synthesis tracking of whole-body human movement.
 
 Data flows one way: dataset -> scene -> render -> score -> optimise -> track -> report.
-Importing mitrack has no side effects; :func:`mitrack.backend.init` chooses LLVM and the
+Importing mitrack has no side effects; :func:`mitrack.render.backend.init` chooses LLVM and the
 Mitsuba variant and is called by every entry point before rendering.
 """
 

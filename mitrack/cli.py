@@ -1,7 +1,7 @@
 """The ``mitrack`` command line: one entry point, subcommands, ``main(argv=None)``.
 
 Each subcommand lives in ``mitrack/commands/<name>.py`` and provides ``add_parser(sub)``
-and ``run(args) -> int``. Input errors (:class:`mitrack.config.InputError`) are printed as
+and ``run(args) -> int``. Input errors (:class:`mitrack.io.toml.InputError`) are printed as
 one line and give exit code 2.
 """
 
@@ -38,8 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .backend import BackendError
-    from .config import InputError
+    from .render.backend import BackendError
+    from .io.toml import InputError
 
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -6,7 +6,7 @@ import pytest
 
 @pytest.fixture(scope="session")
 def mi():
-    from mitrack import backend
+    from mitrack.render import backend
 
     return backend.init()
 

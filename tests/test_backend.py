@@ -2,7 +2,7 @@ import os
 
 import pytest
 
-from mitrack import backend
+from mitrack.render import backend
 
 
 def test_find_llvm_is_new_enough():

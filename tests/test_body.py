@@ -3,8 +3,8 @@ import re
 import numpy as np
 import pytest
 
-from mitrack.body import default_body_path, load_body
-from mitrack.config import InputError
+from mitrack.body.model import default_body_path, load_body
+from mitrack.io.toml import InputError
 
 REQUIRED = [
     "pelvis_ap", "pelvis_lateral", "pelvis_vertical", "somersault", "tilt", "twist",

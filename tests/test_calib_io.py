@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from mitrack import calib_io
-from mitrack.calibration import dlt_from_projection
-from mitrack.camera import Camera
-from mitrack.config import InputError
+from mitrack.calibration import files as calib_io
+from mitrack.calibration.dlt import dlt_from_projection
+from mitrack.calibration.camera import Camera
+from mitrack.io.toml import InputError
 
 
 def _cameras():

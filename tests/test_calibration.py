@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mitrack import calibration as cal
-from mitrack.camera import Camera, read_calib_toml
+from mitrack.calibration import dlt as cal
+from mitrack.calibration.camera import Camera, read_calib_toml
 from mitrack.cli import main
-from mitrack.io import write_table_csv
+from mitrack.io.files import write_table_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("bench_calibration",

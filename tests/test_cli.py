@@ -1,7 +1,7 @@
 import numpy as np
 
 from mitrack.cli import main
-from mitrack.config import scenes_dir
+from mitrack.io.toml import scenes_dir
 
 
 def test_render_writes_images_masks_and_through_mask(tmp_path, capsys):

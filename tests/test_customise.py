@@ -7,13 +7,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mitrack import customise as cu
-from mitrack.body import default_body_path, load_body
+from mitrack.experimental import customise as cu
+from mitrack.body.model import default_body_path, load_body
 from mitrack.cli import main
-from mitrack.dataset import Dataset
-from mitrack.geometry import ellipsoid_mesh
-from mitrack.kinematics import Kinematics
-from mitrack.track import TrackConfig, Tracker
+from mitrack.data.dataset import Dataset
+from mitrack.body.mesh import ellipsoid_mesh
+from mitrack.body.kinematics import Kinematics
+from mitrack.track.run import TrackConfig, Tracker
 
 ROOT = Path(__file__).resolve().parent.parent
 MOTION = """\
@@ -107,7 +107,7 @@ def test_fit_recovers_a_wider_trunk(body, tmp_path, mi):
         truth[e, short] = GROWTH
     cu.write_body(default_body_path(), shape, truth, tmp_path / "wide.toml")
     (tmp_path / "motion.csv").write_text(MOTION)
-    rc = main(["synth", "--motion", str(tmp_path / "motion.csv"), "--scene", str(ROOT / "scenes" / "tiny-test.toml"),
+    rc = main(["synth", "--motion", str(tmp_path / "motion.csv"), "--scene", str(ROOT / "mitrack" / "scenes" / "tiny-test.toml"),
                "--out", str(tmp_path / "ds"), "--body-truth", str(tmp_path / "wide.toml"), "--spp", "32",
                "--no-progress"])  # fmt: skip
     assert rc == 0

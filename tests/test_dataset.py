@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from mitrack.body import default_body_path, load_body
-from mitrack.config import InputError
-from mitrack.dataset import Dataset, StagePlan, png_size
-from mitrack.io import write_png
-from mitrack.score import decode, encode
+from mitrack.body.model import default_body_path, load_body
+from mitrack.io.toml import InputError
+from mitrack.data.dataset import Dataset, StagePlan, png_size
+from mitrack.io.files import write_png
+from mitrack.io.colour import decode, encode
 
 HAND_WRITTEN = """\
 [dataset]

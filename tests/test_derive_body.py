@@ -20,9 +20,9 @@ def derive_body():
 def test_shipped_bodies_are_the_tools_output(derive_body, tmp_path, monkeypatch):
     pytest.importorskip("yeadon")
     monkeypatch.chdir(ROOT)  # the header records the measurement path as given
-    derive_body.main(["scenes/bodies/measurements/reference-male.toml", "--out", str(tmp_path / "reference-male.toml")])
+    derive_body.main(["mitrack/scenes/bodies/measurements/reference-male.toml", "--out", str(tmp_path / "reference-male.toml")])
     for name in ("reference-male.toml", "reference-male-smooth.toml"):
-        assert (tmp_path / name).read_bytes() == (ROOT / "scenes" / "bodies" / name).read_bytes(), (
+        assert (tmp_path / name).read_bytes() == (ROOT / "mitrack" / "scenes" / "bodies" / name).read_bytes(), (
             f"scenes/bodies/{name} differs from tools/derive_body.py's output: re-run the tool"
         )
 

@@ -5,12 +5,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from mitrack.body import default_body_path, load_body
-from mitrack.config import scenes_dir
-from mitrack.fieldview import CROP_SIZES, FieldView, crop_box, motion_metric
-from mitrack.raster import EllipsoidRaster
-from mitrack.render import Renderer
-from mitrack.scene import Scene, load_scene
+from mitrack.body.model import default_body_path, load_body
+from mitrack.io.toml import scenes_dir
+from mitrack.score.fieldview import CROP_SIZES, FieldView, crop_box, motion_metric
+from mitrack.render.raster import EllipsoidRaster
+from mitrack.render.renderer import Renderer
+from mitrack.render.scene import Scene, load_scene
 
 POSE = {"pelvis_vertical": 1.1, "pelvis_ap": 0.05, "somersault": 20, "twist": 30,
         "l_arm_abduction": 100, "r_arm_abduction": 60, "l_thigh_elevation": 30}  # fmt: skip
@@ -101,7 +101,7 @@ def test_part_silhouette_is_lowest_at_the_true_pose_with_a_wide_basin(setup):
 def test_window_score_from_window_pixels_is_the_score_from_the_crops(setup):
     """Rendering only the windows' pixels estimates the cropped images' window score: the
     same mean over seeds, lowest at the true pose, and reproducible for a seed."""
-    from mitrack.score import ScoreSettings
+    from mitrack.score.difference import ScoreSettings
 
     body, spec, scene = setup
     V = body.variables
@@ -166,7 +166,7 @@ def test_ad_box_keeps_the_body_and_leaves_a_far_cast_shadow_out():
     target[70:80, 110:150] *= 0.3  # its cast shadow, far away on the floor
     model = np.zeros((90, 160), bool)
     model[32:58, 22:38] = True
-    from mitrack.score import foreground, region_of_interest
+    from mitrack.score.difference import foreground, region_of_interest
 
     fg = foreground(target, plate)
     window = region_of_interest(target, plate, 4, model, shadows=True, fg=fg)
@@ -184,8 +184,8 @@ def test_gradient_in_ad_boxes_is_the_whole_windows_gradient(setup):
     """Rendering the AD gradient only where the body can be leaves the window score's
     gradient as it was: exactly so for boxes of the whole view, within the sampling noise
     for boxes around the body (pixels away from it have no derivative)."""
-    from mitrack.objective import Objective
-    from mitrack.score import ScoreSettings
+    from mitrack.score.objective import Objective
+    from mitrack.score.difference import ScoreSettings
 
     body, spec, scene = setup
     V = body.variables

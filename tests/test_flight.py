@@ -1,12 +1,12 @@
-"""mitrack.flight: start estimates and the fitted parabola of an airborne mass centre."""
+"""mitrack.track.flight: start estimates and the fitted parabola of an airborne mass centre."""
 
 import numpy as np
 import pytest
 
-from mitrack.body import default_body_path, load_body
-from mitrack.flight import G, extrapolate_flight, fit_flight
-from mitrack.kinematics import Kinematics
-from mitrack.motion import generate, preset
+from mitrack.body.model import default_body_path, load_body
+from mitrack.track.flight import G, extrapolate_flight, fit_flight
+from mitrack.body.kinematics import Kinematics
+from mitrack.data.motion import generate, preset
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mitrack.objective import AD_RATIO_BAND, GRADIENT_QUANTUM_BITS, gradient_table, quantise_gradient
+from mitrack.score.objective import AD_RATIO_BAND, GRADIENT_QUANTUM_BITS, gradient_table, quantise_gradient
 
 TOOL = Path(__file__).resolve().parent.parent / "tools" / "check_gradients.py"
 
@@ -84,14 +84,14 @@ def test_quantise_gradient_keeps_a_direction_to_its_quantum():
 
 def test_window_gradient_without_films_is_the_film_gradient(mi):
     """The window score's AD gradient from pixel lists and outline samples
-    (:mod:`mitrack.windowgrad`) estimates what Mitsuba's film gradient does, and agrees in
+    (:mod:`mitrack.score.windowgrad`) estimates what Mitsuba's film gradient does, and agrees in
     sign and scale with central finite differences."""
-    from mitrack.body import default_body_path, load_body
-    from mitrack.config import scenes_dir
-    from mitrack.objective import Objective
-    from mitrack.render import Renderer
-    from mitrack.scene import Scene, load_scene
-    from mitrack.score import ScoreSettings
+    from mitrack.body.model import default_body_path, load_body
+    from mitrack.io.toml import scenes_dir
+    from mitrack.score.objective import Objective
+    from mitrack.render.renderer import Renderer
+    from mitrack.render.scene import Scene, load_scene
+    from mitrack.score.difference import ScoreSettings
 
     body = load_body(default_body_path())
     spec = load_scene(scenes_dir() / "tiny-test.toml").with_render(ad_integrator="studio_projective", edge_spp=1)

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from mitrack.body import default_body_path, load_body
-from mitrack.config import scenes_dir
-from mitrack.indirect import bake_indirect
-from mitrack.render import Renderer
-from mitrack.scene import Scene, load_scene
+from mitrack.body.model import default_body_path, load_body
+from mitrack.io.toml import scenes_dir
+from mitrack.render.indirect import bake_indirect
+from mitrack.render.renderer import Renderer
+from mitrack.render.scene import Scene, load_scene
 
 
 @pytest.fixture(scope="module")

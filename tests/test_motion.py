@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from mitrack.body import default_body_path, load_body
-from mitrack.config import InputError
-from mitrack.kinematics import Kinematics
-from mitrack.motion import (
+from mitrack.body.model import default_body_path, load_body
+from mitrack.io.toml import InputError
+from mitrack.body.kinematics import Kinematics
+from mitrack.data.motion import (
     PRESETS,
     G,
     Profile,
@@ -15,8 +15,8 @@ from mitrack.motion import (
     preset,
     read_motion_csv,  # fmt: skip
 )
-from mitrack.scene import load_scene
-from mitrack.synth import check_motion
+from mitrack.render.scene import load_scene
+from mitrack.data.synth import check_motion
 
 #: The paper's Table 1 ranges of the synthetic half-twisting somersault (m and deg).
 PAPER_RANGES = {

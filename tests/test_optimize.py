@@ -1,13 +1,13 @@
-"""Tests for mitrack.optimize and mitrack.search on cheap analytic scores, some with render-like seeded noise."""
+"""Tests for mitrack.optimise.descent and mitrack.optimise.search on cheap analytic scores, some with render-like seeded noise."""
 
 import hashlib
 
 import numpy as np
 import pytest
 
-from mitrack import optimize as op
-from mitrack import refine as rf
-from mitrack import search as sr
+from mitrack.optimise import descent as op
+from mitrack.optimise import refine as rf
+from mitrack.optimise import search as sr
 
 
 def seeded_noise(q, seed, sigma):

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from mitrack.body import default_body_path, load_body
-from mitrack.config import scenes_dir
-from mitrack.lighting import Spotlight
-from mitrack.render import Renderer, through_mask
-from mitrack.scene import Scene, load_scene
+from mitrack.body.model import default_body_path, load_body
+from mitrack.io.toml import scenes_dir
+from mitrack.render.lighting import Spotlight
+from mitrack.render.renderer import Renderer, through_mask
+from mitrack.render.scene import Scene, load_scene
 
 
 @pytest.fixture(scope="module")
@@ -110,7 +110,7 @@ def test_studio_skips_shadow_rays_that_cannot_light_and_renders_the_same(mi, tin
     image equals, bit for bit, one that traces every lamp's shadow ray."""
     import drjit as dr
 
-    from mitrack import integrator
+    from mitrack.render import integrator
 
     def every_ray(scene, si, bsdf, ctx, active):
         out = mi.Spectrum(0.0)
@@ -150,7 +150,7 @@ def test_body_casts_its_shadow_where_computed(mi, tiny, body):
     q = V.pack({"pelvis_vertical": 1.0}, display=True)
     with_body, empty = Scene(spec, body), Scene(spec, None)
     with_body.set_pose(q)
-    from mitrack.kinematics import Kinematics
+    from mitrack.body.kinematics import Kinematics
 
     chest = Kinematics(body).joint_centres(q)[body.segment_index("thorax")] + [0, 0, 0.05]
     t = lamp.position[2] / (lamp.position[2] - chest[2])
@@ -221,7 +221,7 @@ def test_pixel_samples_estimate_the_image_at_listed_pixels(mi, tiny, body):
     a cropped window too, and the same seed gives the same samples."""
     import drjit as dr
 
-    from mitrack.render import pixel_means
+    from mitrack.render.renderer import pixel_means
 
     scene = Scene(tiny, body)
     scene.set_pose(body.variables.pack({"pelvis_vertical": 1.0, "l_arm_abduction": 60}, display=True))
@@ -251,7 +251,7 @@ def test_a_pixel_list_of_several_cameras_estimates_each_cameras_image(mi, tiny, 
     its own image there, with its own gain, and the list keeps the cameras' order."""
     import drjit as dr
 
-    from mitrack.render import pixel_means
+    from mitrack.render.renderer import pixel_means
 
     scene = Scene(tiny, body)
     scene.gains = scene.gains * np.array([[1.0], [2.5]])  # each camera keeps its own gain

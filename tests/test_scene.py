@@ -3,9 +3,9 @@ import math
 import numpy as np
 import pytest
 
-from mitrack.config import InputError, scenes_dir
-from mitrack.lighting import Spotlight, blackbody_rgb, white_balance_gains
-from mitrack.scene import load_scene
+from mitrack.io.toml import InputError, scenes_dir
+from mitrack.render.lighting import Spotlight, blackbody_rgb, white_balance_gains
+from mitrack.render.scene import load_scene
 
 SCENE = scenes_dir() / "synthetic-3view.toml"
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from mitrack.score import (
+from mitrack.score.difference import (
     ScoreSettings,
     decode,
     encode,
@@ -98,7 +98,7 @@ def test_window_score_uses_the_fixed_region(rng):
 
 
 def test_region_of_interest_finds_the_body_and_dilates(rng):
-    from mitrack.score import region_of_interest
+    from mitrack.score.difference import region_of_interest
 
     plate = np.full((40, 50, 3), 0.2, np.float32) + rng.normal(0, 0.005, (40, 50, 3)).astype(np.float32)
     target = plate.copy()
@@ -113,7 +113,7 @@ def test_region_of_interest_finds_the_body_and_dilates(rng):
 
 
 def test_foreground_drops_render_noise_and_keeps_a_thin_limb_on_a_dark_wall(rng):
-    from mitrack.score import foreground, near_mask
+    from mitrack.score.difference import foreground, near_mask
 
     h, w = 120, 160
     plate = np.full((h, w, 3), 0.03, np.float32)  # a dark back wall...
@@ -143,7 +143,7 @@ def test_foreground_drops_render_noise_and_keeps_a_thin_limb_on_a_dark_wall(rng)
 def test_shadow_touching_the_feet_is_not_body_but_grey_legs_on_the_floor_are(rng):
     """At a take-off the cast shadow joins the feet (near_mask cannot drop it); the legs,
     grey like the floor and darker than it, must stay where the model is."""
-    from mitrack.score import foreground, near_mask, without_shadows
+    from mitrack.score.difference import foreground, near_mask, without_shadows
 
     h, w = 120, 160
     plate = np.full((h, w, 3), 0.3, np.float32)  # a lit grey floor seen from above

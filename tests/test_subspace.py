@@ -1,9 +1,9 @@
-"""Tests for mitrack.subspace and mitrack.valley (the valley step) on analytic scores."""
+"""Tests for mitrack.optimise.subspace and mitrack.track.valley (the valley step) on analytic scores."""
 
 import numpy as np
 import pytest
 
-from mitrack.subspace import subspace_newton
+from mitrack.optimise.subspace import subspace_newton
 
 STEPS = np.array([0.0025, 0.0025, 0.0025, 0.0087, 0.0087])  # m, m, m, rad, rad
 IDX = np.arange(5)
@@ -118,8 +118,8 @@ def test_bad_arguments_raise_value_error_naming_function_and_value(kw, match):
 
 
 def test_valley_search_names_an_unknown_method():
-    from mitrack.optimize import OptimResult
-    from mitrack.valley import valley_search
+    from mitrack.optimise.descent import OptimResult
+    from mitrack.track.valley import valley_search
 
     start = OptimResult(q=np.zeros(5), score=1.0, evaluations=0)
     with pytest.raises(ValueError, match=r"valley_search\(\): method must be 'newton' or 'lines', got 'bfgs'"):

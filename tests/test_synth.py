@@ -5,12 +5,12 @@ import json
 import numpy as np
 import pytest
 
-from mitrack.body import default_body_path, load_body
+from mitrack.body.model import default_body_path, load_body
 from mitrack.cli import main
-from mitrack.config import InputError
-from mitrack.dataset import Dataset
-from mitrack.kinematics import Kinematics
-from mitrack.motion import generate, preset, read_motion_csv
+from mitrack.io.toml import InputError
+from mitrack.data.dataset import Dataset
+from mitrack.body.kinematics import Kinematics
+from mitrack.data.motion import generate, preset, read_motion_csv
 
 #: A motion that fits the tiny-test cameras (hovering, feet half flexed).
 TINY_CSV = """\
@@ -49,8 +49,8 @@ def test_truth_and_tracking_bodies_share_joint_centres(bodies):
 
 
 def test_truth_body_silhouettes_differ_from_tracking_body(bodies, mi):
-    from mitrack.scene import Scene, load_scene
-    from mitrack.synth import silhouette_iou
+    from mitrack.render.scene import Scene, load_scene
+    from mitrack.data.synth import silhouette_iou
 
     truth, track = bodies
     spec = load_scene("scenes/synthetic-3view.toml")
@@ -77,8 +77,8 @@ def test_small_synth_writes_a_loadable_dataset(tiny, bodies):
     img = ds.target(1, "front", scale=0.5)
     assert img.shape == (45, 60, 3) and 0 < img.mean() < 1
     # the body is in the picture: the rendered body region is brighter than the wall
-    from mitrack.render import Renderer
-    from mitrack.scene import Scene
+    from mitrack.render.renderer import Renderer
+    from mitrack.render.scene import Scene
 
     scene = Scene(ds.load_scene(), ds.load_body(), scale=1.0)
     scene.set_pose(truth.q[1])
@@ -154,7 +154,7 @@ def test_bad_options_and_foreign_folder(tmp_path, capsys):
 
 
 def test_noise_is_seeded_and_in_the_stated_space():
-    from mitrack.synth import SynthSettings, encode_camera
+    from mitrack.data.synth import SynthSettings, encode_camera
 
     lin = np.full((40, 50, 3), 0.2)
     s = SynthSettings(noise=0.02, seed=1)

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from mitrack.cli import main
-from mitrack.config import InputError
-from mitrack.dataset import Dataset, StagePlan
-from mitrack.evaluate import evaluate, table
-from mitrack.track import TrackConfig, Tracker, failure_flags, track
+from mitrack.io.toml import InputError
+from mitrack.data.dataset import Dataset, StagePlan
+from mitrack.report.evaluate import evaluate, table
+from mitrack.track.run import TrackConfig, Tracker, failure_flags, track
 
 #: Three fields of a slow drift with a twist, inside the tiny-test cameras.
 MOTION = """\
@@ -82,7 +82,7 @@ def test_killed_run_resumes_to_the_same_result(data, tmp_path):
     ref = tmp_path / "ref"
     cfg = _config(data)
     ds = Dataset.load(data / "ds")
-    plan = StagePlan.from_tables(__import__("mitrack.config", fromlist=["Table"]).Table(
+    plan = StagePlan.from_tables(__import__("mitrack.io.toml", fromlist=["Table"]).Table(
         __import__("tomllib").loads(CONFIG), "cfg").subs("stage"), ds.load_body())
     track(ds, ref, cfg, plan=plan, progress=False)
     run = tmp_path / "killed"
@@ -207,7 +207,7 @@ def test_a_coarse_pass_ending_far_above_the_last_fields_is_tried_again_from_the_
     bound; the lowest end is kept, and marked in the history."""
     from types import SimpleNamespace
 
-    from mitrack.hierarchy import StageSearch
+    from mitrack.track.hierarchy import StageSearch
 
     def field(*scores):  # a finished field whose coarse pass (and retries) ended at ``scores``
         recs = [{"pass": 1, "stage": "all" if k == 0 else "retry", "score": v} for k, v in enumerate(scores)]
@@ -278,7 +278,7 @@ def test_unwritable_output_and_broken_dataset_exit_2(data, tmp_path, capsys):
 
 
 def test_stage_segments_follow_the_paper(data):
-    from mitrack.dataset import Stage
+    from mitrack.data.dataset import Stage
 
     plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("arms", ("l_arm_abduction", "r_arm_abduction")),
                       Stage("legs", ("l_thigh_elevation", "r_thigh_elevation"))))  # fmt: skip
@@ -295,7 +295,7 @@ def test_a_later_trunk_stage_does_not_hide_the_torso(data):
     """The star jump tracks abdomen flexion after the pelvis: the pelvis stage must still
     draw the torso and head (at their current flexion), or the pelvis alone fits anywhere
     on the target's torso colour (it went 191 mm up onto the chest)."""
-    from mitrack.dataset import Stage
+    from mitrack.data.dataset import Stage
 
     plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("trunk", ("abdomen_flexion",)),
                       Stage("arms", ("l_arm_abduction", "r_arm_abduction"))))  # fmt: skip
@@ -308,7 +308,7 @@ def test_a_later_trunk_stage_does_not_hide_the_torso(data):
 def test_stage_vetting_keeps_each_stage_from_its_best_candidate(data):
     """A wrong limb riding along with a better torso is swapped back, limb stage by limb
     stage, and only where the score improves (half-twist field 1, seed 2: arms 30 deg off)."""
-    from mitrack.dataset import Stage
+    from mitrack.data.dataset import Stage
 
     plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("arms", ("l_arm_abduction", "r_arm_abduction"))))
     tr = Tracker(Dataset.load(data / "ds"), TrackConfig(), plan=plan, log=lambda *a: None)
@@ -361,7 +361,7 @@ def test_candidates_are_picked_at_the_fine_scale(data, monkeypatch):
     preferred a start estimate 21 deg off in twist (half-twist field 7, seed 1)."""
     from dataclasses import replace
 
-    from mitrack.dataset import Stage
+    from mitrack.data.dataset import Stage
 
     plan = StagePlan((Stage("pelvis", tuple(PELVIS)),))
     n_var = len(Dataset.load(data / "ds").load_body().variables.variables)
@@ -400,7 +400,7 @@ def test_limb_scan_leaves_a_false_minimum_that_every_candidate_shares(data):
     estimate; torso variables are not scanned, and a limb already right stays."""
     from dataclasses import replace
 
-    from mitrack.dataset import Stage
+    from mitrack.data.dataset import Stage
 
     plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("arms", ("l_arm_abduction", "r_arm_abduction"))))
     cfg = replace(TrackConfig(), limb_scan_deg=40.0, limb_scan_step_deg=10.0)
@@ -441,7 +441,7 @@ def test_limb_scan_does_not_move_a_limb_the_score_barely_sees(data):
     """A grid value that scores lower by less than ``limb_scan_margin``, or only at one
     render seed, is no move (half-twist field 5, seed 1: an arm moved 46 deg off on a
     0.07 % difference)."""
-    from mitrack.dataset import Stage
+    from mitrack.data.dataset import Stage
 
     plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("arms", ("l_arm_abduction",))))
     tr = Tracker(Dataset.load(data / "ds"), TrackConfig(), plan=plan, log=lambda *a: None)
@@ -476,7 +476,7 @@ def test_limb_scan_keeps_a_limb_on_the_wall_of_a_narrow_well(data):
     left arm 5.7 deg off in a well 10 deg wide, a flat basin 46 deg off scoring between
     the wall and the well) is not moved to the far basin: its neighbour half a grid step
     away, in the well, scores lower than the grid's best and is taken instead."""
-    from mitrack.dataset import Stage
+    from mitrack.data.dataset import Stage
 
     plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("arms", ("l_arm_abduction",))))
     tr = Tracker(Dataset.load(data / "ds"), TrackConfig(), plan=plan, log=lambda *a: None)
@@ -504,7 +504,7 @@ def test_limb_scan_skips_the_grid_values_near_the_limb(data):
     own basin); the far grid values still are."""
     from dataclasses import replace
 
-    from mitrack.dataset import Stage
+    from mitrack.data.dataset import Stage
 
     plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("arms", ("l_arm_abduction",))))
     (il,) = Tracker(Dataset.load(data / "ds"), TrackConfig(), plan=plan, log=lambda *a: None).V.indices(
@@ -570,8 +570,8 @@ def test_valley_search_follows_the_softest_outline_direction(data):
     "lines"``), monotonely."""
     from dataclasses import replace
 
-    from mitrack.fieldview import motion_metric
-    from mitrack.optimize import OptimResult
+    from mitrack.score.fieldview import motion_metric
+    from mitrack.optimise.descent import OptimResult
 
     ds = Dataset.load(data / "ds")
     tr = Tracker(ds, replace(TrackConfig(), valley_directions=2, valley_search="lines"), log=lambda *a: None)
@@ -612,8 +612,8 @@ def test_newton_valley_step_reaches_a_minimum_off_the_metric_directions(data):
     which line searches along the soft directions alone cannot do."""
     from dataclasses import replace
 
-    from mitrack.fieldview import motion_metric
-    from mitrack.optimize import OptimResult
+    from mitrack.score.fieldview import motion_metric
+    from mitrack.optimise.descent import OptimResult
 
     ds = Dataset.load(data / "ds")
     trackers = {m: Tracker(ds, replace(TrackConfig(), valley_directions=2, valley_search=m), log=lambda *a: None)
@@ -659,8 +659,8 @@ def test_airborne_fields_get_a_flight_fit(data, tmp_path, rng):
     import shutil
     from dataclasses import replace
 
-    from mitrack.track import FLIGHT_CSV, _flight_fit
-    from mitrack.tracker import FieldResult
+    from mitrack.track.run import FLIGHT_CSV, _flight_fit
+    from mitrack.track.tracker import FieldResult
 
     root = tmp_path / "ds"
     shutil.copytree(data / "ds", root)
@@ -783,8 +783,8 @@ def test_a_coarse_plate_is_the_block_mean_of_the_fine_one(data):
     """Where the coarse scale's pixels are 2x2 blocks of the fine scale's, the coarse plate
     is the fine plate's block mean: the same box-filtered empty studio as a coarse render
     (up to noise), and nothing rendered for it."""
-    from mitrack.render import Renderer
-    from mitrack.scene import Scene
+    from mitrack.render.renderer import Renderer
+    from mitrack.render.scene import Scene
 
     ds = Dataset.load(data / "ds")
     cfg = _config(data)

@@ -27,12 +27,12 @@ _ROOT = str(Path(__file__).resolve().parents[1])
 if _ROOT not in sys.path:  # run as a script from a checkout without installing mitrack
     sys.path.insert(0, _ROOT)
 
-from mitrack.calibration import (  # noqa: E402
+from mitrack.calibration.dlt import (  # noqa: E402
     calibrate_camera,
     camera_from_projection,
     fit_restricted,
 )
-from mitrack.camera import Camera  # noqa: E402
+from mitrack.calibration.camera import Camera  # noqa: E402
 
 #: The two geometries reported in docs/calibration.md.
 GEOMETRIES = {
@@ -152,7 +152,7 @@ def main(argv=None) -> int:
     report = {name: bench_geometry(g, args.seeds, args.noise, args.anneal_maxiter)
               for name, g in geometries.items()}
     report["seconds"] = time.perf_counter() - t0
-    from mitrack.io import atomic_write_text
+    from mitrack.io.files import atomic_write_text
 
     atomic_write_text(args.out, json.dumps(report, indent=2) + "\n")
     for name, r in report.items():

@@ -32,16 +32,16 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="bench_render.json")
     args = ap.parse_args(argv)
-    from mitrack import backend
+    from mitrack.render import backend
 
     backend.init()
     import drjit as dr
 
-    from mitrack.body import default_body_path, load_body
-    from mitrack.config import scenes_dir
-    from mitrack.objective import Objective
-    from mitrack.render import Renderer
-    from mitrack.scene import Scene, load_scene
+    from mitrack.body.model import default_body_path, load_body
+    from mitrack.io.toml import scenes_dir
+    from mitrack.score.objective import Objective
+    from mitrack.render.renderer import Renderer
+    from mitrack.render.scene import Scene, load_scene
 
     spec = load_scene(scenes_dir() / "synthetic-3view.toml")
     body = load_body(default_body_path())

@@ -31,12 +31,12 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="bench_synth.json", metavar="RESULT.json")
     args = p.parse_args(argv)
 
-    from mitrack import backend
+    from mitrack.render import backend
 
     backend.init()
     from mitrack.commands.synth import _frames
-    from mitrack.io import atomic_write_text
-    from mitrack.synth import SynthSettings, synthesise
+    from mitrack.io.files import atomic_write_text
+    from mitrack.data.synth import SynthSettings, synthesise
 
     settings = SynthSettings(spp=args.spp, scale=args.scale)
     with tempfile.TemporaryDirectory() as tmp:

@@ -33,15 +33,15 @@ def main(argv=None):
     ap.add_argument("--config", default=None, help="a TOML with a [track] table over the defaults")
     ap.add_argument("--seeds", default="0", help="comma-separated render seeds (one run per optimiser and seed)")
     args = ap.parse_args(argv)
-    from mitrack import backend
+    from mitrack.render import backend
 
     backend.init()
-    from mitrack.body import default_body_path
-    from mitrack.config import scenes_dir
-    from mitrack.dataset import Dataset
-    from mitrack.evaluate import evaluate
-    from mitrack.synth import SynthSettings, synthesise
-    from mitrack.track import TrackConfig, track
+    from mitrack.body.model import default_body_path
+    from mitrack.io.toml import scenes_dir
+    from mitrack.data.dataset import Dataset
+    from mitrack.report.evaluate import evaluate
+    from mitrack.data.synth import SynthSettings, synthesise
+    from mitrack.track.run import TrackConfig, track
 
     work = Path(tempfile.mkdtemp(prefix="mitrack-bench-"))
     data = Path(args.dataset) if args.dataset else work / "dataset"

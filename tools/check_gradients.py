@@ -35,14 +35,14 @@ STEPS = {"translation": 2e-3, "orientation": math.radians(1.0), "joint": math.ra
 
 def build(region: str = "full", ad_integrator: str = "direct_projective", edge_spp: int = 0):
     """Objective on the tiny scene and the perturbed pose (shared with tests); ``edge_spp``
-    as in :class:`mitrack.scene.RenderSettings`."""
-    from mitrack import backend
-    from mitrack.body import default_body_path, load_body
-    from mitrack.config import scenes_dir
-    from mitrack.objective import Objective
-    from mitrack.render import Renderer
-    from mitrack.scene import Scene, load_scene
-    from mitrack.score import ScoreSettings
+    as in :class:`mitrack.render.scene.RenderSettings`."""
+    from mitrack.render import backend
+    from mitrack.body.model import default_body_path, load_body
+    from mitrack.io.toml import scenes_dir
+    from mitrack.score.objective import Objective
+    from mitrack.render.renderer import Renderer
+    from mitrack.render.scene import Scene, load_scene
+    from mitrack.score.difference import ScoreSettings
 
     backend.init()
     spec = load_scene(scenes_dir() / "tiny-test.toml").with_render(ad_integrator=ad_integrator, edge_spp=edge_spp)
@@ -65,10 +65,10 @@ def tracker_check(dataset: str, frame: int, scale: float, ad_spp) -> dict:
     """AD against finite differences on the tracker's objective (see the module notes)."""
     import numpy as np
 
-    from mitrack import backend
-    from mitrack import optimize as opt
-    from mitrack.dataset import Dataset
-    from mitrack.track import TrackConfig, Tracker
+    from mitrack.render import backend
+    from mitrack.optimise import descent as opt
+    from mitrack.data.dataset import Dataset
+    from mitrack.track.run import TrackConfig, Tracker
 
     backend.init()
     ds = Dataset.load(dataset)
@@ -104,7 +104,7 @@ def main(argv=None):
     ap.add_argument("--scale", type=float, default=0.25)
     ap.add_argument("--ad-spp", default="4,8")
     args = ap.parse_args(argv)
-    from mitrack.objective import gradient_table
+    from mitrack.score.objective import gradient_table
 
     if args.dataset:
         res = tracker_check(args.dataset, args.frame, args.scale, [int(x) for x in args.ad_spp.split(",")])

@@ -7,7 +7,7 @@
 Starts from the poses in ``RUN/track.csv`` (or, with ``--at-truth``, holds the dataset's
 true poses; with ``--flight``, starts from ``RUN/track-flight.csv`` and moves the airborne
 fields' translations together along the flight parabola), fits the shape variables of
-:mod:`mitrack.customise` with the tracker's default final-scale score, and writes the body
+:mod:`mitrack.experimental.customise` with the tracker's default final-scale score, and writes the body
 file. With a truth file it prints how the
 jointly fitted poses moved against the truth (pelvis in mm, angles in deg), the check that
 matters: a lower score alone does not mean a better body.
@@ -22,11 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from mitrack import backend, customise
-from mitrack.config import InputError
-from mitrack.dataset import Dataset
-from mitrack.io import atomic_write_text, read_table_csv
-from mitrack.track import TrackConfig, Tracker
+from mitrack.render import backend
+
+from mitrack.experimental import customise
+from mitrack.io.toml import InputError
+from mitrack.data.dataset import Dataset
+from mitrack.io.files import atomic_write_text, read_table_csv
+from mitrack.track.run import TrackConfig, Tracker
 
 SHOWN = ("pelvis_ap", "pelvis_lateral", "pelvis_vertical", "somersault", "l_thigh_elevation")
 

@@ -2,14 +2,14 @@
 # Install mitrack and everything it needs on a fresh Debian/Ubuntu machine (root or sudo).
 #
 # Dr.Jit 1.5 aborts with the stock LLVM 15 on AVX-512 CPUs and refuses LLVM 14, so LLVM 19
-# is installed from the distribution (mitrack.backend finds it and sets DRJIT_LIBLLVM_PATH).
+# is installed from the distribution (mitrack.render.backend finds it and sets DRJIT_LIBLLVM_PATH).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 have_llvm() { python3 - <<'PY' 2>/dev/null
 import sys
 sys.path.insert(0, ".")
-from mitrack.backend import find_llvm
+from mitrack.render.backend import find_llvm
 sys.exit(0 if find_llvm() else 1)
 PY
 }

@@ -52,11 +52,11 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=2)
     ap.add_argument("--frames", default=None, help="comma-separated frames (default: all)")
     args = ap.parse_args(argv)
-    from mitrack import backend
+    from mitrack.render import backend
 
     backend.init()
-    from mitrack.dataset import Dataset
-    from mitrack.track import TrackConfig, Tracker
+    from mitrack.data.dataset import Dataset
+    from mitrack.track.run import TrackConfig, Tracker
 
     ds = Dataset.load(args.dataset)
     offsets = np.array([float(x) for x in args.offsets.split(",")])

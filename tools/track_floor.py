@@ -41,13 +41,13 @@ def main(argv=None):
     ap.add_argument("--check-spp", type=int, default=32, help="samples per pixel of the scores compared")
     ap.add_argument("--seeds", type=int, default=2, help="render seeds averaged in the scores compared")
     args = ap.parse_args(argv)
-    from mitrack import backend
+    from mitrack.render import backend
 
     backend.init()
-    from mitrack import optimize as opt
-    from mitrack.config import InputError
-    from mitrack.dataset import Dataset
-    from mitrack.track import TrackConfig, Tracker
+    from mitrack.optimise import descent as opt
+    from mitrack.io.toml import InputError
+    from mitrack.data.dataset import Dataset
+    from mitrack.track.run import TrackConfig, Tracker
 
     try:
         ds = Dataset.load(args.dataset)

@@ -17,11 +17,11 @@ import sys
 
 import numpy as np
 
-from ..config import InputError
+from ..io.toml import InputError
 
 
 def add_parser(sub):
-    from ..calibration import DEFAULT_BOUNDS, MODELS
+    from ..calibration.dlt import DEFAULT_BOUNDS, MODELS
 
     p = sub.add_parser(
         "calibrate",
@@ -50,8 +50,8 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from .. import calib_io
-    from ..calibration import calibrate_camera
+    from ..calibration import files as calib_io
+    from ..calibration.dlt import calibrate_camera
 
     size = calib_io.parse_size(args.size)
     images = calib_io.parse_named_paths(args.image)
@@ -90,7 +90,7 @@ def run(args) -> int:
 
 
 def summary(result, path="") -> str:
-    """A few lines describing a :class:`mitrack.calibration.Calibration`."""
+    """A few lines describing a :class:`mitrack.calibration.dlt.Calibration`."""
     cam = result.camera
     c = cam.center
     axis = cam.R[2]  # optical axis (camera +Z) in the world frame

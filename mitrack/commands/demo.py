@@ -31,7 +31,7 @@ def contact_sheet(dataset, run: Path, path: Path, cameras=("front", "side")) -> 
     import cv2
     import numpy as np
 
-    from ..io import read_image, write_png
+    from ..io.files import read_image, write_png
 
     rows = []
     for cam in cameras:
@@ -50,14 +50,14 @@ def contact_sheet(dataset, run: Path, path: Path, cameras=("front", "side")) -> 
 def run(args) -> int:
     import json
 
-    from .. import backend
-    from ..body import default_body_path
-    from ..config import scenes_dir
-    from ..dataset import Dataset
-    from ..evaluate import evaluate, table
-    from ..io import atomic_write_text
-    from ..synth import SynthSettings, synthesise
-    from ..track import TrackConfig, track
+    from ..render import backend
+    from ..body.model import default_body_path
+    from ..io.toml import scenes_dir
+    from ..data.dataset import Dataset
+    from ..report.evaluate import evaluate, table
+    from ..io.files import atomic_write_text
+    from ..data.synth import SynthSettings, synthesise
+    from ..track.run import TrackConfig, track
 
     backend.init(args.variant)
     out = Path(args.out)

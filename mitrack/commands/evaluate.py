@@ -14,8 +14,8 @@ def add_parser(sub):
 def run(args) -> int:
     import json
 
-    from ..evaluate import evaluate, table
-    from ..io import atomic_write_text
+    from ..report.evaluate import evaluate, table
+    from ..io.files import atomic_write_text
 
     result = evaluate(args.run, args.truth)
     print(table(result))

@@ -18,7 +18,7 @@ import sys
 
 import numpy as np
 
-from ..config import InputError
+from ..io.toml import InputError
 
 
 def add_parser(sub):
@@ -40,9 +40,9 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from .. import calib_io
-    from ..calibration import triangulate
-    from ..io import write_table_csv
+    from ..calibration import files as calib_io
+    from ..calibration.dlt import triangulate
+    from ..io.files import write_table_csv
 
     size = calib_io.parse_size(args.size) if args.size else None
     cameras = {c.name: c for c in calib_io.read_cameras(args.cameras, size=size)}

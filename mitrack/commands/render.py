@@ -26,14 +26,14 @@ def add_parser(sub):
 def run(args) -> int:
     import numpy as np
 
-    from .. import backend
-    from ..body import default_body_path, load_body
-    from ..config import InputError
-    from ..io import encode_srgb8, read_image, write_npy, write_png
-    from ..motion import read_motion_csv
-    from ..render import Renderer, through_mask
-    from ..scene import Scene, load_scene
-    from ..score import decode
+    from ..render import backend
+    from ..body.model import default_body_path, load_body
+    from ..io.toml import InputError
+    from ..io.files import encode_srgb8, read_image, write_npy, write_png
+    from ..data.motion import read_motion_csv
+    from ..render.renderer import Renderer, through_mask
+    from ..render.scene import Scene, load_scene
+    from ..io.colour import decode
 
     backend.init(args.variant)
     spec = load_scene(args.scene)

@@ -14,7 +14,7 @@ resumes when repeated with the same arguments.
 
 from __future__ import annotations
 
-from ..config import InputError
+from ..io.toml import InputError
 
 
 def _frames(text: str | None):
@@ -32,7 +32,7 @@ def _frames(text: str | None):
 
 
 def add_parser(sub):
-    from ..motion import PRESETS
+    from ..data.motion import PRESETS
 
     p = sub.add_parser("synth", help="render a synthetic dataset with known truth",
                        description=__doc__.split("\n\n")[0])  # fmt: skip
@@ -63,8 +63,8 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from .. import backend
-    from ..synth import SynthSettings, synthesise
+    from ..render import backend
+    from ..data.synth import SynthSettings, synthesise
 
     frames = _frames(args.frames)
     settings = SynthSettings(spp=args.spp, scale=args.scale, noise=args.noise,

@@ -18,10 +18,10 @@ def add_parser(sub):
 def run(args) -> int:
     from dataclasses import replace
 
-    from .. import backend
-    from ..config import Table, load_toml
-    from ..dataset import Dataset, StagePlan
-    from ..track import TrackConfig, track
+    from ..render import backend
+    from ..io.toml import Table, load_toml
+    from ..data.dataset import Dataset, StagePlan
+    from ..track.run import TrackConfig, track
 
     backend.init(args.variant)
     ds = Dataset.load(args.dataset)

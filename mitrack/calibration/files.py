@@ -1,0 +1,401 @@
+"""Camera files users already have: Calib.toml, OpenCV YAML, plain DLT coefficients.
+
+Formats
+-------
+``Calib.toml`` (Pose2Sim/anipose)
+    One table per camera (``name``, ``size``, ``matrix``, ``distortions``, ``rotation`` as
+    a Rodrigues vector world->camera, ``translation`` in metres world->camera, ``fisheye``),
+    optional ``[metadata]``. Read and written by :mod:`mitrack.calibration.camera`; here the
+    ``[metadata]`` table is kept too, so a file written by :func:`write_calib` comes back
+    byte-identical from :func:`read_calib` -> :func:`write_calib`.
+OpenCV YAML (``cv2.FileStorage``, EasyMocap layout)
+    ``names`` (sequence of camera names), and per camera ``K_<name>`` (3x3),
+    ``dist_<name>`` (1xN), ``R_<name>`` (Rodrigues 3x1, or a 3x3 matrix), ``Rot_<name>``
+    (3x3, written for readers that want it), ``T_<name>`` (3x1, metres), ``W_<name>``,
+    ``H_<name>`` (image size in pixels). ``.xml`` and ``.json`` work the same way.
+DLT coefficient files (``.dlt``, ``.txt``)
+    One camera per line: an optional name, then the 11 coefficients ``L1..L11``
+    (whitespace or commas); ``#`` starts a comment. Coefficients map world metres to pixels
+    in the OpenCV convention (origin at the top-left pixel centre, v down).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .camera import Camera, check_rotation, read_calib_toml, write_calib_toml
+from ..io.toml import InputError, load_toml
+
+TOML_SUFFIXES = (".toml",)
+YAML_SUFFIXES = (".yml", ".yaml", ".xml", ".json")
+DLT_SUFFIXES = (".dlt", ".txt")
+_NODE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
+
+
+# ---------------------------------------------------------------------------- dispatch
+def read_cameras(path: str | os.PathLike, size=None) -> list[Camera]:
+    """Read cameras from a Calib.toml, OpenCV YAML/XML/JSON or DLT file (by suffix).
+
+    Parameters
+    ----------
+    path : str or Path
+    size : (int, int), optional
+        Image ``(width, height)``; needed for DLT files and YAML files without ``W_/H_``.
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix in TOML_SUFFIXES:
+        return read_calib(path)[0]
+    if suffix in YAML_SUFFIXES:
+        return read_opencv_yaml(path, size=size)
+    if suffix in DLT_SUFFIXES:
+        if size is None:
+            raise InputError(f"{path}: a DLT file has no image size; give it (--size WxH)")
+        return cameras_from_dlt(read_dlt(path), size, path)
+    raise InputError(
+        f"{path}: unknown camera file type {suffix!r} "
+        f"(use {', '.join(TOML_SUFFIXES + YAML_SUFFIXES + DLT_SUFFIXES)})"
+    )
+
+
+def write_cameras(cameras: list[Camera], path: str | os.PathLike) -> None:
+    """Write cameras in the format given by the suffix of ``path`` (as :func:`read_cameras`)."""
+    suffix = Path(path).suffix.lower()
+    if suffix in TOML_SUFFIXES:
+        write_calib(cameras, path)
+    elif suffix in YAML_SUFFIXES:
+        write_opencv_yaml(cameras, path)
+    elif suffix in DLT_SUFFIXES:
+        write_dlt(dlt_from_cameras(cameras, path), path)
+    else:
+        raise InputError(f"{path}: unknown camera file type {suffix!r}")
+
+
+# ---------------------------------------------------------------------------- Calib.toml
+def read_calib(path: str | os.PathLike) -> tuple[list[Camera], dict | None]:
+    """Read a Calib.toml: cameras (file order) and the ``[metadata]`` table (or None)."""
+    cameras = read_calib_toml(path)
+    data = load_toml(path)
+    meta = data.get("metadata")
+    others = [k for k, v in data.items() if not (isinstance(v, dict) and "matrix" in v)]
+    unknown = [k for k in others if k != "metadata"]
+    if unknown or (meta is not None and not isinstance(meta, dict)):
+        raise InputError(
+            f"{path}: {(unknown or ['metadata'])[0]}: not a camera table and not [metadata]"
+        )
+    return cameras, meta
+
+
+def write_calib(cameras: list[Camera], path: str | os.PathLike, metadata=None) -> None:
+    """Write a Pose2Sim/anipose Calib.toml (atomically) with an optional ``[metadata]``."""
+    write_calib_toml(cameras, path, metadata=metadata)
+
+
+# ---------------------------------------------------------------------------- OpenCV YAML
+def _node_name(cam: Camera, path) -> str:
+    if not _NODE_NAME.match(cam.name):
+        raise InputError(
+            f"{path}: camera name {cam.name!r} cannot be an OpenCV FileStorage key "
+            "(letters, digits, '_' and '-' only, not starting with a digit)"
+        )
+    return cam.name
+
+
+def write_opencv_yaml(cameras: list[Camera], path: str | os.PathLike) -> None:
+    """Write cameras as OpenCV FileStorage nodes (layout in the module docstring)."""
+    from ..io.files import atomic_write_text
+
+    path = Path(path)
+    fmt = {".xml": cv2.FILE_STORAGE_FORMAT_XML, ".json": cv2.FILE_STORAGE_FORMAT_JSON}.get(
+        path.suffix.lower(), cv2.FILE_STORAGE_FORMAT_YAML
+    )
+    fs = cv2.FileStorage(path.name, cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY | fmt)
+    names = [_node_name(c, path) for c in cameras]
+    fs.startWriteStruct("names", cv2.FileNode_SEQ)
+    for n in names:
+        fs.write("", n)
+    fs.endWriteStruct()
+    for n, cam in zip(names, cameras, strict=True):
+        if cam.fisheye:
+            raise InputError(f"{path}: camera {n!r}: fisheye cameras cannot be written as YAML")
+        fs.write(f"K_{n}", np.asarray(cam.matrix, np.float64))
+        fs.write(f"dist_{n}", np.asarray(cam.distortions, np.float64).reshape(1, -1))
+        fs.write(f"R_{n}", np.asarray(cam.rotation, np.float64).reshape(3, 1))
+        fs.write(f"Rot_{n}", cam.R)
+        fs.write(f"T_{n}", np.asarray(cam.translation, np.float64).reshape(3, 1))
+        fs.write(f"W_{n}", int(cam.size[0]))
+        fs.write(f"H_{n}", int(cam.size[1]))
+    atomic_write_text(path, fs.releaseAndGetString())
+
+
+def read_opencv_yaml(path: str | os.PathLike, size=None) -> list[Camera]:
+    """Read cameras from OpenCV FileStorage nodes (layout in the module docstring).
+
+    Without a ``names`` sequence the cameras are those with a ``K_<name>`` node, in file
+    order. ``size`` is the fallback image size when ``W_<name>``/``H_<name>`` are missing.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: file does not exist")
+    try:
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    except (cv2.error, SystemError) as exc:
+        msg = str(exc.__cause__ or exc).strip().splitlines()[-1]
+        raise InputError(f"{path}: malformed OpenCV file: {msg}") from None
+    if not fs.isOpened():
+        raise InputError(f"{path}: cannot be opened by cv2.FileStorage")
+    node = fs.getNode("names")
+    if not node.empty():
+        if not node.isSeq():
+            raise InputError(f"{path}: names: expected a sequence of camera names")
+        names = [node.at(i).string() for i in range(node.size())]
+    else:
+        names = [k[2:] for k in fs.root().keys() if k.startswith("K_")]
+    if not names:
+        raise InputError(f"{path}: no cameras (no 'names' sequence and no K_<name> nodes)")
+    if len(set(names)) != len(names):
+        raise InputError(f"{path}: names: a camera name appears twice: {names}")
+
+    def mat(key, shapes, required=True):
+        n = fs.getNode(key)
+        if n.empty():
+            if required:
+                raise InputError(f"{path}: {key}: missing node")
+            return None
+        m = n.mat()
+        if m is None or m.shape not in shapes or not np.isfinite(m).all():
+            got = None if m is None else m.shape
+            raise InputError(f"{path}: {key}: expected a finite {shapes} matrix, got {got}")
+        return np.asarray(m, np.float64)
+
+    cams = []
+    for n in names:
+        K = mat(f"K_{n}", [(3, 3)])
+        dist = mat(f"dist_{n}", [(1, k) for k in (4, 5, 8)] + [(k, 1) for k in (4, 5, 8)],
+                   required=False)
+        R = mat(f"R_{n}", [(3, 3), (3, 1), (1, 3)], required=False)
+        if R is None:
+            R = mat(f"Rot_{n}", [(3, 3)])
+        if R.shape == (3, 3):
+            check_rotation(R, str(path), f"R_{n}")
+            R = cv2.Rodrigues(R)[0]
+        T = mat(f"T_{n}", [(3, 1), (1, 3)])
+        wh = []
+        for key in (f"W_{n}", f"H_{n}"):
+            v = fs.getNode(key)
+            wh.append(None if v.empty() else v.real())
+        if None in wh:
+            if size is None:
+                raise InputError(f"{path}: W_{n}/H_{n}: missing image size; give it (--size WxH)")
+            wh = list(size)
+        if any(not (math.isfinite(v) and v > 0 and v == int(v)) for v in wh):
+            raise InputError(f"{path}: W_{n}/H_{n}: not positive integers: {wh}")
+        cams.append(Camera(n, (int(wh[0]), int(wh[1])), K,
+                           np.zeros(4) if dist is None else dist.ravel(), R.ravel(), T.ravel()))
+    fs.release()
+    return cams
+
+
+# ---------------------------------------------------------------------------- DLT files
+def read_dlt(path: str | os.PathLike) -> list[tuple[str, np.ndarray]]:
+    """Read a DLT coefficient file: ``[(name, L (11,)), ...]`` in file order.
+
+    A line that starts with a non-number, or has 12 fields, starts with the camera name;
+    a line of 11 numbers has none and the camera is called ``cam<k>`` (k counts cameras).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: file does not exist")
+    out: list[tuple[str, np.ndarray]] = []
+    for lineno, line in enumerate(path.read_text().splitlines(), start=1):
+        fields = [f for f in re.split(r"[\s,]+", line.split("#", 1)[0].strip()) if f]
+        if not fields:
+            continue
+        named = len(fields) == 12 or not _is_number(fields[0])
+        name, numbers = (fields[0], fields[1:]) if named else (f"cam{len(out) + 1}", fields)
+        if len(numbers) != 11:
+            raise InputError(
+                f"{path}: line {lineno}: expected 11 DLT coefficients (optionally after a "
+                f"name), got {len(numbers)}" + (f" after the name {name!r}" if named else "")
+            )
+        L = np.full(11, np.nan)
+        for i, text in enumerate(numbers):
+            try:
+                L[i] = float(text)
+            except ValueError:
+                raise InputError(f"{path}: line {lineno}: {text!r} is not a number") from None
+        if not np.isfinite(L).all():
+            raise InputError(f"{path}: line {lineno}: coefficients must be finite")
+        if any(name == n for n, _ in out):
+            raise InputError(f"{path}: line {lineno}: camera name {name!r} appears twice")
+        out.append((name, L))
+    if not out:
+        raise InputError(f"{path}: no DLT coefficient lines")
+    return out
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def write_dlt(items: list[tuple[str, np.ndarray]], path: str | os.PathLike) -> None:
+    """Write ``[(name, L (11,)), ...]`` one camera per line, 17 significant digits."""
+    from ..io.files import atomic_write_text
+
+    lines = ["# name L1 L2 L3 L4 L5 L6 L7 L8 L9 L10 L11 (world metres -> pixels, v down)"]
+    for name, L in items:
+        L = np.asarray(L, np.float64).ravel()
+        if L.shape != (11,) or re.search(r"[\s,#]", name) or not name:
+            raise InputError(f"{path}: camera {name!r}: need a name without spaces and 11 numbers")
+        lines.append(" ".join([name] + [f"{v:.17g}" for v in L]))
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def cameras_from_dlt(items, size, path="DLT") -> list[Camera]:
+    """Cameras (general K, no distortion) back-computed from DLT coefficients."""
+    from .dlt import camera_from_projection, projection_from_dlt
+
+    cams = []
+    for name, L in items:
+        cam = camera_from_projection(projection_from_dlt(L), size, name)
+        if not cam:
+            raise InputError(f"{path}: camera {name!r}: {cam.reason}")
+        cams.append(cam)
+    return cams
+
+
+def dlt_from_cameras(cameras: list[Camera], path="DLT") -> list[tuple[str, np.ndarray]]:
+    """The 11 DLT coefficients of each camera's ``K [R | t]``; lens distortion is refused."""
+    from .dlt import dlt_from_projection
+
+    out = []
+    for cam in cameras:
+        if np.any(np.asarray(cam.distortions, float) != 0):
+            raise InputError(
+                f"{path}: camera {cam.name!r}: has lens distortion, which the 11-parameter "
+                "DLT cannot hold (calibrate with --model restricted or dlt)"
+            )
+        try:
+            out.append((cam.name, dlt_from_projection(cam.projection_matrix)))
+        except ValueError as exc:
+            raise InputError(f"{path}: camera {cam.name!r}: {exc}") from None
+    return out
+
+
+# ---------------------------------------------------------------------------- point CSVs
+def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
+    """``"768x576"`` -> ``(768, 576)``."""
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text or "")
+    if not m or int(m.group(1)) == 0 or int(m.group(2)) == 0:
+        raise InputError(f"{option}: expected WIDTHxHEIGHT in pixels (e.g. 768x576), got {text!r}")
+    return int(m.group(1)), int(m.group(2))
+
+
+def parse_named_paths(items: list[str], option: str = "--image") -> list[tuple[str, Path]]:
+    """``["cam1=a.csv", ...]`` -> ``[("cam1", Path("a.csv")), ...]``, order kept."""
+    out: list[tuple[str, Path]] = []
+    for item in items or []:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise InputError(f"{option}: expected NAME=POINTS.csv, got {item!r}")
+        if any(name == n for n, _ in out):
+            raise InputError(f"{option}: camera {name!r} given twice")
+        out.append((name, Path(path)))
+    if not out:
+        raise InputError(f"{option}: give at least one NAME=POINTS.csv")
+    return out
+
+
+def _read_columns(path, columns, optional=()) -> list[tuple[int, dict]]:
+    from ..io.files import read_table_csv
+
+    header, rows = read_table_csv(path)
+    header = [h.strip() for h in header]
+    missing = [c for c in columns if c not in header]
+    unknown = [h for h in header if h not in columns and h not in optional]
+    if missing or unknown:
+        raise InputError(
+            f"{path}: header: expected columns {','.join(list(optional) + list(columns))}, "
+            f"got {','.join(header)}"
+        )
+    return [(i + 2, {k.strip(): (v or "").strip() for k, v in r.items()})
+            for i, r in enumerate(rows)]
+
+
+def _number(path, lineno, row, key) -> float:
+    try:
+        v = float(row[key])
+    except (TypeError, ValueError):
+        v = math.nan
+    if not math.isfinite(v):
+        raise InputError(
+            f"{path}: line {lineno}: point {row.get('name')!r}: {key} = {row[key]!r} "
+            "is not a finite number"
+        )
+    return v
+
+
+def read_control_csv(path: str | os.PathLike) -> tuple[list[str], np.ndarray]:
+    """Control points ``name,x,y,z`` (metres, lab frame): names and (N, 3) array."""
+    names, xyz = [], []
+    for lineno, row in _read_columns(path, ("name", "x", "y", "z")):
+        if not row["name"]:
+            raise InputError(f"{path}: line {lineno}: empty point name")
+        if row["name"] in names:
+            raise InputError(f"{path}: line {lineno}: point {row['name']!r} appears twice")
+        names.append(row["name"])
+        xyz.append([_number(path, lineno, row, k) for k in ("x", "y", "z")])
+    if not names:
+        raise InputError(f"{path}: no control points")
+    return names, np.array(xyz, dtype=np.float64).reshape(-1, 3)
+
+
+def read_points_csv(path: str | os.PathLike, size, v_up=False, frames=False):
+    """Image points ``[frame,]name,u,v`` (pixels) -> list of ``(frame, name, (u, v))``.
+
+    Parameters
+    ----------
+    path : str or Path
+    size : (int, int)
+        Image ``(width, height)``; points must lie in the image, ``[-0.5, W - 0.5]``.
+    v_up : bool
+        v measured upward from the bottom row: converted to ``v = H - 1 - v``.
+    frames : bool
+        Accept an optional ``frame`` column (integers); without it the frame is 0.
+    """
+    w, h = size
+    out, seen = [], set()
+    for lineno, row in _read_columns(path, ("name", "u", "v"), ("frame",) if frames else ()):
+        frame = 0
+        if "frame" in row:
+            try:
+                frame = int(row["frame"])
+            except ValueError:
+                raise InputError(f"{path}: line {lineno}: frame {row['frame']!r} is not an "
+                                 "integer") from None
+        name = row["name"]
+        if not name:
+            raise InputError(f"{path}: line {lineno}: empty point name")
+        if (frame, name) in seen:
+            raise InputError(f"{path}: line {lineno}: point {name!r} appears twice"
+                             + (f" in frame {frame}" if "frame" in row else ""))
+        seen.add((frame, name))
+        u, v = _number(path, lineno, row, "u"), _number(path, lineno, row, "v")
+        if v_up:
+            v = h - 1 - v
+        if not (-0.5 <= u <= w - 0.5 and -0.5 <= v <= h - 0.5):
+            raise InputError(
+                f"{path}: line {lineno}: point {name!r} at ({u:g}, {v:g}) px is outside the "
+                f"{w}x{h} image (wrong --size or --v-up?)"
+            )
+        out.append((frame, name, (u, v)))
+    return out

@@ -1,0 +1,484 @@
+"""Datasets on disk: camera images of a movement, its scene, body, start pose and stage plan.
+
+A dataset is a folder with a ``dataset.toml`` (format in ``docs/formats.md``, *Datasets*),
+one image per frame and camera (``image_pattern``, e.g. ``cam{camera}/{frame:04d}.png``)
+and optionally a ``truth.csv`` (synthetic data: the known pose of every frame). The same
+folder can be assembled by hand from real footage. ``mitrack synth`` writes
+``dataset.toml`` last, so a folder without it is an unfinished synthesis, never a dataset.
+
+The tracker reads a dataset with :meth:`Dataset.load` and asks it for
+:meth:`Dataset.target` images (linear RGB at render resolution), :meth:`Dataset.initial_q`
+and :attr:`Dataset.stages` (a :class:`StagePlan`).
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..io.toml import InputError, Table, load_toml, resolve_path
+
+DATASET_FILE = "dataset.toml"
+FORMAT_VERSION = 1
+DEFAULT_PATTERN = "cam{camera}/{frame:04d}.png"
+TRANSFERS = ("sRGB", "BT.709", "linear")
+#: Groups of body variables in the order a default stage plan adds them (paper: outward).
+STAGE_GROUPS = ("pelvis", "trunk", "head", "arms", "legs")
+_DATASET_KEYS = ("name", "description", "format_version", "fps", "frames", "first_frame",
+                 "image_pattern", "cameras", "image_size", "transfer", "scene", "body", "truth", "flight")
+_SYNTH_KEYS = ("motion", "body_truth", "spp", "scale", "noise", "noise_space", "seed",
+               "integrator", "max_depth", "iou_mean", "iou_min", "seconds_per_frame",
+               "mitrack_version")  # fmt: skip
+
+
+# ---------------------------------------------------------------------------- stage plan
+@dataclass(frozen=True)
+class Stage:
+    """One stage of the hierarchical search.
+
+    Attributes
+    ----------
+    name : str
+    variables : tuple of str
+        Pose variables adjusted in this stage. The model images of the stage show the
+        segments these and all earlier stages' variables move, with their ancestors.
+    passes : int
+        How many times the tracker repeats the stage (with smaller increments).
+    """
+
+    name: str
+    variables: tuple
+    passes: int = 1
+
+
+@dataclass(frozen=True)
+class StagePlan:
+    """The ordered stages of the search (``[[stage]]`` tables of a dataset).
+
+    Attributes
+    ----------
+    stages : tuple of Stage
+    """
+
+    stages: tuple
+
+    @property
+    def variables(self) -> tuple:
+        """All tracked variables, in order of first appearance."""
+        return tuple(dict.fromkeys(v for s in self.stages for v in s.variables))
+
+    def cumulative(self, k: int) -> tuple:
+        """Variables of stages ``0..k`` (the segments drawn at stage ``k``)."""
+        return tuple(dict.fromkeys(v for s in self.stages[: k + 1] for v in s.variables))
+
+    def indices(self, body, k: int | None = None) -> np.ndarray:
+        """Pose-vector positions of stage ``k``'s variables (all stages when None)."""
+        names = self.variables if k is None else self.stages[k].variables
+        return body.variables.indices(names, "StagePlan")
+
+    @classmethod
+    def from_tables(cls, tables: list[Table], body, where: Table | None = None) -> "StagePlan":
+        """Parse ``[[stage]]`` tables, checking every variable against ``body``.
+
+        Raises
+        ------
+        InputError
+            Naming the file and ``stage[i].field``: unknown keys or variables, a variable
+            in two stages, an empty stage, no stages.
+        """
+        if not tables:
+            if where is not None:
+                raise where.error("stage", "needs at least one [[stage]] table")
+            raise InputError("StagePlan.from_tables(): needs at least one stage")
+        stages, seen = [], {}
+        for t in tables:
+            t.check_keys(("name", "variables", "passes"), ("name", "variables"))
+            names = t.get("variables")
+            if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+                raise t.error("variables", f"expected a non-empty list of names, got {names!r}")
+            for n in names:
+                if n not in body.variables:
+                    raise t.error("variables", f"unknown pose variable {n!r} of body {body.name!r}")
+                if n in seen:
+                    raise t.error("variables", f"{n!r} is already in stage {seen[n]!r}")
+                seen[n] = t.str("name")
+            stages.append(Stage(t.str("name"), tuple(names), t.int("passes", 1, minimum=1)))
+        return cls(tuple(stages))
+
+    @classmethod
+    def default(cls, names, body, passes: int = 1) -> "StagePlan":
+        """Stages by body region (pelvis 6 -> trunk -> head -> arms -> legs) for ``names``.
+
+        The pelvis stage always holds all translation and orientation variables.
+        """
+        names = set(names)
+        stages = []
+        for group in STAGE_GROUPS:
+            vs = [v.name for v in body.variables
+                  if (v.name in names and v.group == group)
+                  or (group == "pelvis" and v.kind != "joint")]  # fmt: skip
+            if vs:
+                stages.append(Stage(group, tuple(vs), passes))
+        return cls(tuple(stages))
+
+    def to_toml(self) -> list[dict]:
+        return [{"name": s.name, "variables": list(s.variables), "passes": s.passes}
+                for s in self.stages]  # fmt: skip
+
+
+# ---------------------------------------------------------------------------- dataset
+def png_size(path: Path) -> tuple[int, int] | None:
+    """``(width, height)`` from a PNG header, None when the file is not a whole PNG."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(24)
+            f.seek(-12, os.SEEK_END)
+            tail = f.read(12)
+    except OSError:
+        return None
+    if len(head) < 24 or head[:8] != b"\x89PNG\r\n\x1a\n" or tail[4:8] != b"IEND":
+        return None
+    return struct.unpack(">II", head[16:24])
+
+
+def portable_path(path: Path, root: Path) -> str:
+    """How a dataset refers to a file: ``scenes/...`` for shipped files, relative inside
+    the dataset folder, absolute otherwise (all readable by :func:`resolve_path`)."""
+    from ..io.toml import scenes_dir
+
+    path = Path(path).resolve()
+    for base, prefix in ((Path(root).resolve(), ""), (scenes_dir().resolve(), "scenes/")):
+        try:
+            return prefix + path.relative_to(base).as_posix()
+        except ValueError:
+            pass
+    return str(path)
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """A dataset folder (see the module notes and ``docs/formats.md``).
+
+    Attributes
+    ----------
+    root : Path
+        The folder holding ``dataset.toml``.
+    name : str
+    fps : float
+        Frames (or fields) per second.
+    n_frames : int
+    first_frame : int
+        Frame numbers are ``first_frame .. first_frame + n_frames - 1``.
+    cameras : tuple of str
+        Camera names in the scene's order of use (images, per-camera lists).
+    image_sizes : tuple of (int, int)
+        ``(width, height)`` of each camera's images, pixels.
+    image_pattern : str
+        Image path relative to ``root``, with ``{camera}`` (name) and ``{frame}`` fields.
+    transfer : str
+        Encoding of the images: ``sRGB``, ``BT.709`` or ``linear``.
+    scene, body : str
+        Scene file and *tracking* body file as written in ``dataset.toml``.
+    truth_file : str or None
+        Truth CSV (key ``truth``; synthetic datasets), relative to ``root``.
+    initial_pose : dict of str to float
+        Pose of the first frame, metres and degrees (missing variables are 0).
+    stages : StagePlan
+    description : str
+    synthesis : dict
+        How ``mitrack synth`` made the data (provenance; empty for real footage).
+    camera_sizes : tuple of (int, int)
+        The scene cameras' ``(width, height)``; the images are these or a uniformly scaled
+        copy (e.g. ``mitrack synth --scale 0.5``). Empty: same as ``image_sizes``.
+    flight : tuple of (int, int) or None
+        First and last frame (inclusive) in which the performer is airborne (key
+        ``flight``): there the mass centre follows a parabola under gravity, which the
+        tracker's start estimates use. None: unknown (linear extrapolation throughout).
+    """
+
+    root: Path
+    name: str
+    fps: float
+    n_frames: int
+    first_frame: int
+    cameras: tuple
+    image_sizes: tuple
+    image_pattern: str
+    transfer: str
+    scene: str
+    body: str
+    truth_file: str | None
+    initial_pose: dict
+    stages: StagePlan
+    description: str = ""
+    synthesis: dict = field(default_factory=dict)
+    camera_sizes: tuple = ()
+    flight: tuple | None = None
+
+    # ------------------------------------------------------------------ reading
+    @classmethod
+    def load(cls, path: str | os.PathLike, check_images: bool = True) -> "Dataset":
+        """Read and validate a dataset folder (or its ``dataset.toml``).
+
+        Every key is checked (unknown keys are errors), the scene and tracking body are
+        loaded, cameras must exist in the scene with the stated image size, stage and
+        initial-pose variables must belong to the body, and with ``check_images`` every
+        image must exist and have the stated size.
+
+        Raises
+        ------
+        InputError
+            Naming the file and the field (or the image file).
+        """
+        path = Path(path)
+        file = path / DATASET_FILE if path.is_dir() or path.suffix != ".toml" else path
+        if not file.is_file() and file.parent.is_dir() and any(file.parent.iterdir()):
+            raise InputError(f"{file}: missing: {file.parent} is not a complete dataset "
+                             "(an unfinished mitrack synth? run it again to resume)")  # fmt: skip
+        top = Table(load_toml(file), file)
+        top.check_keys(("dataset", "initial_pose", "tracking", "stage", "synthesis"),
+                       ("dataset", "stage"))  # fmt: skip
+        d = top.sub("dataset")
+        d.check_keys(_DATASET_KEYS, ("name", "fps", "frames", "cameras", "image_size", "scene", "body"))
+        version = d.int("format_version", FORMAT_VERSION, minimum=1)
+        if version > FORMAT_VERSION:
+            raise d.error("format_version", f"{version} is newer than this mitrack reads ({FORMAT_VERSION})")
+        cams = d.get("cameras")
+        if not isinstance(cams, list) or not cams or not all(isinstance(c, str) for c in cams):
+            raise d.error("cameras", f"expected a non-empty list of camera names, got {cams!r}")
+        if len(set(cams)) != len(cams):
+            raise d.error("cameras", f"duplicate camera names in {cams!r}")
+        sizes = d.get("image_size")
+        if isinstance(sizes, list) and sizes and not isinstance(sizes[0], list):
+            sizes = [sizes] * len(cams)
+        if (not isinstance(sizes, list) or len(sizes) != len(cams) or not all(
+                isinstance(s, list) and len(s) == 2 and all(isinstance(x, int) and x > 0 for x in s)
+                for s in sizes)):  # fmt: skip
+            raise d.error("image_size", "expected [width, height] or one per camera, "
+                                        f"got {d.get('image_size')!r}")  # fmt: skip
+        pattern = d.str("image_pattern", DEFAULT_PATTERN)
+        try:
+            pattern.format(camera=cams[0], frame=0)
+        except (KeyError, IndexError, ValueError) as exc:
+            raise d.error("image_pattern", f"{pattern!r}: only {{camera}} and {{frame}} "
+                                           f"may appear ({exc})") from None  # fmt: skip
+        root = file.parent
+        scene_ref, body_ref = d.str("scene"), d.str("body")
+        truth = d.str("truth", "") or None
+        if truth is not None and not (root / truth).is_file():
+            raise d.error("truth", f"{root / truth}: file does not exist")
+
+        from ..body.model import load_body
+        from ..render.scene import load_scene
+
+        spec = load_scene(resolve_path(scene_ref, file))
+        body = load_body(resolve_path(body_ref, file))
+        camera_sizes = []
+        for i, c in enumerate(cams):
+            (W, H), (w, h) = spec.cameras[spec.camera_index(c)].size, sizes[i]
+            if abs(w * H - h * W) > 0.01 * W * H:  # images may only be uniformly scaled
+                raise d.error("image_size", f"camera {c!r}: {sizes[i]} is not a scaled copy of "
+                                            f"the scene's {[W, H]} ({spec.path})")  # fmt: skip
+            camera_sizes.append((W, H))
+        init = top.sub("initial_pose", required=False)
+        init.check_keys(body.variables.names)
+        initial = {k: init.num(k) for k in init.data}
+        tracking = top.sub("tracking", required=False)
+        tracking.check_keys(("variables",))
+        stages = StagePlan.from_tables(top.subs("stage"), body, top)
+        if tracking.has("variables"):
+            tv = tracking.get("variables")
+            if not isinstance(tv, list) or set(tv) != set(stages.variables):
+                raise tracking.error("variables", f"must list exactly the stages' variables "
+                                                  f"{list(stages.variables)}, got {tv!r}")  # fmt: skip
+        synth = top.sub("synthesis", required=False)
+        synth.check_keys(_SYNTH_KEYS)
+        n_frames, first = d.int("frames", minimum=1), d.int("first_frame", 0)
+        flight = None
+        if d.has("flight"):
+            fl = d.get("flight")
+            last = first + n_frames - 1
+            ints = isinstance(fl, list) and all(isinstance(x, int) and not isinstance(x, bool) for x in fl)
+            if not ints or len(fl) != 2 or not first <= fl[0] <= fl[1] <= last:
+                raise d.error("flight", f"expected [first, last] frame numbers within {first}..{last}, got {fl!r}")
+            flight = (fl[0], fl[1])
+        ds = cls(root, d.str("name"), d.num("fps", positive=True), n_frames,
+                 first, tuple(cams), tuple(tuple(s) for s in sizes), pattern,
+                 d.str("transfer", "sRGB", choices=TRANSFERS), scene_ref, body_ref, truth,
+                 initial, stages, d.str("description", ""), dict(synth.data),
+                 tuple(camera_sizes), flight)  # fmt: skip
+        if check_images:
+            ds.check_images()
+        return ds
+
+    def check_images(self) -> None:
+        """Every image exists, is readable and has its camera's size (InputError otherwise)."""
+        from ..io.files import read_image
+
+        for f in self.frames:
+            for c, name in enumerate(self.cameras):
+                p = self.image_path(f, c)
+                if not p.is_file():
+                    raise InputError(f"{p}: image missing (frame {f}, camera {name!r})")
+                size = png_size(p) if p.suffix.lower() == ".png" else None
+                if size is None:
+                    h, w = read_image(p).shape[:2]
+                    size = (w, h)
+                if tuple(size) != tuple(self.image_sizes[c]):
+                    raise InputError(f"{p}: image is {size[0]}x{size[1]}, dataset.toml says "
+                                     f"{self.image_sizes[c][0]}x{self.image_sizes[c][1]}")  # fmt: skip
+
+    # ------------------------------------------------------------------ access
+    @property
+    def frames(self) -> np.ndarray:
+        """Frame numbers, shape (n_frames,)."""
+        return np.arange(self.first_frame, self.first_frame + self.n_frames)
+
+    def in_flight(self, frame: int) -> bool:
+        """Whether the performer is airborne in ``frame`` (see ``flight``)."""
+        return self.flight is not None and self.flight[0] <= frame <= self.flight[1]
+
+    def time(self, frame: int) -> float:
+        """Seconds since the first frame."""
+        return (frame - self.first_frame) / self.fps
+
+    @property
+    def scene_path(self) -> Path:
+        return resolve_path(self.scene, self.root / DATASET_FILE)
+
+    @property
+    def body_path(self) -> Path:
+        return resolve_path(self.body, self.root / DATASET_FILE)
+
+    def load_scene(self):
+        """The :class:`~mitrack.render.scene.SceneSpec` of the dataset."""
+        from ..render.scene import load_scene
+
+        return load_scene(self.scene_path)
+
+    def load_body(self):
+        """The tracking :class:`~mitrack.body.model.BodyModel`."""
+        from ..body.model import load_body
+
+        return load_body(self.body_path)
+
+    def camera_index(self, cam: int | str) -> int:
+        if isinstance(cam, str):
+            if cam not in self.cameras:
+                raise InputError(f"{self.root / DATASET_FILE}: no camera {cam!r} "
+                                 f"(cameras: {', '.join(self.cameras)})")  # fmt: skip
+            return self.cameras.index(cam)
+        if not 0 <= int(cam) < len(self.cameras):
+            raise IndexError(f"Dataset.camera_index(): camera {cam} out of range 0..{len(self.cameras) - 1}")
+        return int(cam)
+
+    def image_path(self, frame: int, cam: int | str) -> Path:
+        """File of camera ``cam`` (index or name) at ``frame``."""
+        if not self.first_frame <= int(frame) < self.first_frame + self.n_frames:
+            raise IndexError(f"Dataset.image_path(): frame {frame} outside {self.first_frame}.."
+                             f"{self.first_frame + self.n_frames - 1}")  # fmt: skip
+        return self.root / self.image_pattern.format(camera=self.cameras[self.camera_index(cam)],
+                                                     frame=int(frame))  # fmt: skip
+
+    def image(self, frame: int, cam: int | str) -> np.ndarray:
+        """The stored (encoded) image, RGB (H, W, 3) uint8 or uint16."""
+        from ..io.files import read_image
+
+        return read_image(self.image_path(frame, cam))
+
+    def target(self, frame: int, cam: int | str, scale: float | None = None,
+               size: tuple[int, int] | None = None) -> np.ndarray:  # fmt: skip
+        """Target image for the score: decoded *linear* RGB, float32 (H, W, 3).
+
+        Parameters
+        ----------
+        frame : int
+        cam : int or str
+        scale : float, optional
+            Render scale relative to the scene camera's size ``(W, H)``, as
+            :meth:`mitrack.calibration.camera.Camera.scaled`: the result is
+            ``(round(H * scale), round(W * scale), 3)``. None: the stored image size.
+        size : (int, int), optional
+            Explicit ``(width, height)`` instead of ``scale``.
+
+        Decoding happens before resizing (``cv2.INTER_AREA``), so pixels average radiance.
+        """
+        import cv2
+
+        from ..io.colour import decode
+
+        c = self.camera_index(cam)
+        lin = decode(self.image(frame, c), self.transfer)
+        h, w = lin.shape[:2]
+        if size is None and scale is not None:
+            W, H = (self.camera_sizes or self.image_sizes)[c]
+            size = (max(1, round(W * scale)), max(1, round(H * scale)))
+        if size is not None and tuple(size) != (w, h):
+            lin = cv2.resize(lin, tuple(int(s) for s in size), interpolation=cv2.INTER_AREA)
+        return np.ascontiguousarray(lin, dtype=np.float32)
+
+    def initial_q(self, body=None) -> np.ndarray:
+        """The initial pose in internal units (metres, radians), shape (n_variables,)."""
+        body = body or self.load_body()
+        return body.variables.pack(self.initial_pose, display=True)
+
+    @property
+    def has_truth(self) -> bool:
+        return self.truth_file is not None
+
+    def truth(self, body=None):
+        """The known poses of a synthetic dataset.
+
+        Returns
+        -------
+        Motion
+            ``frames``, ``times`` (s) and ``q`` (F, n_variables) in metres and radians;
+            ``display()`` gives metres and degrees.
+
+        Raises
+        ------
+        InputError
+            When the dataset has no truth file.
+        """
+        from .motion import read_motion_csv
+
+        if self.truth_file is None:
+            raise InputError(f"{self.root / DATASET_FILE}: dataset has no truth (dataset.truth)")
+        return read_motion_csv(self.root / self.truth_file, body or self.load_body(), name=self.name)
+
+    # ------------------------------------------------------------------ writing
+    def to_toml(self) -> dict:
+        """The ``dataset.toml`` content as plain TOML data."""
+        sizes = [list(s) for s in self.image_sizes]
+        d = {
+            "name": self.name, "description": self.description,
+            "format_version": FORMAT_VERSION, "fps": float(self.fps),
+            "frames": int(self.n_frames), "first_frame": int(self.first_frame),
+            "image_pattern": self.image_pattern, "cameras": list(self.cameras),
+            "image_size": sizes[0] if all(s == sizes[0] for s in sizes) else sizes,
+            "transfer": self.transfer, "scene": self.scene, "body": self.body,
+        }  # fmt: skip
+        if self.truth_file is not None:
+            d["truth"] = self.truth_file
+        if self.flight is not None:
+            d["flight"] = [int(f) for f in self.flight]
+        out = {"dataset": d, "initial_pose": {k: float(v) for k, v in self.initial_pose.items()},
+               "tracking": {"variables": list(self.stages.variables)},
+               "stage": self.stages.to_toml()}  # fmt: skip
+        if self.synthesis:
+            out["synthesis"] = dict(self.synthesis)
+        return out
+
+    def save(self) -> Path:
+        """Write ``root/dataset.toml`` atomically (the mark of a complete dataset)."""
+        import tomli_w
+
+        from ..io.files import atomic_write_text
+
+        path = self.root / DATASET_FILE
+        atomic_write_text(path, tomli_w.dumps(self.to_toml()))
+        return path

@@ -1,0 +1,1 @@
+"""Results: errors against a known truth, tables beside the paper's."""

@@ -1,0 +1,323 @@
+"""One field's target images at one render scale, cropped to where the body is.
+
+A :class:`FieldView` holds, per camera: the decoded target image, the empty-studio plate,
+the foreground near the body (target against plate; regions away from the start pose,
+such as the cast shadow on the floor, left out), the fixed scoring window (foreground
+joined with the model's mask at the start pose, dilated by the largest expected motion),
+the target's part-colour classes, and a crop box around the window. Its renderer renders only the crop boxes, so a
+score costs a fraction of a full-frame render (at 384x288 a crop renders in about 10 ms
+instead of 35 ms), and every array it hands out has the crop's size.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .objective import Objective
+from ..render.raster import EllipsoidRaster
+from ..render.renderer import Renderer
+from ..render.scene import Scene
+from .difference import ScoreSettings, foreground, near_mask, region_of_interest, without_shadows
+
+#: Crop widths and heights (px): multiples of 8 about 25 % apart. Every new window size
+#: compiles the render kernels (about 0.4 s forward, 1.5 s for a projective gradient; see
+#: Renderer.sensor), so sizes come from this ladder: over the 11-field half-twist the
+#: windows then use a handful of sizes per scale, and a window renders about 12 % more
+#: pixels than its bounding box on average.
+CROP_SIZES = tuple(sorted({8 * int(np.ceil(16 * 1.25**k / 8)) for k in range(24)}))
+
+
+def ladder_size(n: int, limit: int) -> int:
+    """The smallest :data:`CROP_SIZES` entry >= ``n`` px, or ``limit`` (the image) if smaller."""
+    for size in CROP_SIZES:
+        if size >= n:
+            return min(size, limit)
+    return limit
+
+
+def crop_box(window: np.ndarray, pad: int = 2) -> tuple[int, int, int, int]:
+    """Bounding box ``(x, y, width, height)`` of a mask, padded, its size on the
+    :data:`CROP_SIZES` ladder, inside the image."""
+    h, w = window.shape
+    ys, xs = np.nonzero(window)
+    if len(xs) == 0:
+        return 0, 0, w, h
+    x0, x1 = max(xs.min() - pad, 0), min(xs.max() + 1 + pad, w)
+    y0, y1 = max(ys.min() - pad, 0), min(ys.max() + 1 + pad, h)
+    cw, ch = ladder_size(x1 - x0, w), ladder_size(y1 - y0, h)
+    x0, y0 = min(x0, w - cw), min(y0, h - ch)
+    return int(x0), int(y0), int(cw), int(ch)
+
+
+def motion_metric(scene: Scene, q: np.ndarray, idx, steps, stride: int = 2, contour: float = 0.25) -> np.ndarray:
+    """Gauss-Newton metric of the outline's image motion at pose ``q``: ``H = sum w J^T J``.
+
+    A colour score sees a uniformly coloured body move only where its outline moves, and
+    an outline only across itself. For every ``stride``-th mesh vertex and every camera,
+    ``J`` is the derivative, with respect to ``q[idx]`` (central differences of
+    ``steps``), of the vertex's pixel motion along the image direction of its surface
+    normal; ``w = exp(-(cos / contour)^2)`` with ``cos`` the cosine between the normal and
+    the camera ray keeps the points near the occluding contour (occlusion ignored, ideal
+    pinhole). ``H[i, j]`` is how much outline motion variables ``i`` and ``j`` make together:
+    its inverse couples the variables the way the images do (a somersault about the
+    pelvis that swings the trunk is matched by a pelvis translation that holds it in
+    place), and starts the colour score's BFGS in :class:`mitrack.track.tracker.Tracker` (in the
+    half-twist's pike, steepest descent crossed such a valley instead of following it).
+
+    Returns
+    -------
+    ndarray, shape (len(idx), len(idx))
+        px^2 per (variable unit)^2, summed over points and cameras.
+    """
+    mesh, kin = scene.mesh, scene.kin
+    sel = slice(None, None, max(int(stride), 1))
+    pts, seg = mesh.vertices[sel], mesh.segment[sel]
+    q = np.asarray(q, float)
+    p = kin.transform_points(q, pts, seg)
+    n = kin.transform_points(q, pts + 1e-3 * mesh.normals[sel], seg) - p
+    n /= np.linalg.norm(n, axis=1, keepdims=True).clip(1e-12)
+    moved = []
+    for i, h in zip(idx, np.broadcast_to(steps, len(idx))):
+        qp, qm = q.copy(), q.copy()
+        qp[i] += h
+        qm[i] -= h
+        moved.append((kin.transform_points(qp, pts, seg), kin.transform_points(qm, pts, seg), 2 * h))
+    H = np.zeros((len(idx), len(idx)))
+    for cam in scene.cameras:
+        ray = p - cam.center
+        cos = np.einsum("ij,ij->i", n, ray) / np.linalg.norm(ray, axis=1).clip(1e-12)
+        w = np.exp(-((cos / contour) ** 2))
+        u = cam.project(p, distort=False)
+        nu = cam.project(p + 1e-3 * n, distort=False) - u
+        nu /= np.linalg.norm(nu, axis=1, keepdims=True).clip(1e-12)
+        J = np.stack([np.einsum("ij,ij->i", cam.project(a, distort=False) - cam.project(b, distort=False), nu) / d
+                      for a, b, d in moved], axis=1)  # fmt: skip
+        H += (J * w[:, None]).T @ J
+    return H
+
+
+class FieldView:
+    """Targets of one field at one scale, with windows and crops.
+
+    Parameters
+    ----------
+    scene : Scene
+        The tracking scene at this scale.
+    targets : list of ndarray, each (H, W, 3)
+        Linear target images at the scene's render resolution.
+    plates : list of ndarray, each (H, W, 3)
+        Renders of the studio without the body at the same resolution.
+    q_start : ndarray, shape (n_variables,)
+        Start pose of the field (its mask joins the windows).
+    margin_m : float
+        Window dilation in metres at the body (converted to pixels per camera).
+    crop : bool
+        Render crop boxes only.
+    shadows : bool
+        The windows include the body's cast shadows away from the body (see
+        :func:`mitrack.score.difference.region_of_interest`).
+    """
+
+    def __init__(self, scene: Scene, targets, plates, q_start, margin_m: float = 0.15, crop: bool = True,
+                 shadows: bool = True):  # fmt: skip
+        self.scene = scene
+        full = Renderer(scene)
+        scene.set_pose(q_start)
+        verts = scene.world_vertices(q_start)
+        self.crops, self.targets, self.windows, self.ad_boxes = [], [], [], []
+        self._fg_args, self._fg = [], None  # the part classes' foreground, made when first asked (fg)
+        model_masks = [full.mask(c) for c in range(len(scene.cameras))]
+        for c, cam in enumerate(scene.cameras):
+            depth = max(float(np.median(cam.depth(verts))), 0.5)
+            margin = int(np.ceil(margin_m * cam.fx / depth))
+            fg = foreground(targets[c], plates[c])
+            window = region_of_interest(targets[c], plates[c], margin, model_masks[c], shadows=shadows, fg=fg)
+            box = crop_box(window) if crop else (0, 0, cam.size[0], cam.size[1])
+            x, y, w, h = box
+            sl = (slice(y, y + h), slice(x, x + w))
+            self.crops.append(box)
+            self.targets.append(np.ascontiguousarray(targets[c][sl]))
+            self.windows.append(np.ascontiguousarray(window[sl]))
+            self.ad_boxes.append(self._ad_box(window[sl], targets[c][sl], plates[c][sl], model_masks[c][sl],
+                                              margin, fg[sl]) if shadows else None)  # fmt: skip
+            close = int(np.ceil(SHADOW_KEEP_M * cam.fx / depth))
+            self._fg_args.append((fg, targets[c], plates[c], model_masks[c], close, margin, sl))
+        self.renderer = Renderer(scene, crops=self.crops)
+        self.ad_renderer = self.renderer.within(self.ad_boxes) if any(b is not None for b in self.ad_boxes) else None
+        self._parts = None
+        self._q_start = np.array(q_start, float)
+
+    @property
+    def fg(self) -> list:
+        """Per camera (crop coordinates), the target's body pixels for the part classes, (H,
+        W) bool: the foreground near the start pose's mask, without the cast shadows away
+        from it (pixels only darker than the plate, with its colour: at take-off the shadow
+        touches the feet, and is grey like the tights); close to the mask they may be the
+        body. Made on first use: only the scale of the part silhouettes needs it."""
+        if self._fg is None:
+            self._fg = [np.ascontiguousarray(near_mask(without_shadows(fg, t, p, m, close), m, margin)[sl])
+                        for fg, t, p, m, close, margin, sl in self._fg_args]  # fmt: skip
+            self._fg_args = None
+        return self._fg
+
+    @staticmethod
+    def _ad_box(window, target, plate, model_mask, margin: int, fg):
+        """The part of a window with shadows that can have a derivative, as a box in the
+        crop, or None for all of it.
+
+        ``studio_projective`` differentiates the body's shading and outline, not the motion
+        of cast shadows (:mod:`mitrack.render.integrator`), so the floor's pixels away from the
+        body add nothing to an AD gradient: the box holds the window without them (the
+        body's foreground and the start pose's mask, dilated by the margin). In the half-
+        twist's side view a window with the shadows spans the whole width of the image.
+        """
+        body = region_of_interest(target, plate, margin, model_mask, shadows=False, fg=fg) & window
+        box = crop_box(body)
+        h, w = window.shape
+        return None if box == (0, 0, w, h) else box
+
+    @property
+    def pixels(self) -> int:
+        """Pixels rendered per evaluation (all cameras)."""
+        return int(sum(w * h for _, _, w, h in self.crops))
+
+    def objective(self, settings: ScoreSettings, spp: int, segments=None, integrator: str | None = None,
+                  window_pixels: bool = True) -> Objective:  # fmt: skip
+        """The colour score of poses against this view (a fresh evaluation counter)."""
+        windows = self.windows if settings.region == "window" else None
+        ad = settings.region == "window" and self.ad_renderer is not None  # boxes for the window score only
+        return Objective(self.scene, self.targets, settings, spp=spp, segments=segments, renderer=self.renderer,
+                         windows=windows, integrator=integrator, window_pixels=window_pixels,
+                         ad_boxes=self.ad_boxes if ad else None,
+                         ad_renderer=self.ad_renderer if ad else None)  # fmt: skip
+
+    # ------------------------------------------------------------------ part colours
+    def part_classes(self):
+        """Colour classes of the body and the target's pixels of each class.
+
+        The model's parts are grouped by the chromaticity of their reflectance (parts
+        within ``CLASS_MERGE`` of each other share a class: on the reference body torso,
+        skin and hair, legs and feet). Each class's reference chromaticity is measured on a
+        render of the model at the field's start pose (lamp colour and shading included);
+        every foreground pixel of the target is given the class of the nearest reference,
+        or none if it is farther than ``CLASS_REJECT`` or too dark to have a colour.
+
+        Returns
+        -------
+        part_class : ndarray of int, shape (n_parts,)
+            Class of every part (ellipsoid or loft) of the mesh.
+        segment_classes : list of set
+            Classes of each segment's parts.
+        target : list of ndarray (H, W) int8, one per camera
+            Class of each target pixel, -1 for background or unknown.
+        """
+        import drjit as dr
+
+        from ..render.renderer import pixel_means
+
+        if self._parts is not None:
+            return self._parts
+        mesh = self.scene.mesh
+        n_parts = int(mesh.face_part.max()) + 1
+        first = np.array([np.flatnonzero(mesh.part == k)[0] for k in range(n_parts)])
+        albedo = mesh.colours[first]
+        chroma = albedo / albedo.sum(1, keepdims=True).clip(1e-6)
+        part_class = -np.ones(n_parts, int)
+        refs = []
+        for k in range(n_parts):  # greedy grouping by reflectance chromaticity
+            for c, r in enumerate(refs):
+                if np.abs(chroma[k] - r).max() < CLASS_MERGE:
+                    part_class[k] = c
+                    break
+            else:
+                part_class[k] = len(refs)
+                refs.append(chroma[k])
+        seg_of_part = mesh.segment[first]
+        segment_classes = [set(part_class[seg_of_part == i].tolist()) for i in range(len(self.scene.body.segments))]
+        # reference chromaticities of the *rendered* model (lamp colour, shading)
+        sc, r = self.scene, self.renderer
+        sc.set_pose(self._q_start)
+        sums = np.zeros((len(refs), 3))
+        for c in range(len(sc.cameras)):
+            lab = r.labels(c)
+            ok = lab >= 0
+            if not ok.any():
+                continue
+            ys, xs = np.nonzero(ok)  # the model's pixels only, by pixel lists (no film to compile per crop)
+            samples = r.pixel_samples(c, xs, ys, 16, 77)
+            dr.eval(samples)
+            img = np.array(pixel_means(samples, 16), np.float64).reshape(3, -1).T
+            cls = part_class[lab[ok]]
+            px = img / img.sum(-1, keepdims=True).clip(1e-6)
+            for j in range(len(refs)):
+                sums[j] += px[cls == j].sum(0) if (cls == j).any() else 0
+        counts = sums.sum(1, keepdims=True)
+        refs = np.where(counts > 0, sums / counts.clip(1e-9), np.array(refs))
+        target = []
+        for t, fg in zip(self.targets, self.fg):
+            s = t.sum(-1)
+            px = t / s[..., None].clip(1e-6)
+            d = np.abs(px[..., None, :] - refs[None, None]).max(-1)  # (H, W, classes)
+            cls = d.argmin(-1).astype(np.int8)
+            good = fg & (d.min(-1) < CLASS_REJECT) & (s > DARK)
+            target.append(np.where(good, cls, -1).astype(np.int8))
+        self._parts = (part_class, segment_classes, target)
+        return self._parts
+
+    def part_silhouette(self, segments=None):
+        """``f(q, seed)``: chamfer distance (px) between the model's and the target's pixels
+        of each colour class, mean over classes and cameras.
+
+        A wide-basin, part-aware alignment score: the torso must lie on the target's torso
+        colour, the arms on skin, the legs on leg colour. For a class whose segments are
+        all drawn the distance is symmetric (model to target and back); for a class only
+        partly drawn (the head's skin while the arms are not yet in the model) it is one-
+        sided, model to target, so that the undrawn parts' pixels cost nothing. Label maps
+        only: projected ellipsoid outlines (:mod:`mitrack.render.raster`) for an ellipsoid body,
+        about 2 ms per pose at the coarse scale, else a ray per pixel.
+
+        Parameters
+        ----------
+        segments : sequence of int, optional
+            Segments drawn (None: all).
+        """
+        import cv2
+
+        part_class, seg_classes, target = self.part_classes()
+        n_cls = int(part_class.max()) + 1
+        drawn = set(range(len(seg_classes))) if segments is None else set(segments)
+        full = [all(j in drawn for j, cl in enumerate(seg_classes) if c in cl) for c in range(n_cls)]
+        dist_t = [[cv2.distanceTransform((tc != c).astype(np.uint8), cv2.DIST_L2, 3) if (tc == c).any() else None
+                   for c in range(n_cls)] for tc in target]  # fmt: skip
+        sc, r = self.scene, self.renderer
+        seg_list = None if segments is None else list(segments)
+        raster = EllipsoidRaster(sc, self.crops) if EllipsoidRaster.supports(sc.body) else None
+
+        def f(q, seed=0):
+            if raster is None:
+                sc.set_pose(q, seg_list)
+            vals = []
+            for v in range(len(sc.cameras)):
+                lab = r.labels(v) if raster is None else raster.labels(q, v, seg_list)
+                if not (lab >= 0).any():
+                    return 1e3
+                mc = np.where(lab >= 0, part_class[np.maximum(lab, 0)], -1)
+                for c in range(n_cls):
+                    m, t = mc == c, target[v] == c
+                    if m.any() and dist_t[v][c] is not None:
+                        vals.append(float(dist_t[v][c][m].mean()))
+                    if full[c] and t.any():
+                        # a class the model hides in this view (legs behind the torso): its
+                        # target pixels are matched to the model's nearest pixel of any class
+                        src = m if m.any() else mc >= 0
+                        dm = cv2.distanceTransform((~src).astype(np.uint8), cv2.DIST_L2, 3)
+                        vals.append(float(dm[t].mean()))
+            return float(np.mean(vals)) if vals else 1e3
+
+        return f
+
+
+SHADOW_KEEP_M = 0.05  # within this of the start pose's mask, shadow-like pixels count as body (m)
+CLASS_MERGE = 0.1  # chromaticity (r, g, b sum to 1): parts closer than this share a class
+CLASS_REJECT = 0.12  # target pixels farther than this from every class have none
+DARK = 0.01  # linear RGB sum below which a pixel's chromaticity is noise
