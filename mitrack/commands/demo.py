@@ -6,8 +6,8 @@ tracked with the ellipsoid body, with the paper's Table 1 printed beside ours an
 sheet of target / model / target-through-mask images. Each step resumes if interrupted.
 
 By default the first 5 of the 11 frames are tracked, to keep the run to a few minutes on
-2 cores (22-40 s per field); ``--frames 11`` tracks the whole flight, inverted and
-twisting phase included (see docs/tracking.md for the measured errors).
+2 cores; ``--frames 11`` tracks the whole flight, inverted and twisting phase included
+(measured times and errors: docs/results.md).
 """
 
 from __future__ import annotations

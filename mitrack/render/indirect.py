@@ -2,8 +2,8 @@
 studio (and off the body itself) onto every vertex of the posed body mesh.
 
 The target images are path traced and carry this light; the tracker's ``studio`` score
-does not, and on the synthetic half-twist its minimum lay 1-2 mm from the truth pose
-because of it (lateral +1.4, height -2.3 mm in field 1; docs/tracking.md). Tracing the
+does not, and on the synthetic half-twist its minimum lay a millimetre or two from the
+truth pose because of it (measured: docs/history/, ``tools/score_bias.py``). Tracing the
 bounce in every forward render (``studio_indirect``) removes that bias, but its noise
 does not cancel between nearby poses under common random numbers, and tracking got
 worse. Baked once per field at the start pose, the light is a fixed per-vertex colour

@@ -27,9 +27,9 @@ coarse windows leave the shadows out.
 ``edge_spp`` (default 0: the render's ``spp``) sets the silhouette samples per pixel of the
 projective (outline) term on its own. Mitsuba draws ``pixels x spp`` of them, although the
 outline is a curve whose length grows with the resolution, not its area. It was the
-costliest part of a gradient: on the half-twist at 0.5 scale (3 views, 4 spp) a gradient
-took 1.4-1.6 s with 4 outline samples per pixel and 0.54-0.66 s with 1, with the same
-cosine against central differences (0.99); at 0.25 scale, 0.27-0.35 s against 0.15-0.19 s.
+costliest part of a gradient: one outline sample per pixel instead of four takes well
+under half the time per gradient at the same cosine against central differences
+(measured: docs/history/, ``tools/check_gradients.py``).
 
 Registered with Mitsuba by :func:`register` (called by :class:`mitrack.render.scene.Scene`).
 """

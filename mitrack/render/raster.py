@@ -8,9 +8,9 @@ The outline of an ellipsoid seen by a pinhole camera is an exact conic: with the
 centred on ``x0`` whose "covariance" ``S`` gives its axes.
 
 :class:`EllipsoidRaster` fills those ellipses far to near (painter's order by the depth of
-each ellipsoid's centre) with OpenCV. At the coarse tracking scale that takes about a
-millisecond per view instead of a mesh update and a ray per pixel (the Mitsuba accel
-rebuild alone costs ~12 ms per pose), which is what makes wide grid scans of the
+each ellipsoid's centre) with OpenCV. At the coarse tracking scale that costs a small
+fraction of a mesh update and a ray per pixel (the Mitsuba accel rebuild alone costs
+several times more per pose), which is what makes wide grid scans of the
 part-colour silhouettes affordable. It is an approximation where ellipsoids interpenetrate
 (joints), exact elsewhere up to the 1/16-px vertex rounding of OpenCV; a test compares it
 with the ray-traced labels of :class:`mitrack.render.renderer.Renderer`.

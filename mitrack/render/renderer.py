@@ -64,7 +64,7 @@ class Renderer:
         of the render resolution, or None for the whole image of camera ``c``.
 
         Images, masks and label maps then have the window's size. A new window costs one
-        sensor set-up (about 0.25 s) and a new window *size* compiles kernels (see
+        sensor set-up (a fraction of a second) and a new window *size* compiles kernels (see
         :meth:`sensor`); rendering cost falls with the pixel count.
         """
         self.crops = None if crops is None else [None if c is None else tuple(int(v) for v in c) for c in crops]
@@ -208,7 +208,7 @@ class Renderer:
         """Radiance samples of a :class:`PixelList` (lazy ``mi.Color3f``): the estimator
         of :meth:`image` (box filter: ``spp`` uniform positions in each pixel, each
         camera's rays, the integrator's ``sample``), without films, every camera traced in
-        one call (tracing the integrator once per camera cost 3-5 ms each).
+        one call (tracing the integrator once per camera costs a few milliseconds each).
 
         Returns
         -------
@@ -232,7 +232,7 @@ class Renderer:
 
         The whole images' sensors are used, with the images' sizes as data: one kernel
         serves every window (a crop's sensor, or its size as a constant, compiled the
-        kernel again for each new window: 0.4 s per camera).
+        kernel again for each new window, a fraction of a second per camera).
         """
         import drjit as dr
         import mitsuba as mi

@@ -349,7 +349,7 @@ class Scene:
         """Pose the body (numpy path). ``segments``: indices to draw (None: all).
 
         The body already in that pose with those segments is left as it is: each update
-        rebuilds the scene's BVH (about 10 ms at the default tessellation). Whatever
+        rebuilds the scene's BVH (the costliest part of an update). Whatever
         writes the mesh by other means sets ``pose`` to None (:meth:`set_pose_dr` does).
         """
         import mitsuba as mi

@@ -145,9 +145,8 @@ def colour_difference_dr(model, target, s: ScoreSettings):
 
     Not :func:`pixel_difference_dr` on an (n, 1, 3) tensor: its channel mean rounds
     differently in the last bit, and on the half-twist that alone moved the tracked
-    results by as much as the variants compared in docs/tracking.md (seed 0: somersault
-    0.38 -> 0.69 deg RMS; seed 1: pelvis A-P 3.04 -> 4.54 mm), so the measured figures
-    belong to this arithmetic."""
+    results by as much as the variants compared in docs/history/ differ, so the measured
+    figures (docs/results.md) belong to this arithmetic."""
     import drjit as dr
 
     def l1(a, b):
@@ -264,8 +263,8 @@ def region_of_interest(target: np.ndarray, plate: np.ndarray, margin_px: int,
     ``margin_px``. With ``shadows = False`` (and a ``model_mask``) only the foreground
     regions within ``margin_px`` of the model count: the body, not its cast shadow on the
     floor a metre away. That halves the rendered area, but the shadow carries the body's
-    height: on the half-twist, windows without it left 8 mm errors in pelvis height that
-    windows with it did not.
+    height: on the half-twist, windows without it left pelvis height several millimetres
+    worse than windows with it.
 
     Parameters
     ----------

@@ -5,8 +5,8 @@ the foreground near the body (target against plate; regions away from the start 
 such as the cast shadow on the floor, left out), the fixed scoring window (foreground
 joined with the model's mask at the start pose, dilated by the largest expected motion),
 the target's part-colour classes, and a crop box around the window. Its renderer renders only the crop boxes, so a
-score costs a fraction of a full-frame render (at 384x288 a crop renders in about 10 ms
-instead of 35 ms), and every array it hands out has the crop's size.
+score costs a fraction of a full-frame render, and every array it hands out has the
+crop's size.
 """
 
 from __future__ import annotations
@@ -20,10 +20,9 @@ from ..render.scene import Scene
 from .difference import ScoreSettings, foreground, near_mask, region_of_interest, without_shadows
 
 #: Crop widths and heights (px): multiples of 8 about 25 % apart. Every new window size
-#: compiles the render kernels (about 0.4 s forward, 1.5 s for a projective gradient; see
-#: Renderer.sensor), so sizes come from this ladder: over the 11-field half-twist the
-#: windows then use a handful of sizes per scale, and a window renders about 12 % more
-#: pixels than its bounding box on average.
+#: compiles the render kernels (a fraction of a second forward, more for a projective
+#: gradient; see Renderer.sensor), so sizes come from this ladder: a run's windows then use
+#: a handful of sizes per scale, at the cost of a few more pixels than each bounding box.
 CROP_SIZES = tuple(sorted({8 * int(np.ceil(16 * 1.25**k / 8)) for k in range(24)}))
 
 
@@ -274,7 +273,7 @@ class FieldView:
         partly drawn (the head's skin while the arms are not yet in the model) it is one-
         sided, model to target, so that the undrawn parts' pixels cost nothing. Label maps
         only: projected ellipsoid outlines (:mod:`mitrack.render.raster`) for an ellipsoid body,
-        about 2 ms per pose at the coarse scale, else a ray per pixel.
+        much cheaper than ray tracing, else a ray per pixel.
 
         Parameters
         ----------

@@ -344,12 +344,11 @@ def quantise_gradient(g: np.ndarray, bits: int = GRADIENT_QUANTUM_BITS) -> np.nd
     search that takes them as directions would not be reproducible (nor would ``--resume``
     reproduce an uninterrupted run). Rounded to a power-of-two quantum of 0.4-0.8 % of the
     largest component (7 bits), two runs give the same directions unless a component lies
-    within the jitter of a rounding boundary. The jitter, relative to the largest
-    component, was 1.4e-7 for the half-twist's coarse gradients at 16 spp and 7e-8 for
-    the fine ones at 4 spp (2 cores, 2026-12-18): with 10 bits (0.05-0.1 %) about one
-    component in 2000-3500 could round either way, and two runs of the 11 fields parted in
-    field 7; with 7 bits one in 15000-30000. A direction needs no more precision: the
-    noise of the gradient itself moves it by several percent.
+    within the jitter of a rounding boundary. The jitter is of the order of 1e-7 of the
+    largest component; with a finer quantum (10 bits) components rounded either way often
+    enough for two runs of the half-twist to part, with 7 bits rarely enough that they do
+    not (measured: docs/history/). A direction needs no more precision: the noise of the
+    gradient itself moves it by several percent.
     """
     g = np.asarray(g, float)
     top = np.max(np.abs(g), initial=0.0)

@@ -1,9 +1,9 @@
 """Dr.Jit gradients of a window score from the window's pixels and the body's outline.
 
 ``mi.render`` differentiates an image through a film: its kernels take the film's size as a
-constant, so every new window size compiles them again (about 1.5 s per camera for a
-``studio_projective`` gradient on 2 AVX2 cores: a quarter of a half-twist run whose window
-sizes were new to Dr.Jit's kernel cache), and they trace every pixel of the box around a
+constant, so every new window size compiles them again (seconds per camera for a
+``studio_projective`` gradient: a large share of a run whose window sizes are new to
+Dr.Jit's kernel cache), and they trace every pixel of the box around a
 window. :func:`window_loss_dr` differentiates the
 same score without a film, in two terms that together are the projective estimator of
 Mitsuba's ``direct_projective`` (Zhang et al. 2023):
