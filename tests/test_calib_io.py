@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from mitrack.calibration import files as calib_io
-from mitrack.calibration.dlt import dlt_from_projection
 from mitrack.calibration.camera import Camera
+from mitrack.calibration.dlt import dlt_from_projection
 from mitrack.io.toml import InputError
 
 

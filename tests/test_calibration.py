@@ -1,12 +1,11 @@
 """Camera calibration (issue 5): DLT, back-computation, restricted/full fits, rendering,
 triangulation, and the calibrate/reconstruct commands.
 
-Synthetic geometry (``tools/bench_calibration.py``): a 3 m cube-shaped rod frame with 40
+Synthetic geometry (:mod:`mitrack.calibration.synthetic`): a 3 m cube-shaped rod frame with 40
 markers on its edges, seen from 5 m (15 deg above the horizontal) by a 768x576 camera with
 fx = 700 px; the frame fills most of the image.
 """
 
-import importlib.util
 import re
 from pathlib import Path
 
@@ -14,16 +13,13 @@ import numpy as np
 import pytest
 
 from mitrack.calibration import dlt as cal
-from mitrack.calibration.camera import Camera, read_calib_toml
+from mitrack.calibration.camera import Camera
+from mitrack.calibration.files import read_cameras
+from mitrack.calibration.refine import fit_restricted
+from mitrack.calibration.synthetic import camera_errors, simulate_control
+from mitrack.calibration.triangulate import triangulate
 from mitrack.cli import main
 from mitrack.io.files import write_table_csv
-
-ROOT = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("bench_calibration",
-                                               ROOT / "tools" / "bench_calibration.py")
-bench = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(bench)
-simulate_control, camera_errors = bench.simulate_control, bench.camera_errors
 
 
 def _pose_error(cam: Camera, truth: Camera):
@@ -72,7 +68,7 @@ def test_restricted_fit_reaches_optimum_of_its_model():
     for seed in range(3):
         X, x, truth = simulate_control(noise_px=0.5, seed=seed)
         fit = cal.calibrate_camera(X, x, truth.size, anneal_maxiter=100, seed=seed)
-        ref, _ = cal.fit_restricted(X, x, truth.size, truth, anneal_maxiter=0)
+        ref, _ = fit_restricted(X, x, truth.size, truth, anneal_maxiter=0)
         ref_rms = np.sqrt(np.mean(cal.reprojection_errors(ref, X, x) ** 2))
         assert fit.rms_px <= 1.01 * ref_rms
         assert fit.camera.fx == fit.camera.fy
@@ -192,11 +188,11 @@ def test_triangulation_error_matches_first_order_prediction(n_views):
     cams = _rig(n_views)
     rng = np.random.default_rng(7)
     X = rng.uniform([-1.2, -1.2, 0.2], [1.2, 1.2, 2.6], (300, 3))
-    exact = cal.triangulate(cams, np.stack([c.project(X) for c in cams]))
+    exact = triangulate(cams, np.stack([c.project(X) for c in cams]))
     assert np.abs(exact.points - X).max() < 1e-9 and exact.residual_px.max() < 1e-6
     sigma = 0.5
     uv = np.stack([c.project(X) + rng.normal(0, sigma, (len(X), 2)) for c in cams])
-    tri = cal.triangulate(cams, uv)
+    tri = triangulate(cams, uv)
     rms = float(np.sqrt(np.mean(np.sum((tri.points - X) ** 2, axis=1))))
     predicted = _predicted_rms(cams, X[:60], sigma)
     # the RMS over 300 points scatters by about 4 % (anisotropic chi-square); +-15 % leaves
@@ -213,7 +209,7 @@ def test_triangulation_undistorts_and_reports_unseen_points():
     X = np.array([[0.1, 0.2, 1.0], [0.5, -0.3, 2.0], [0.0, 0.0, 1.5]])
     uv = np.stack([c.project(X) for c in cams])
     uv[1, 2] = np.nan
-    tri = cal.triangulate(cams, uv)
+    tri = triangulate(cams, uv)
     np.testing.assert_allclose(tri.points[:2], X[:2], atol=1e-7)
     assert np.isnan(tri.points[2]).all() and "seen in 1 view" in tri.reasons[2]
     assert tri.n_views.tolist() == [2, 2, 1]
@@ -247,7 +243,7 @@ def test_calibrate_and_reconstruct_commands(tmp_path, capsys):
                  "--size", "768x576", "--out", str(out), "--anneal-maxiter", "20"]) == 0
     text = capsys.readouterr().out
     assert "camera cam2" in text and "worst point" in text and "reprojection RMS" in text
-    got = read_calib_toml(out)
+    got = read_cameras(out)
     assert [c.name for c in got] == ["cam1", "cam2", "cam3"]
     for c, truth in zip(got, cams, strict=True):
         assert len(c.extra["dlt"]) == 11 and 0.2 < c.extra["reprojection_rms_px"] < 0.6
@@ -276,7 +272,7 @@ def test_calibrate_v_up_gives_the_same_camera(tmp_path, capsys):
     assert main([*common, *images, "--out", str(tmp_path / "a.toml")]) == 0
     assert main([*common, "--image", f"cam1={tmp_path / 'up.csv'}", "--v-up",
                  "--out", str(tmp_path / "b.toml")]) == 0
-    a, b = read_calib_toml(tmp_path / "a.toml")[0], read_calib_toml(tmp_path / "b.toml")[0]
+    a, b = read_cameras(tmp_path / "a.toml")[0], read_cameras(tmp_path / "b.toml")[0]
     assert np.abs(a.center - b.center).max() < 1e-6
     assert main([*common, "--image", f"cam1={tmp_path / 'up.csv'}",
                  "--out", str(tmp_path / "c.toml")]) == 2  # forgot --v-up: mirrored

@@ -8,8 +8,8 @@ For each geometry (a cube-shaped control volume viewed by a 768x576 camera) and 
 40 control points with 0.5 px Gaussian noise are calibrated by the DLT back-computation, the
 restricted 7-parameter fit and the full model, and the camera errors against the true camera
 are summarised (median and 90th percentile over the seeds). Also the exact-data (no noise)
-errors. :func:`simulate_control` is used by ``tests/test_calibration.py`` too, and is the
-tool to plan a control object: try ``--side``/``--distance`` values before building one.
+errors. The geometry comes from :mod:`mitrack.calibration.synthetic`; this is also the tool
+to plan a control object: try ``--side``/``--distance`` values before building one.
 """
 
 from __future__ import annotations
@@ -20,19 +20,15 @@ import sys
 import time
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 _ROOT = str(Path(__file__).resolve().parents[1])
 if _ROOT not in sys.path:  # run as a script from a checkout without installing mitrack
     sys.path.insert(0, _ROOT)
 
-from mitrack.calibration.dlt import (  # noqa: E402
-    calibrate_camera,
-    camera_from_projection,
-    fit_restricted,
-)
-from mitrack.calibration.camera import Camera  # noqa: E402
+from mitrack.calibration.dlt import calibrate_camera, camera_from_projection  # noqa: E402
+from mitrack.calibration.refine import fit_restricted  # noqa: E402
+from mitrack.calibration.synthetic import camera_errors, simulate_control  # noqa: E402
 
 #: The two geometries reported in docs/calibration.md.
 GEOMETRIES = {
@@ -41,61 +37,6 @@ GEOMETRIES = {
     "3m_uniform_at_5m": {"side": 3.0, "distance": 5.0, "focal_px": 700.0, "layout": "uniform"},
     "2m_uniform_at_7m": {"side": 2.0, "distance": 7.0, "focal_px": 700.0, "layout": "uniform"},
 }
-
-
-def simulate_control(side=3.0, distance=5.0, focal_px=700.0, size=(768, 576), n=40,
-                     noise_px=0.5, layout="frame", azimuth_deg=35.0, elevation_deg=15.0,
-                     seed=0, margin_px=10.0):
-    """Synthetic control object and camera, to plan a calibration or test one.
-
-    A cube of edge ``side`` (metres) stands on the floor at the origin (centre at
-    ``z = side / 2``); the camera is ``distance`` metres from the cube centre, at
-    ``azimuth_deg`` about Z and ``elevation_deg`` above the horizontal, looking at the
-    centre. ``n`` control points are drawn among those that project at least ``margin_px``
-    inside the image: ``layout="frame"`` puts them on the 12 edges of the cube (a rod frame
-    with markers), ``"uniform"`` anywhere inside it.
-
-    Returns
-    -------
-    world : ndarray, shape (n, 3)
-        Control points (metres, world frame).
-    image : ndarray, shape (n, 2)
-        Their pixels with Gaussian noise of ``noise_px`` per coordinate.
-    camera : Camera
-        The true camera (square pixels, principal point at the image centre).
-    """
-    if layout not in ("frame", "uniform"):
-        raise ValueError(f"simulate_control(): layout {layout!r} not in ('frame', 'uniform')")
-    rng = np.random.default_rng(seed)
-    centre = np.array([0.0, 0.0, side / 2])
-    a, e = np.radians(azimuth_deg), np.radians(elevation_deg)
-    direction = np.array([np.cos(a) * np.cos(e), np.sin(a) * np.cos(e), np.sin(e)])
-    cam = Camera.look_at("camera", size, focal_px, centre + distance * direction, centre)
-    w, h = size
-    pts = np.zeros((0, 3))
-    while len(pts) < n:
-        X = rng.uniform(-1.0, 1.0, (4 * n, 3))
-        if layout == "frame":  # two coordinates at +-1: a point on one of the 12 edges
-            rows, free = np.arange(len(X)), rng.integers(0, 3, len(X))
-            edge = rng.choice([-1.0, 1.0], X.shape)
-            edge[rows, free] = X[rows, free]
-            X = edge
-        X = X * side / 2 + centre
-        uv = cam.project(X)
-        inside = ((uv >= margin_px) & (uv <= [w - 1 - margin_px, h - 1 - margin_px])).all(1)
-        pts = np.vstack([pts, X[inside & (cam.depth(X) > 0)]])
-    pts = pts[:n]
-    return pts, cam.project(pts) + rng.normal(0.0, noise_px, (n, 2)), cam
-
-
-def camera_errors(cam: Camera, truth: Camera) -> dict:
-    """Centre (mm), focal length (% of truth) and orientation (deg) errors."""
-    dR = cv2.Rodrigues(cam.R @ truth.R.T)[0]
-    return {
-        "centre_mm": float(np.linalg.norm(cam.center - truth.center) * 1000),
-        "focal_pct": float(abs(0.5 * (cam.fx + cam.fy) / truth.fx - 1) * 100),
-        "orientation_deg": float(np.degrees(np.linalg.norm(dR))),
-    }
 
 
 def _summary(values: list[dict]) -> dict:

@@ -1,4 +1,6 @@
-"""Calibrated pinhole cameras: OpenCV conventions, Calib.toml I/O, Mitsuba sensors.
+"""Calibrated pinhole cameras: OpenCV conventions, checks, Mitsuba sensors.
+
+Camera files (Calib.toml, OpenCV YAML, DLT) are read and written by :mod:`mitrack.calibration.files`.
 
 Frames and units
 ----------------
@@ -15,14 +17,12 @@ addresses pixel *corners*; :meth:`Camera.mitsuba_sensor` applies the verified co
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 
 import cv2
 import numpy as np
 
-from ..io.toml import InputError, Table, load_toml
+from ..io.toml import InputError, Table
 
 #: Largest ``|R^T R - I|`` accepted for a rotation matrix read from a file.
 ROTATION_TOLERANCE = 1e-6
@@ -317,39 +317,19 @@ def check_rotation(R: np.ndarray, file: str, field_name: str) -> None:
         )
 
 
-def read_calib_toml(path: str | os.PathLike) -> list[Camera]:
-    """Read a Pose2Sim/anipose ``Calib.toml``: one table per camera, file order kept.
+def check_point_pairs(func: str, world, image) -> tuple[np.ndarray, np.ndarray]:
+    """World points (N, 3) and their pixels (N, 2) as float arrays, checked for shape and finiteness.
 
-    Tables without a ``matrix`` key (e.g. ``[metadata]``) are skipped.
+    ``func`` names the calling function in the ``ValueError`` raised on a bad argument.
     """
-    data = load_toml(path)
-    cams = []
-    for key, value in data.items():
-        if isinstance(value, dict) and "matrix" in value:
-            cams.append(Camera.from_table(Table(value, path, key), default_name=key))
-    if not cams:
-        raise InputError(f"{path}: no camera tables (with a 'matrix' key) found")
-    _check_unique([c.name for c in cams], path)
-    return cams
-
-
-def write_calib_toml(cameras: list[Camera], path: str | os.PathLike, metadata=None) -> None:
-    """Write cameras as a Pose2Sim/anipose ``Calib.toml`` (atomically)."""
-    import tomli_w
-
-    from ..io.files import atomic_write_bytes
-
-    doc = {}
-    for cam in cameras:
-        doc[cam.table_key or cam.name] = cam.to_calib_table()
-    if metadata:
-        doc["metadata"] = dict(metadata)
-    atomic_write_bytes(Path(path), tomli_w.dumps(doc).encode())
-
-
-def _check_unique(names, file) -> None:
-    seen = set()
-    for n in names:
-        if n in seen:
-            raise InputError(f"{file}: camera name {n!r} appears twice")
-        seen.add(n)
+    X = np.asarray(world, dtype=np.float64)
+    x = np.asarray(image, dtype=np.float64)
+    if X.ndim != 2 or X.shape[1] != 3 or x.shape != (len(X), 2):
+        raise ValueError(
+            f"calibration.{func}(): expected world (N, 3) and image (N, 2), "
+            f"got {X.shape} and {x.shape}"
+        )
+    bad = np.flatnonzero(~(np.isfinite(X).all(1) & np.isfinite(x).all(1)))
+    if bad.size:
+        raise ValueError(f"calibration.{func}(): point {int(bad[0])} is not finite")
+    return X, x

@@ -1,4 +1,4 @@
-"""Camera calibration from a 3D control object, and linear triangulation.
+"""Camera calibration from a 3D control object: the DLT and the paper's procedure.
 
 The paper's procedure (Yeadon, Trewartha & Knight 2004), step by step:
 
@@ -9,8 +9,11 @@ The paper's procedure (Yeadon, Trewartha & Knight 2004), step by step:
 3. the 7 *restricted* parameters (centre 3, orientation 3, focal length 1; square pixels,
    principal point at the image centre, no distortion) fitted by constrained simulated
    annealing (``scipy.optimize.dual_annealing``) within bounds around the back-computed
-   values, then polished by ``least_squares`` (:func:`calibrate_camera`, ``model="restricted"``);
+   values, then polished by ``least_squares`` (:mod:`mitrack.calibration.refine`,
+   :func:`calibrate_camera` with ``model="restricted"``);
 4. optionally the ``full`` model: principal point and radial distortion ``k1, k2`` added.
+
+Triangulation is in :mod:`mitrack.calibration.triangulate` (re-exported here).
 
 Frames and units
 ----------------
@@ -31,15 +34,21 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
-from .camera import Camera
+from .camera import Camera, check_point_pairs
+from .refine import DEFAULT_BOUNDS, fit_full, fit_restricted
+from .triangulate import Triangulation, triangulate
+
+# Importable from here as before: the refinement and triangulation live in their own modules.
+__all__ = [
+    "COPLANAR_TOLERANCE", "DEFAULT_BOUNDS", "MODELS", "Calibration", "DLTEstimate", "FailedEstimation",
+    "Triangulation", "calibrate_camera", "camera_from_projection", "decompose_projection",
+    "dlt_from_projection", "estimate_dlt", "fit_full", "fit_restricted", "project_P",
+    "projection_from_dlt", "reprojection_errors", "triangulate",
+]
 
 #: Smallest ratio of the thinnest to the widest extent of the control points (SVD of the
 #: centred coordinates) that is not treated as coplanar.
 COPLANAR_TOLERANCE = 1e-3
-#: Default half-widths of the annealing bounds around the DLT back-computation: centre as a
-#: fraction of the camera-to-control distance, orientation in radians, focal length as a
-#: fraction of the back-computed focal length.
-DEFAULT_BOUNDS = {"centre": 0.1, "orientation": np.radians(5.0), "focal": 0.1}
 MODELS = ("dlt", "restricted", "full")
 
 
@@ -118,20 +127,6 @@ class Calibration:
 
 
 # ---------------------------------------------------------------------------- helpers
-def _check_points(func: str, world, image) -> tuple[np.ndarray, np.ndarray]:
-    X = np.asarray(world, dtype=np.float64)
-    x = np.asarray(image, dtype=np.float64)
-    if X.ndim != 2 or X.shape[1] != 3 or x.shape != (len(X), 2):
-        raise ValueError(
-            f"calibration.{func}(): expected world (N, 3) and image (N, 2), "
-            f"got {X.shape} and {x.shape}"
-        )
-    bad = np.flatnonzero(~(np.isfinite(X).all(1) & np.isfinite(x).all(1)))
-    if bad.size:
-        raise ValueError(f"calibration.{func}(): point {int(bad[0])} is not finite")
-    return X, x
-
-
 def _similarity(points: np.ndarray) -> np.ndarray:
     """Hartley normalisation: centroid to 0, mean distance sqrt(dim); (dim+1, dim+1)."""
     dim = points.shape[1]
@@ -156,7 +151,7 @@ def project_P(P: np.ndarray, world: np.ndarray) -> np.ndarray:
 
 def reprojection_errors(camera: Camera, world, image) -> np.ndarray:
     """Euclidean reprojection error (px) of each point, shape (N,), distortion included."""
-    X, x = _check_points("reprojection_errors", world, image)
+    X, x = check_point_pairs("reprojection_errors", world, image)
     return np.linalg.norm(camera.project(X) - x, axis=1)
 
 
@@ -177,7 +172,7 @@ def estimate_dlt(world, image) -> DLTEstimate | FailedEstimation:
         Failed for fewer than 6 points, coplanar or collinear points, or a rank-deficient
         system.
     """
-    X, x = _check_points("estimate_dlt", world, image)
+    X, x = check_point_pairs("estimate_dlt", world, image)
     n = len(X)
     if n < 6:
         return FailedEstimation(
@@ -296,111 +291,7 @@ def camera_from_projection(P, size, name="camera", points=None) -> Camera | Fail
                   cv2.Rodrigues(R)[0].ravel(), -R @ C)
 
 
-# ---------------------------------------------------------------------------- models
-def _project_model(x, world, R0, size, full):
-    """Pixels (N, 2) of the restricted (7) or full (11) parameter vector ``x``."""
-    C, delta, f = x[0:3], x[3:6], x[6]
-    R = cv2.Rodrigues(np.asarray(delta, float))[0] @ R0
-    if full:
-        cx, cy, k1, k2 = x[7:11]
-    else:
-        cx, cy, k1, k2 = (size[0] - 1) / 2, (size[1] - 1) / 2, 0.0, 0.0
-    Xc = (world - C) @ R.T
-    xy = Xc[:, :2] / Xc[:, 2:3]
-    r2 = (xy**2).sum(axis=1, keepdims=True)
-    xy = xy * (1 + k1 * r2 + k2 * r2 * r2)
-    return f * xy + [cx, cy]
-
-
-def _residuals(x, world, image, R0, size, full):
-    return (_project_model(x, world, R0, size, full) - image).ravel()
-
-
-def _to_camera(x, R0, size, name, full) -> Camera:
-    R = cv2.Rodrigues(np.asarray(x[3:6], float))[0] @ R0
-    cx, cy = (x[7], x[8]) if full else ((size[0] - 1) / 2, (size[1] - 1) / 2)
-    K = np.array([[x[6], 0, cx], [0, x[6], cy], [0, 0, 1.0]])
-    dist = np.array([x[9], x[10], 0, 0]) if full else np.zeros(4)
-    return Camera(name, (int(size[0]), int(size[1])), K, dist,
-                  cv2.Rodrigues(R)[0].ravel(), -R @ np.asarray(x[:3], float))
-
-
-def fit_restricted(world, image, size, start: Camera, *, bounds=None, anneal_maxiter=300,
-                   seed=0, name=None):
-    """Fit the 7 restricted parameters by simulated annealing and a local polish.
-
-    Parameters
-    ----------
-    world : array_like, shape (N, 3)
-        Control points, world metres.
-    image : array_like, shape (N, 2)
-        Their pixels.
-    size : (int, int)
-        Image width and height; the principal point is fixed at ``((w-1)/2, (h-1)/2)``.
-    start : Camera
-        Back-computed camera; its centre, R and ``(fx + fy) / 2`` centre the bounds.
-    bounds : dict, optional
-        Half-widths as in :data:`DEFAULT_BOUNDS` (keys ``centre``, ``orientation``, ``focal``).
-    anneal_maxiter : int
-        ``dual_annealing`` iterations; 0 skips the annealing (polish only).
-    seed : int
-        Seed of the annealing.
-
-    Returns
-    -------
-    camera : Camera
-        Square pixels, principal point at the image centre, no distortion.
-    at_bounds : tuple of str
-        Names of the parameters within 1e-6 of a bound after the polish.
-    """
-    from scipy.optimize import dual_annealing, least_squares
-
-    X, x = _check_points("fit_restricted", world, image)
-    b = {**DEFAULT_BOUNDS, **(bounds or {})}
-    R0, C0 = start.R, start.center
-    f0 = 0.5 * (start.fx + start.fy)
-    dist = float(np.linalg.norm(X.mean(axis=0) - C0))
-    half = np.r_[[b["centre"] * dist] * 3, [b["orientation"]] * 3, b["focal"] * f0]
-    x0 = np.r_[C0, 0.0, 0.0, 0.0, f0]
-    lo, hi = x0 - half, x0 + half
-    args = (X, x, R0, size, False)
-    # ---- global stage: constrained simulated annealing on the sum of squares (px^2)
-    if anneal_maxiter > 0:
-        def cost(p):
-            r = _residuals(p, *args)
-            return float(r @ r)
-
-        res = dual_annealing(cost, list(zip(lo, hi, strict=True)), maxiter=int(anneal_maxiter),
-                             rng=np.random.default_rng(seed), x0=x0)
-        x0 = np.clip(res.x, lo, hi)
-    # ---- local polish: Gauss-Newton within the same bounds
-    ls = least_squares(_residuals, x0, bounds=(lo, hi), args=args, x_scale="jac",
-                       ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=2000)
-    labels = ("centre x", "centre y", "centre z", "rotation x", "rotation y", "rotation z",
-              "focal length")
-    near = (ls.x - lo < 1e-6 * half) | (hi - ls.x < 1e-6 * half)
-    cam = _to_camera(ls.x, R0, size, name or start.name, False)
-    return cam, tuple(label for label, hit in zip(labels, near, strict=True) if hit)
-
-
-def fit_full(world, image, size, start: Camera, name=None) -> Camera:
-    """Refine ``start`` with principal point and radial distortion k1, k2 free.
-
-    Square pixels are kept (Mitsuba needs fx == fy). Unbounded ``least_squares`` from
-    ``start``; shapes as in :func:`fit_restricted`.
-    """
-    from scipy.optimize import least_squares
-
-    X, x = _check_points("fit_full", world, image)
-    K = np.asarray(start.matrix, float)
-    d = np.asarray(start.distortions, float)
-    x0 = np.r_[start.center, 0.0, 0.0, 0.0, 0.5 * (K[0, 0] + K[1, 1]), K[0, 2], K[1, 2],
-               d[0], d[1]]
-    ls = least_squares(_residuals, x0, args=(X, x, start.R, size, True), x_scale="jac",
-                       ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=4000)
-    return _to_camera(ls.x, start.R, size, name or start.name, True)
-
-
+# ---------------------------------------------------------------------------- the procedure
 def calibrate_camera(world, image, size, *, name="camera", names=(), model="restricted",
                      bounds=None, anneal_maxiter=300, seed=0) -> Calibration | FailedEstimation:
     """Calibrate one camera from control points: DLT, back-computation, model fit.
@@ -430,7 +321,7 @@ def calibrate_camera(world, image, size, *, name="camera", names=(), model="rest
     """
     if model not in MODELS:
         raise ValueError(f"calibration.calibrate_camera(): model {model!r} not in {MODELS}")
-    X, x = _check_points("calibrate_camera", world, image)
+    X, x = check_point_pairs("calibrate_camera", world, image)
     if names and len(names) != len(X):
         raise ValueError(f"calibration.calibrate_camera(): {len(names)} names for {len(X)} points")
     est = estimate_dlt(X, x)
@@ -450,94 +341,3 @@ def calibrate_camera(world, image, size, *, name="camera", names=(), model="rest
              "reprojection_rms_px": float(np.sqrt(np.mean(res**2)))}
     cam = replace(cam, extra=extra)
     return Calibration(cam, model, est, res, tuple(names), at_bounds)
-
-
-# ---------------------------------------------------------------------------- triangulation
-@dataclass(frozen=True)
-class Triangulation:
-    """Triangulated points.
-
-    Attributes
-    ----------
-    points : ndarray, shape (N, 3)
-        World coordinates (metres); NaN where a point could not be triangulated.
-    residual_px : ndarray, shape (N,)
-        RMS over the views of the Euclidean reprojection error (pixels).
-    n_views : ndarray of int, shape (N,)
-        Number of views that saw each point.
-    reasons : tuple of str, length N
-        Why a point failed ('' where it did not).
-    """
-
-    points: np.ndarray
-    residual_px: np.ndarray
-    n_views: np.ndarray
-    reasons: tuple
-
-
-def triangulate(cameras: list[Camera], image) -> Triangulation:
-    """Linear (DLT) triangulation of points seen in two or more views.
-
-    Image points are undistorted to normalised coordinates (``cv2.undistortPoints``), each
-    view contributes two rows ``x P3 - P1``, ``y P3 - P2`` of ``[R | t]`` applied to a
-    normalised world frame (centroid of the camera centres, unit mean distance); rows are
-    scaled to unit norm and the homogeneous solution is the last right singular vector.
-
-    Parameters
-    ----------
-    cameras : list of Camera, length V
-    image : array_like, shape (V, N, 2)
-        Pixels of N points in each view; NaN where a view did not see a point.
-
-    Returns
-    -------
-    Triangulation
-    """
-    uv = np.asarray(image, dtype=np.float64)
-    V = len(cameras)
-    if uv.ndim != 3 or uv.shape[0] != V or uv.shape[2] != 2:
-        raise ValueError(
-            f"calibration.triangulate(): expected image ({V}, N, 2), got {uv.shape}"
-        )
-    N = uv.shape[1]
-    seen = np.isfinite(uv).all(axis=2)  # (V, N)
-    centres = np.array([c.center for c in cameras])
-    c0 = centres.mean(axis=0)
-    s = max(np.linalg.norm(centres - c0, axis=1).mean(), 1e-9)
-    T = np.eye(4)
-    T[:3, :3] *= s
-    T[:3, 3] = c0  # normalised -> world
-    A = np.zeros((N, 2 * V, 4))
-    for i, cam in enumerate(cameras):
-        if not seen[i].any():
-            continue
-        pts = uv[i, seen[i]].reshape(-1, 1, 2)
-        xn = cv2.undistortPoints(pts, np.asarray(cam.matrix, float),
-                                 np.asarray(cam.distortions, float)).reshape(-1, 2)
-        Rt = np.hstack([cam.R, np.asarray(cam.translation, float).reshape(3, 1)]) @ T
-        A[seen[i], 2 * i] = xn[:, :1] * Rt[2] - Rt[0]
-        A[seen[i], 2 * i + 1] = xn[:, 1:2] * Rt[2] - Rt[1]
-    norms = np.linalg.norm(A, axis=2, keepdims=True)
-    A = np.divide(A, norms, out=np.zeros_like(A), where=norms > 0)
-    Xh = np.linalg.svd(A)[2][:, -1, :] @ T.T  # (N, 4) world homogeneous
-    n_views = seen.sum(axis=0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        X = Xh[:, :3] / Xh[:, 3:4]
-    reasons = [""] * N
-    sq = np.zeros(N)
-    for i, cam in enumerate(cameras):
-        ok = seen[i] & np.isfinite(X).all(axis=1)
-        if ok.any():
-            sq[ok] += ((cam.project(X[ok]) - uv[i, ok]) ** 2).sum(axis=1)
-            behind = np.flatnonzero(ok)[cam.depth(X[ok]) <= 0]
-            for j in behind:
-                reasons[j] = reasons[j] or f"behind camera {cam.name!r}"
-    for j in range(N):
-        if n_views[j] < 2:
-            reasons[j] = f"seen in {int(n_views[j])} view(s); needs 2"
-        elif not np.isfinite(X[j]).all() or abs(Xh[j, 3]) < 1e-12 * np.abs(Xh[j]).max():
-            reasons[j] = "rays are parallel (point at infinity)"
-    bad = np.array([bool(r) for r in reasons])
-    X[bad] = np.nan
-    residual = np.where(bad, np.nan, np.sqrt(sq / np.maximum(n_views, 1)))
-    return Triangulation(X, residual, n_views, tuple(reasons))

@@ -5,9 +5,10 @@ Formats
 ``Calib.toml`` (Pose2Sim/anipose)
     One table per camera (``name``, ``size``, ``matrix``, ``distortions``, ``rotation`` as
     a Rodrigues vector world->camera, ``translation`` in metres world->camera, ``fisheye``),
-    optional ``[metadata]``. Read and written by :mod:`mitrack.calibration.camera`; here the
-    ``[metadata]`` table is kept too, so a file written by :func:`write_calib` comes back
-    byte-identical from :func:`read_calib` -> :func:`write_calib`.
+    optional ``[metadata]``. Read by :func:`read_calib` and written by :func:`write_calib`
+    (the one reader and writer of this format); the ``[metadata]`` table is kept, so a file
+    written by :func:`write_calib` comes back byte-identical from :func:`read_calib` ->
+    :func:`write_calib`.
 OpenCV YAML (``cv2.FileStorage``, EasyMocap layout)
     ``names`` (sequence of camera names), and per camera ``K_<name>`` (3x3),
     ``dist_<name>`` (1xN), ``R_<name>`` (Rodrigues 3x1, or a 3x3 matrix), ``Rot_<name>``
@@ -17,6 +18,8 @@ DLT coefficient files (``.dlt``, ``.txt``)
     One camera per line: an optional name, then the 11 coefficients ``L1..L11``
     (whitespace or commas); ``#`` starts a comment. Coefficients map world metres to pixels
     in the OpenCV convention (origin at the top-left pixel centre, v down).
+
+Control-point and image-point CSVs are read by :mod:`mitrack.calibration.points`.
 """
 
 from __future__ import annotations
@@ -29,8 +32,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .camera import Camera, check_rotation, read_calib_toml, write_calib_toml
-from ..io.toml import InputError, load_toml
+from ..io.toml import InputError, Table, load_toml
+from .camera import Camera, check_rotation
+
+# The point-file readers live in mitrack.calibration.points; importable from here as before.
+from .points import parse_named_paths, parse_size, read_control_csv, read_points_csv  # noqa: F401
 
 TOML_SUFFIXES = (".toml",)
 YAML_SUFFIXES = (".yml", ".yaml", ".xml", ".json")
@@ -78,9 +84,21 @@ def write_cameras(cameras: list[Camera], path: str | os.PathLike) -> None:
 
 # ---------------------------------------------------------------------------- Calib.toml
 def read_calib(path: str | os.PathLike) -> tuple[list[Camera], dict | None]:
-    """Read a Calib.toml: cameras (file order) and the ``[metadata]`` table (or None)."""
-    cameras = read_calib_toml(path)
+    """Read a Pose2Sim/anipose Calib.toml: cameras (file order kept) and ``[metadata]`` (or None).
+
+    Every table with a ``matrix`` key is a camera (read by :meth:`Camera.from_table`, its
+    table key the default name); the only other table allowed is ``[metadata]``.
+    """
     data = load_toml(path)
+    cameras = [Camera.from_table(Table(value, path, key), default_name=key)
+               for key, value in data.items() if isinstance(value, dict) and "matrix" in value]
+    if not cameras:
+        raise InputError(f"{path}: no camera tables (with a 'matrix' key) found")
+    seen = set()
+    for cam in cameras:
+        if cam.name in seen:
+            raise InputError(f"{path}: camera name {cam.name!r} appears twice")
+        seen.add(cam.name)
     meta = data.get("metadata")
     others = [k for k, v in data.items() if not (isinstance(v, dict) and "matrix" in v)]
     unknown = [k for k in others if k != "metadata"]
@@ -92,8 +110,18 @@ def read_calib(path: str | os.PathLike) -> tuple[list[Camera], dict | None]:
 
 
 def write_calib(cameras: list[Camera], path: str | os.PathLike, metadata=None) -> None:
-    """Write a Pose2Sim/anipose Calib.toml (atomically) with an optional ``[metadata]``."""
-    write_calib_toml(cameras, path, metadata=metadata)
+    """Write a Pose2Sim/anipose Calib.toml (atomically) with an optional ``[metadata]``.
+
+    Each camera is written under its original table key (or its name), in list order.
+    """
+    import tomli_w
+
+    from ..io.files import atomic_write_bytes
+
+    doc = {cam.table_key or cam.name: cam.to_calib_table() for cam in cameras}
+    if metadata:
+        doc["metadata"] = dict(metadata)
+    atomic_write_bytes(Path(path), tomli_w.dumps(doc).encode())
 
 
 # ---------------------------------------------------------------------------- OpenCV YAML
@@ -288,114 +316,4 @@ def dlt_from_cameras(cameras: list[Camera], path="DLT") -> list[tuple[str, np.nd
             out.append((cam.name, dlt_from_projection(cam.projection_matrix)))
         except ValueError as exc:
             raise InputError(f"{path}: camera {cam.name!r}: {exc}") from None
-    return out
-
-
-# ---------------------------------------------------------------------------- point CSVs
-def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
-    """``"768x576"`` -> ``(768, 576)``."""
-    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text or "")
-    if not m or int(m.group(1)) == 0 or int(m.group(2)) == 0:
-        raise InputError(f"{option}: expected WIDTHxHEIGHT in pixels (e.g. 768x576), got {text!r}")
-    return int(m.group(1)), int(m.group(2))
-
-
-def parse_named_paths(items: list[str], option: str = "--image") -> list[tuple[str, Path]]:
-    """``["cam1=a.csv", ...]`` -> ``[("cam1", Path("a.csv")), ...]``, order kept."""
-    out: list[tuple[str, Path]] = []
-    for item in items or []:
-        name, sep, path = item.partition("=")
-        if not sep or not name or not path:
-            raise InputError(f"{option}: expected NAME=POINTS.csv, got {item!r}")
-        if any(name == n for n, _ in out):
-            raise InputError(f"{option}: camera {name!r} given twice")
-        out.append((name, Path(path)))
-    if not out:
-        raise InputError(f"{option}: give at least one NAME=POINTS.csv")
-    return out
-
-
-def _read_columns(path, columns, optional=()) -> list[tuple[int, dict]]:
-    from ..io.files import read_table_csv
-
-    header, rows = read_table_csv(path)
-    header = [h.strip() for h in header]
-    missing = [c for c in columns if c not in header]
-    unknown = [h for h in header if h not in columns and h not in optional]
-    if missing or unknown:
-        raise InputError(
-            f"{path}: header: expected columns {','.join(list(optional) + list(columns))}, "
-            f"got {','.join(header)}"
-        )
-    return [(i + 2, {k.strip(): (v or "").strip() for k, v in r.items()})
-            for i, r in enumerate(rows)]
-
-
-def _number(path, lineno, row, key) -> float:
-    try:
-        v = float(row[key])
-    except (TypeError, ValueError):
-        v = math.nan
-    if not math.isfinite(v):
-        raise InputError(
-            f"{path}: line {lineno}: point {row.get('name')!r}: {key} = {row[key]!r} "
-            "is not a finite number"
-        )
-    return v
-
-
-def read_control_csv(path: str | os.PathLike) -> tuple[list[str], np.ndarray]:
-    """Control points ``name,x,y,z`` (metres, lab frame): names and (N, 3) array."""
-    names, xyz = [], []
-    for lineno, row in _read_columns(path, ("name", "x", "y", "z")):
-        if not row["name"]:
-            raise InputError(f"{path}: line {lineno}: empty point name")
-        if row["name"] in names:
-            raise InputError(f"{path}: line {lineno}: point {row['name']!r} appears twice")
-        names.append(row["name"])
-        xyz.append([_number(path, lineno, row, k) for k in ("x", "y", "z")])
-    if not names:
-        raise InputError(f"{path}: no control points")
-    return names, np.array(xyz, dtype=np.float64).reshape(-1, 3)
-
-
-def read_points_csv(path: str | os.PathLike, size, v_up=False, frames=False):
-    """Image points ``[frame,]name,u,v`` (pixels) -> list of ``(frame, name, (u, v))``.
-
-    Parameters
-    ----------
-    path : str or Path
-    size : (int, int)
-        Image ``(width, height)``; points must lie in the image, ``[-0.5, W - 0.5]``.
-    v_up : bool
-        v measured upward from the bottom row: converted to ``v = H - 1 - v``.
-    frames : bool
-        Accept an optional ``frame`` column (integers); without it the frame is 0.
-    """
-    w, h = size
-    out, seen = [], set()
-    for lineno, row in _read_columns(path, ("name", "u", "v"), ("frame",) if frames else ()):
-        frame = 0
-        if "frame" in row:
-            try:
-                frame = int(row["frame"])
-            except ValueError:
-                raise InputError(f"{path}: line {lineno}: frame {row['frame']!r} is not an "
-                                 "integer") from None
-        name = row["name"]
-        if not name:
-            raise InputError(f"{path}: line {lineno}: empty point name")
-        if (frame, name) in seen:
-            raise InputError(f"{path}: line {lineno}: point {name!r} appears twice"
-                             + (f" in frame {frame}" if "frame" in row else ""))
-        seen.add((frame, name))
-        u, v = _number(path, lineno, row, "u"), _number(path, lineno, row, "v")
-        if v_up:
-            v = h - 1 - v
-        if not (-0.5 <= u <= w - 0.5 and -0.5 <= v <= h - 0.5):
-            raise InputError(
-                f"{path}: line {lineno}: point {name!r} at ({u:g}, {v:g}) px is outside the "
-                f"{w}x{h} image (wrong --size or --v-up?)"
-            )
-        out.append((frame, name, (u, v)))
     return out
