@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 
 from mitrack.body.model import default_body_path, load_body
-from mitrack.io.toml import InputError
-from mitrack.data.dataset import Dataset, StagePlan, png_size
-from mitrack.io.files import write_png
+from mitrack.data.dataset import Dataset, png_size
+from mitrack.data.stages import StagePlan
 from mitrack.io.colour import decode, encode
+from mitrack.io.files import write_png
+from mitrack.io.toml import InputError
 
 HAND_WRITTEN = """\
 [dataset]

@@ -3,20 +3,14 @@
 import numpy as np
 import pytest
 
+from mitrack.body.kinematics import G, Kinematics
 from mitrack.body.model import default_body_path, load_body
-from mitrack.io.toml import InputError
-from mitrack.body.kinematics import Kinematics
-from mitrack.data.motion import (
-    PRESETS,
-    G,
-    Profile,
-    generate,
-    load_motion,
-    preset,
-    read_motion_csv,  # fmt: skip
-)
-from mitrack.render.scene import load_scene
+from mitrack.data.motion import generate, load_motion, read_motion_csv
+from mitrack.data.presets import PRESETS, preset
+from mitrack.data.profiles import Profile
 from mitrack.data.synth import check_motion
+from mitrack.io.toml import InputError
+from mitrack.render.scene import load_scene
 
 #: The paper's Table 1 ranges of the synthetic half-twisting somersault (m and deg).
 PAPER_RANGES = {

@@ -5,12 +5,13 @@ import json
 import numpy as np
 import pytest
 
+from mitrack.body.kinematics import Kinematics
 from mitrack.body.model import default_body_path, load_body
 from mitrack.cli import main
-from mitrack.io.toml import InputError
 from mitrack.data.dataset import Dataset
-from mitrack.body.kinematics import Kinematics
-from mitrack.data.motion import generate, preset, read_motion_csv
+from mitrack.data.motion import generate, read_motion_csv
+from mitrack.data.presets import preset
+from mitrack.io.toml import InputError
 
 #: A motion that fits the tiny-test cameras (hovering, feet half flexed).
 TINY_CSV = """\
@@ -49,8 +50,8 @@ def test_truth_and_tracking_bodies_share_joint_centres(bodies):
 
 
 def test_truth_body_silhouettes_differ_from_tracking_body(bodies, mi):
-    from mitrack.render.scene import Scene, load_scene
     from mitrack.data.synth import silhouette_iou
+    from mitrack.render.scene import Scene, load_scene
 
     truth, track = bodies
     spec = load_scene("scenes/synthetic-3view.toml")

@@ -8,7 +8,7 @@ folder can be assembled by hand from real footage. ``mitrack synth`` writes
 
 The tracker reads a dataset with :meth:`Dataset.load` and asks it for
 :meth:`Dataset.target` images (linear RGB at render resolution), :meth:`Dataset.initial_q`
-and :attr:`Dataset.stages` (a :class:`StagePlan`).
+and :attr:`Dataset.stages` (a :class:`~mitrack.data.stages.StagePlan`).
 """
 
 from __future__ import annotations
@@ -21,113 +21,21 @@ from pathlib import Path
 import numpy as np
 
 from ..io.toml import InputError, Table, load_toml, resolve_path
+from .stages import STAGE_GROUPS, Stage, StagePlan
+
+# The stage plan lives in mitrack.data.stages; importable from here as before.
+__all__ = ["DATASET_FILE", "DEFAULT_PATTERN", "FORMAT_VERSION", "STAGE_GROUPS", "TRANSFERS", "Dataset", "Stage",
+           "StagePlan", "png_size", "portable_path"]
 
 DATASET_FILE = "dataset.toml"
 FORMAT_VERSION = 1
 DEFAULT_PATTERN = "cam{camera}/{frame:04d}.png"
 TRANSFERS = ("sRGB", "BT.709", "linear")
-#: Groups of body variables in the order a default stage plan adds them (paper: outward).
-STAGE_GROUPS = ("pelvis", "trunk", "head", "arms", "legs")
 _DATASET_KEYS = ("name", "description", "format_version", "fps", "frames", "first_frame",
                  "image_pattern", "cameras", "image_size", "transfer", "scene", "body", "truth", "flight")
 _SYNTH_KEYS = ("motion", "body_truth", "spp", "scale", "noise", "noise_space", "seed",
                "integrator", "max_depth", "iou_mean", "iou_min", "seconds_per_frame",
                "mitrack_version")  # fmt: skip
-
-
-# ---------------------------------------------------------------------------- stage plan
-@dataclass(frozen=True)
-class Stage:
-    """One stage of the hierarchical search.
-
-    Attributes
-    ----------
-    name : str
-    variables : tuple of str
-        Pose variables adjusted in this stage. The model images of the stage show the
-        segments these and all earlier stages' variables move, with their ancestors.
-    passes : int
-        How many times the tracker repeats the stage (with smaller increments).
-    """
-
-    name: str
-    variables: tuple
-    passes: int = 1
-
-
-@dataclass(frozen=True)
-class StagePlan:
-    """The ordered stages of the search (``[[stage]]`` tables of a dataset).
-
-    Attributes
-    ----------
-    stages : tuple of Stage
-    """
-
-    stages: tuple
-
-    @property
-    def variables(self) -> tuple:
-        """All tracked variables, in order of first appearance."""
-        return tuple(dict.fromkeys(v for s in self.stages for v in s.variables))
-
-    def cumulative(self, k: int) -> tuple:
-        """Variables of stages ``0..k`` (the segments drawn at stage ``k``)."""
-        return tuple(dict.fromkeys(v for s in self.stages[: k + 1] for v in s.variables))
-
-    def indices(self, body, k: int | None = None) -> np.ndarray:
-        """Pose-vector positions of stage ``k``'s variables (all stages when None)."""
-        names = self.variables if k is None else self.stages[k].variables
-        return body.variables.indices(names, "StagePlan")
-
-    @classmethod
-    def from_tables(cls, tables: list[Table], body, where: Table | None = None) -> "StagePlan":
-        """Parse ``[[stage]]`` tables, checking every variable against ``body``.
-
-        Raises
-        ------
-        InputError
-            Naming the file and ``stage[i].field``: unknown keys or variables, a variable
-            in two stages, an empty stage, no stages.
-        """
-        if not tables:
-            if where is not None:
-                raise where.error("stage", "needs at least one [[stage]] table")
-            raise InputError("StagePlan.from_tables(): needs at least one stage")
-        stages, seen = [], {}
-        for t in tables:
-            t.check_keys(("name", "variables", "passes"), ("name", "variables"))
-            names = t.get("variables")
-            if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
-                raise t.error("variables", f"expected a non-empty list of names, got {names!r}")
-            for n in names:
-                if n not in body.variables:
-                    raise t.error("variables", f"unknown pose variable {n!r} of body {body.name!r}")
-                if n in seen:
-                    raise t.error("variables", f"{n!r} is already in stage {seen[n]!r}")
-                seen[n] = t.str("name")
-            stages.append(Stage(t.str("name"), tuple(names), t.int("passes", 1, minimum=1)))
-        return cls(tuple(stages))
-
-    @classmethod
-    def default(cls, names, body, passes: int = 1) -> "StagePlan":
-        """Stages by body region (pelvis 6 -> trunk -> head -> arms -> legs) for ``names``.
-
-        The pelvis stage always holds all translation and orientation variables.
-        """
-        names = set(names)
-        stages = []
-        for group in STAGE_GROUPS:
-            vs = [v.name for v in body.variables
-                  if (v.name in names and v.group == group)
-                  or (group == "pelvis" and v.kind != "joint")]  # fmt: skip
-            if vs:
-                stages.append(Stage(group, tuple(vs), passes))
-        return cls(tuple(stages))
-
-    def to_toml(self) -> list[dict]:
-        return [{"name": s.name, "variables": list(s.variables), "passes": s.passes}
-                for s in self.stages]  # fmt: skip
 
 
 # ---------------------------------------------------------------------------- dataset

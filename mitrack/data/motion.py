@@ -11,13 +11,13 @@ frame is then solved exactly: translations move every segment equally, so::
 
 where ``mass_centre`` is :meth:`mitrack.body.kinematics.Kinematics.mass_centre`.
 
-A :class:`FlightSpec` can ask for target *ranges* (max - min over the frames) of the pelvis
+A :class:`~mitrack.data.profiles.FlightSpec` can ask for target *ranges* (max - min over the frames) of the pelvis
 translations; the flight time (vertical) and the take-off velocity (A-P, lateral) are then
 solved so that the pelvis, not only the mass centre, has those ranges.
 
-Presets (:data:`PRESETS`; see ``docs/formats.md``): ``half-twist`` (the paper's synthetic
-sequence), ``star-jump``, ``piked`` and ``twisting`` (stand-ins for its three video
-movements). Motions are written and read as CSV (``frame``, ``time_s``, one column per
+Presets (:data:`PRESETS`, in :mod:`mitrack.data.presets`; see ``docs/formats.md``):
+``half-twist`` (the paper's synthetic sequence), ``star-jump``, ``piked`` and ``twisting``
+(stand-ins for its three video movements). Motions are written and read as CSV (``frame``, ``time_s``, one column per
 variable named ``NAME_m`` or ``NAME_deg``; metres and degrees).
 """
 
@@ -27,112 +27,22 @@ import csv
 import io
 import math
 import os
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
-from ..io.toml import InputError
 from ..body.kinematics import G
 from ..body.pose import VariableTable
+from ..io.toml import InputError
+from .presets import PRESETS, preset
+from .profiles import SHAPES, TRANSLATIONS, FlightSpec, Profile, ramp
 
-SHAPES = ("minjerk", "cosine", "linear")
-TRANSLATIONS = ("pelvis_ap", "pelvis_lateral", "pelvis_vertical")
-
-
-def _blend(s: np.ndarray, shape: str) -> np.ndarray:
-    """Transition from 0 to 1 over ``s`` in [0, 1] (zero end velocity unless linear)."""
-    if shape == "minjerk":
-        return s**3 * (10 - 15 * s + 6 * s**2)
-    if shape == "cosine":
-        return 0.5 - 0.5 * np.cos(np.pi * s)
-    return s
-
-
-@dataclass(frozen=True)
-class Profile:
-    """Time history of one variable through key values.
-
-    Attributes
-    ----------
-    keys : tuple of (phase, value)
-        ``phase`` is the fraction of the motion's duration in [0, 1], strictly increasing;
-        ``value`` is in display units (metres or degrees). Before the first key and after
-        the last the value is held.
-    shape : str
-        Transition between consecutive keys: ``minjerk`` (quintic, zero velocity and
-        acceleration at the keys), ``cosine`` (raised cosine) or ``linear``.
-    """
-
-    keys: tuple
-    shape: str = "minjerk"
-
-    def __post_init__(self):
-        keys = tuple((float(u), float(v)) for u, v in self.keys)
-        if not keys:
-            raise ValueError("Profile(): needs at least one key")
-        u = np.array([k[0] for k in keys])
-        if np.any(u < 0) or np.any(u > 1) or np.any(np.diff(u) <= 0):
-            raise ValueError(f"Profile(): phases must increase within [0, 1], got {u.tolist()}")
-        if self.shape not in SHAPES:
-            raise ValueError(f"Profile(): shape must be one of {SHAPES}, got {self.shape!r}")
-        object.__setattr__(self, "keys", keys)
-
-    def __call__(self, phase) -> np.ndarray:
-        """Values (display units) at ``phase`` (array, fractions of the duration)."""
-        u = np.atleast_1d(np.asarray(phase, float))
-        ku = np.array([k[0] for k in self.keys])
-        kv = np.array([k[1] for k in self.keys])
-        out = np.full(u.shape, kv[0])
-        for i in range(len(ku) - 1):
-            s = np.clip((u - ku[i]) / (ku[i + 1] - ku[i]), 0.0, 1.0)
-            out = np.where(u >= ku[i], kv[i] + (kv[i + 1] - kv[i]) * _blend(s, self.shape), out)
-        return out
-
-
-def ramp(u0: float, u1: float, v0: float, v1: float, shape: str = "minjerk") -> Profile:
-    """A single transition from ``v0`` at phase ``u0`` to ``v1`` at phase ``u1``."""
-    return Profile(((u0, v0), (u1, v1)), shape)
-
-
-@dataclass(frozen=True)
-class FlightSpec:
-    """A configurable aerial movement.
-
-    Attributes
-    ----------
-    name : str
-    n_frames : int
-        Frames from take-off (frame 0) to the last, evenly spaced in time.
-    fps : float
-        Frames per second (replaced when ``pelvis_ranges`` sets the vertical range).
-    profiles : mapping of str to Profile
-        Orientation and joint angles (degrees) by variable name; others stay 0.
-    com_start : tuple of float, shape (3,)
-        Mass-centre position at frame 0, lab frame, metres.
-    velocity : tuple of float or None, shape (3,)
-        Mass-centre velocity at frame 0 (m/s). A ``None`` vertical entry means a symmetric
-        flight (the mass centre lands at its take-off height at the last frame).
-    pelvis_ranges : mapping of str to float
-        Target ``max - min`` over the frames (metres) of ``pelvis_ap`` (solves the A-P
-        velocity), ``pelvis_lateral`` (the lateral velocity) and ``pelvis_vertical`` (the
-        flight time of a symmetric flight, hence ``fps``).
-    centre_xy : tuple of float or None
-        When given, ``com_start`` x and y are shifted so that the pelvis path's A-P and
-        lateral mid-range lie here (metres), e.g. the middle of the cameras' views.
-    description : str
-    """
-
-    name: str
-    n_frames: int
-    fps: float
-    profiles: Mapping[str, Profile]
-    com_start: tuple = (0.0, 0.0, 1.2)
-    velocity: tuple = (0.0, 0.0, None)
-    pelvis_ranges: Mapping[str, float] = field(default_factory=dict)
-    centre_xy: tuple | None = (0.5, 0.0)
-    description: str = ""
+# The profiles and presets live in their own modules; importable from here as before.
+__all__ = [
+    "PRESETS", "SHAPES", "TRANSLATIONS", "FlightSpec", "Motion", "Profile", "generate", "load_motion",
+    "preset", "ramp", "read_motion_csv",
+]
 
 
 @dataclass
@@ -287,96 +197,6 @@ def generate(spec: FlightSpec, body) -> Motion:
     for axis, name in enumerate(TRANSLATIONS):
         q[:, pelvis[name]] = pel[:, axis]
     return Motion(spec.name, var, np.arange(spec.n_frames), t, q, com)
-
-
-# ---------------------------------------------------------------------------- presets
-def _pair(name: str, profile: Profile) -> dict:
-    return {f"l_{name}": profile, f"r_{name}": profile}
-
-
-def half_twist() -> FlightSpec:
-    """The paper's synthetic half-twisting forward somersault (11 frames, 10 variables).
-
-    Ranges (pelvis): vertical 790 mm, A-P 980 mm, lateral 10 mm; somersault 282 deg,
-    tilt 6 deg, twist 175 deg; both arm abductions 130 deg (overhead 170 -> 40 deg, up to
-    ~70 deg per frame); both thigh elevations 40 deg (a brief pike). Toes pointed; all other
-    variables stay 0.
-    """
-    prof = {
-        "somersault": ramp(0.0, 1.0, 0.0, 282.0, "linear"),
-        "tilt": ramp(0.3, 0.65, 0.0, 6.0),
-        "twist": ramp(0.4, 0.95, 0.0, 175.0),
-        **_pair("arm_abduction", ramp(0.15, 0.5, 170.0, 40.0)),
-        **_pair("thigh_elevation", Profile(((0.0, 0.0), (0.3, 40.0), (0.6, 0.0)))),
-    }
-    return FlightSpec("half-twist", 11, 12.5, prof, (0.0, 0.0, 1.3), (0.0, 0.0, None),
-                      {"pelvis_vertical": 0.79, "pelvis_ap": 0.98, "pelvis_lateral": 0.010},
-                      description=half_twist.__doc__.split("\n")[0])  # fmt: skip
-
-
-def star_jump() -> FlightSpec:
-    """Star jump: 37 fields at 50 Hz, 15 variables (6 pelvis; arm abduction, elbow flexion,
-    thigh abduction and knee flexion on both sides; abdomen flexion)."""
-    prof = {
-        "somersault": ramp(0.0, 1.0, -3.0, 6.0), "tilt": ramp(0.2, 0.8, 0.0, 2.0),
-        "twist": ramp(0.1, 0.9, 0.0, 5.0),
-        "abdomen_flexion": Profile(((0.0, 5.0), (0.45, 0.0), (1.0, 10.0))),
-        **_pair("arm_abduction", Profile(((0.0, 20.0), (0.45, 160.0), (0.95, 20.0)))),
-        **_pair("forearm_elevation", Profile(((0.0, 15.0), (0.45, 0.0), (0.95, 15.0)))),
-        **_pair("thigh_abduction", Profile(((0.05, 0.0), (0.45, 45.0), (0.9, 0.0)))),
-        **_pair("calf_elevation", Profile(((0.0, 10.0), (0.3, 0.0), (0.8, 0.0), (1.0, 20.0)))),
-    }  # fmt: skip
-    return FlightSpec("star-jump", 37, 50.0, prof, (0.0, 0.0, 1.1), (0.3, 0.02, None),
-                      description=star_jump.__doc__.split("\n")[0])  # fmt: skip
-
-
-def piked() -> FlightSpec:
-    """Piked forward somersault: 43 fields at 50 Hz, 20 variables (6 pelvis; abdomen and
-    head flexion; arm elevation and abduction, elbow, hip, knee and ankle flexion on both
-    sides)."""
-    prof = {
-        "somersault": ramp(0.0, 1.0, 0.0, 330.0, "cosine"), "tilt": ramp(0.1, 0.9, 0.0, 3.0),
-        "twist": ramp(0.1, 0.9, 0.0, -4.0),
-        "abdomen_flexion": Profile(((0.0, 0.0), (0.35, 25.0), (0.8, 0.0))),
-        "head_flexion": Profile(((0.0, 0.0), (0.35, 30.0), (0.85, 0.0))),
-        **_pair("arm_elevation", Profile(((0.0, 170.0), (0.35, 60.0), (0.85, 90.0)))),
-        **_pair("arm_abduction", Profile(((0.0, 10.0), (0.35, 20.0), (0.85, 30.0)))),
-        **_pair("forearm_elevation", Profile(((0.0, 0.0), (0.35, 20.0), (0.85, 0.0)))),
-        **_pair("thigh_elevation", Profile(((0.0, 0.0), (0.35, 110.0), (0.8, 10.0)))),
-        **_pair("calf_elevation", Profile(((0.0, 0.0), (0.35, 5.0), (0.8, 0.0), (1.0, 20.0)))),
-        **_pair("foot_elevation", Profile(((0.0, 0.0), (0.8, 0.0), (1.0, 30.0)))),
-    }  # fmt: skip
-    return FlightSpec("piked", 43, 50.0, prof, (0.0, 0.0, 1.15), (1.2, 0.0, None),
-                      description=piked.__doc__.split("\n")[0])  # fmt: skip
-
-
-def twisting() -> FlightSpec:
-    """Half-twisting forward somersault: 45 fields at 50 Hz, 14 variables (6 pelvis; arm
-    abduction and elevation, hip flexion on both sides; abdomen and head flexion)."""
-    prof = {
-        "somersault": ramp(0.0, 1.0, 0.0, 320.0, "linear"),
-        "tilt": Profile(((0.15, 0.0), (0.5, 8.0), (0.9, 2.0))),
-        "twist": ramp(0.25, 0.85, 0.0, 180.0),
-        "abdomen_flexion": Profile(((0.0, 0.0), (0.2, 15.0), (0.5, 0.0))),
-        "head_flexion": Profile(((0.0, 0.0), (0.2, 20.0), (0.6, 0.0))),
-        "l_arm_abduction": Profile(((0.05, 170.0), (0.4, 20.0), (0.9, 60.0))),
-        "r_arm_abduction": Profile(((0.05, 170.0), (0.45, 15.0), (0.9, 60.0))),
-        **_pair("arm_elevation", Profile(((0.0, 0.0), (0.3, 20.0), (0.7, 0.0)))),
-        **_pair("thigh_elevation", Profile(((0.0, 0.0), (0.2, 25.0), (0.5, 0.0), (1.0, 20.0)))),
-    }  # fmt: skip
-    return FlightSpec("twisting", 45, 50.0, prof, (0.0, 0.0, 1.2), (1.0, 0.0, None),
-                      description=twisting.__doc__.split("\n")[0])  # fmt: skip
-
-
-#: Preset name -> FlightSpec builder.
-PRESETS = {"half-twist": half_twist, "star-jump": star_jump, "piked": piked, "twisting": twisting}
-
-
-def preset(name: str) -> FlightSpec:
-    """The :class:`FlightSpec` of a preset; an unknown name is an :class:`InputError`."""
-    if name not in PRESETS:
-        raise InputError(f"--motion: unknown preset {name!r} (presets: {', '.join(PRESETS)})")
-    return PRESETS[name]()
 
 
 # ---------------------------------------------------------------------------- files

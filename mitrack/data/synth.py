@@ -30,7 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from ..io.toml import InputError, load_toml
-from .dataset import DATASET_FILE, DEFAULT_PATTERN, Dataset, StagePlan, png_size, portable_path
+from .dataset import DATASET_FILE, DEFAULT_PATTERN, Dataset, png_size, portable_path
+from .stages import StagePlan
 
 MARKER = ".synth.json"
 CONTACT_SHEET = "contact_sheet.png"
@@ -126,8 +127,8 @@ def check_motion(motion, body, scene_spec=None, floor: float = 0.0,
     list of str
         One line per (frame, check) that fails; empty when the motion is fine.
     """
-    from ..body.mesh import body_mesh
     from ..body.kinematics import Kinematics
+    from ..body.mesh import body_mesh
 
     kin = Kinematics(body)
     mesh = body_mesh(body, "coarse")
@@ -271,8 +272,8 @@ def synthesise(motion_source, scene, out, body_truth=None, body_track=None,
 
     from .. import __version__
     from ..body.model import default_body_path, load_body
-    from .motion import Motion, load_motion
     from ..render.scene import Scene, load_scene
+    from .motion import Motion, load_motion
 
     # --- check every input before anything is written
     spec = load_scene(scene)
