@@ -1,29 +1,24 @@
-"""tools/derive_body.py: the shipped bodies are its output; the outline fit matches outlines."""
+"""mitrack.body.derive (``tools/derive_body.py``): the shipped bodies are its output; the
+outline fit matches outlines."""
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from mitrack.body.derive import write_bodies
+from mitrack.body.stadium import StadiumProfile, fit_chain, volume_chain
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
-@pytest.fixture(scope="module")
-def derive_body():
-    spec = importlib.util.spec_from_file_location("derive_body", ROOT / "tools" / "derive_body.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_shipped_bodies_are_the_tools_output(derive_body, tmp_path, monkeypatch):
+def test_shipped_bodies_are_the_tools_output(tmp_path, monkeypatch):
     pytest.importorskip("yeadon")
     monkeypatch.chdir(ROOT)  # the header records the measurement path as given
-    derive_body.main(["mitrack/scenes/bodies/measurements/reference-male.toml", "--out", str(tmp_path / "reference-male.toml")])
+    write_bodies(Path("mitrack/scenes/bodies/measurements/reference-male.toml"), tmp_path / "reference-male.toml")
     for name in ("reference-male.toml", "reference-male-smooth.toml"):
         assert (tmp_path / name).read_bytes() == (ROOT / "mitrack" / "scenes" / "bodies" / name).read_bytes(), (
-            f"scenes/bodies/{name} differs from tools/derive_body.py's output: re-run the tool"
+            f"scenes/bodies/{name} differs from mitrack.body.derive's output: re-run the tool"
         )
 
 
@@ -36,12 +31,12 @@ def _outline(shapes, s, theta):
     return out
 
 
-def test_outline_fit_follows_a_tapered_limb(derive_body):
+def test_outline_fit_follows_a_tapered_limb():
     # A limb 0.6 m long whose stadium section tapers from 60 x 50 mm to 30 x 30 mm half-extents.
-    prof = derive_body.Profile([(0.0, 0.060, 0.050), (0.6, 0.030, 0.030)])
+    prof = StadiumProfile([(0.0, 0.060, 0.050), (0.6, 0.030, 0.030)])
     stretches = [(0.0, 0.2), (0.2, 0.4), (0.4, 0.6)]
-    fitted = derive_body.fit_chain(prof, stretches, 0.0, 0.6)
-    volume = derive_body.volume_chain([(prof, s0, s1, 1.3) for s0, s1 in stretches])
+    fitted = fit_chain(prof, stretches, 0.0, 0.6)
+    volume = volume_chain([(prof, s0, s1, 1.3) for s0, s1 in stretches])
     s = np.linspace(0.06, 0.54, 200)  # away from the flat ends, which no ellipsoid can follow
     hx, hy = prof.at(s)
     for theta, truth in ((0.0, hx), (np.pi / 2, hy)):
@@ -55,9 +50,9 @@ def test_outline_fit_follows_a_tapered_limb(derive_body):
     assert _outline(fitted, beyond, 0.0).max() < 0.02
 
 
-def test_volume_chain_keeps_each_stretchs_volume(derive_body):
-    prof = derive_body.Profile([(0.0, 0.05, 0.05), (0.4, 0.05, 0.05)])  # a cylinder of radius 50 mm
-    (mid, a, b, c), = derive_body.volume_chain([(prof, 0.0, 0.4, 1.0)])
+def test_volume_chain_keeps_each_stretchs_volume():
+    prof = StadiumProfile([(0.0, 0.05, 0.05), (0.4, 0.05, 0.05)])  # a cylinder of radius 50 mm
+    (mid, a, b, c), = volume_chain([(prof, 0.0, 0.4, 1.0)])
     assert mid == pytest.approx(0.2) and c == pytest.approx(0.2)
     assert 4 / 3 * np.pi * a * b * c == pytest.approx(np.pi * 0.05**2 * 0.4, rel=1e-3)
     assert a == pytest.approx(b)
