@@ -38,8 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .render.backend import BackendError
     from .io.toml import InputError
+    from .render.backend import BackendError
 
     parser = build_parser()
     args = parser.parse_args(argv)

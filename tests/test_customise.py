@@ -1,18 +1,17 @@
 """Body customisation: the shape variables, their exact chain rule, the vertex gradient,
 the body writer, and a fit that recovers a known change of girth (tiny scene)."""
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mitrack.experimental import customise as cu
+from mitrack.body.kinematics import Kinematics
+from mitrack.body.mesh import ellipsoid_mesh
 from mitrack.body.model import default_body_path, load_body
 from mitrack.cli import main
 from mitrack.data.dataset import Dataset
-from mitrack.body.mesh import ellipsoid_mesh
-from mitrack.body.kinematics import Kinematics
+from mitrack.experimental import customise as cu
 from mitrack.track.run import TrackConfig, Tracker
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -63,12 +62,9 @@ def test_chain_rule_matches_finite_differences(body, rng):
             assert exact[e, k] == pytest.approx(fd, rel=1e-5, abs=1e-6), (e, k)
 
 
-def test_vertex_gradient_gives_the_pose_gradient(mi):
+def test_vertex_gradient_gives_the_pose_gradient(tiny_objective):
     """Through the vertices and the posing, the pose derivative is Objective.gradient_ad's."""
-    spec = importlib.util.spec_from_file_location("check_gradients", ROOT / "tools" / "check_gradients.py")
-    tool = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tool)
-    obj, q = tool.build("full", "studio_projective")
+    obj, q = tiny_objective("full", "studio_projective")
     V = obj.scene.body.variables
     idx = V.indices(["pelvis_vertical", "somersault", "l_arm_abduction"])
     _, g_ad = obj.gradient_ad(q, idx, seed=3, spp=4)
@@ -107,9 +103,9 @@ def test_fit_recovers_a_wider_trunk(body, tmp_path, mi):
         truth[e, short] = GROWTH
     cu.write_body(default_body_path(), shape, truth, tmp_path / "wide.toml")
     (tmp_path / "motion.csv").write_text(MOTION)
-    rc = main(["synth", "--motion", str(tmp_path / "motion.csv"), "--scene", str(ROOT / "mitrack" / "scenes" / "tiny-test.toml"),
-               "--out", str(tmp_path / "ds"), "--body-truth", str(tmp_path / "wide.toml"), "--spp", "32",
-               "--no-progress"])  # fmt: skip
+    rc = main(["synth", "--motion", str(tmp_path / "motion.csv"),
+               "--scene", str(ROOT / "mitrack" / "scenes" / "tiny-test.toml"), "--out", str(tmp_path / "ds"),
+               "--body-truth", str(tmp_path / "wide.toml"), "--spp", "32", "--no-progress"])  # fmt: skip
     assert rc == 0
     ds = Dataset.load(tmp_path / "ds")
     tr = Tracker(ds, TrackConfig(scale=1.0, spp=8, ad_spp=8), log=lambda s: None)

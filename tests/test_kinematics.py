@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from mitrack.body.model import default_body_path, load_body
-from mitrack.body.mesh import body_mesh
 from mitrack.body.kinematics import Kinematics, axis_rotation
+from mitrack.body.mesh import body_mesh
+from mitrack.body.model import default_body_path, load_body
 
 
 @pytest.fixture(scope="module")

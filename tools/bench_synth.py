@@ -35,8 +35,8 @@ def main(argv=None) -> int:
 
     backend.init()
     from mitrack.commands.synth import _frames
-    from mitrack.io.files import atomic_write_text
     from mitrack.data.synth import SynthSettings, synthesise
+    from mitrack.io.files import atomic_write_text
 
     settings = SynthSettings(spp=args.spp, scale=args.scale)
     with tempfile.TemporaryDirectory() as tmp:

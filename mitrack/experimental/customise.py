@@ -1,10 +1,9 @@
 """Body customisation (experimental): fit the ellipsoids' sizes to the images.
 
-The tracking body is derived from anthropometric measurements (``tools/derive_body.py``),
+The tracking body is derived from anthropometric measurements (:mod:`mitrack.body.derive`),
 but 33 ellipsoids cannot take a person's exact shape, and where they differ the score's
-minimum moves: on the synthetic half-twist the volume-matched ellipsoids settle the pelvis
-3.4 mm low on average, in every field, and no fit across fields removes a bias common to
-all. This module fits the ellipsoids to the images themselves, jointly with the poses of
+minimum moves: a bias common to every field, which no fit across fields removes. This
+module fits the ellipsoids to the images themselves, jointly with the poses of
 tracked fields, on the tracker's own colour score:
 
 * **Shape variables** (:class:`ShapeModel`): per ellipsoid the logarithms of its three
@@ -23,11 +22,12 @@ tracked fields, on the tracker's own colour score:
   that never accepts a worse value).
 * :func:`write_body` writes the measured body file with the fitted ellipsoids.
 
-Status (2026-12-16, docs/model.md, *Body customisation*): the fit lowers the score, but on
-the half-twist it did not remove the height bias. The upright fields' poses slid 20-30 mm
-down the flat pike valley while the shape changed, and a body fitted at the *true* poses
-grew some ellipsoids 2.7x and lost a thigh when tracked. It is a tested foundation for the
-roadmap's body customisation, not yet a tracking option.
+Status (figures in docs/model.md, *Body customisation*): the fit lowers the score but has
+not removed the tracked body's height bias: fitted jointly, the poses slide along the flat
+pike valley while the shape changes, and a body fitted at the true poses can grow
+ellipsoids far beyond a person's proportions. It is a tested foundation for the roadmap's
+body customisation, not a tracking option; :mod:`mitrack.experimental.fit_body_shape` is its
+command line. Nothing outside :mod:`mitrack.experimental` imports it.
 """
 
 from __future__ import annotations
@@ -40,10 +40,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..optimise import descent as opt
-from ..body.model import BodyModel
 from ..body.mesh import BodyMesh
+from ..body.model import BodyModel
 from ..io.files import atomic_write_text
+from ..optimise import descent as opt
 
 
 class ShapeModel:
@@ -349,7 +349,8 @@ def write_body(body_path: str | Path, shape: ShapeModel, theta: np.ndarray, out:
         row["semi_axes"] = [round(float(x), 6) for x in s[k]]
     doc["body"]["name"] = doc["body"].get("name", body_path.stem) + "-customised"
     doc["body"]["description"] = (doc["body"].get("description", "") + " " + note).strip()
-    header = (f"# Written by mitrack.experimental.customise.write_body from {body_path.as_posix()}: ellipsoids fitted to\n"
-              "# images (tools/fit_body_shape.py). Format: docs/model.md.\n")
+    header = (f"# Written by mitrack.experimental.customise.write_body from {body_path.as_posix()}: "
+              "ellipsoids fitted to\n# images (python -m mitrack.experimental.fit_body_shape). "
+              "Format: docs/model.md.\n")
     atomic_write_text(out, header + tomli_w.dumps(doc))
     return out
