@@ -2,7 +2,9 @@
 
 Each subcommand lives in ``mitrack/commands/<name>.py`` and provides ``add_parser(sub)``
 and ``run(args) -> int``. Input errors (:class:`mitrack.io.toml.InputError`) are printed as
-one line and give exit code 2.
+one line and give exit code 2. A command module that cannot be found is an incomplete
+installation (:class:`InstallError`): one line naming the module, exit code 1, before any
+command runs, so that ``mitrack --help`` never lists fewer commands without a word.
 """
 
 from __future__ import annotations
@@ -13,6 +15,10 @@ import sys
 
 #: Subcommand modules, in the order ``mitrack --help`` lists them.
 COMMANDS = ("demo", "synth", "track", "evaluate", "render", "calibrate", "reconstruct")
+
+
+class InstallError(RuntimeError):
+    """A module of mitrack itself is missing: the installation is incomplete."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -26,11 +32,16 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in COMMANDS:
+        module_name = f"mitrack.commands.{name}"
         try:
-            module = importlib.import_module(f"mitrack.commands.{name}")
+            module = importlib.import_module(module_name)
         except ModuleNotFoundError as exc:
-            if exc.name == f"mitrack.commands.{name}":
-                continue  # a command not written yet
+            if exc.name and (exc.name == "mitrack" or exc.name.startswith("mitrack.")):
+                needed = "" if exc.name == module_name else f" (needed by {module_name})"
+                raise InstallError(
+                    f"command {name!r}: module {exc.name} not found{needed}; "
+                    "the installation is incomplete: reinstall mitrack"
+                ) from exc
             raise
         p = module.add_parser(sub)
         p.set_defaults(_run=module.run)
@@ -41,7 +52,11 @@ def main(argv: list[str] | None = None) -> int:
     from .io.toml import InputError
     from .render.backend import BackendError
 
-    parser = build_parser()
+    try:
+        parser = build_parser()
+    except InstallError as exc:
+        print(f"mitrack: error: {exc}", file=sys.stderr)
+        return 1
     args = parser.parse_args(argv)
     try:
         return int(args._run(args) or 0)

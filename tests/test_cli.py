@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from mitrack.cli import main
 from mitrack.io.toml import scenes_dir
@@ -33,3 +34,22 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     assert "pose.csv: column 'pelvis_height': unknown pose variable" in err
     rc = main(["render", str(tmp_path / "missing.toml"), "--out", str(tmp_path)])
     assert rc == 2 and "missing.toml: file does not exist" in capsys.readouterr().err
+
+
+def test_help_lists_every_command(capsys):
+    from mitrack.cli import COMMANDS
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["--help"])
+    assert exit_.value.code == 0
+    out = capsys.readouterr().out
+    assert all(name in out for name in COMMANDS)
+
+
+def test_a_missing_command_module_is_a_clear_error(monkeypatch, capsys):
+    import mitrack.cli as cli
+
+    monkeypatch.setattr(cli, "COMMANDS", cli.COMMANDS + ("nosuch",))
+    assert main(["--help"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "mitrack.commands.nosuch" in err and "reinstall mitrack" in err
