@@ -25,4 +25,4 @@ have_llvm || { echo "mitrack install: no usable libLLVM (>= 16) after installing
 
 python3 -m pip install --quiet --upgrade pip >/dev/null 2>&1 || true
 python3 -m pip install --quiet -e ".[test]"
-python3 -c "from mitrack import backend; backend.init(); print('mitrack install: backend', backend.describe())"
+python3 -c "from mitrack.render import backend; backend.init(); print('mitrack install: backend', backend.describe())"
