@@ -56,3 +56,11 @@ def tiny_objective(mi):
         return Objective(scene, targets, ScoreSettings(region=region), spp=32, renderer=r), q
 
     return build
+
+
+@pytest.fixture(scope="session")
+def tiny_fd_steps():
+    """Central finite-difference steps by variable kind for :func:`tiny_objective`: 2 mm, 1 deg."""
+    import math
+
+    return {"translation": 2e-3, "orientation": math.radians(1.0), "joint": math.radians(1.0)}
