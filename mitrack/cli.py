@@ -26,9 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="mitrack",
         description="Physically lit analysis-by-synthesis tracking of human movement.",
     )
-    parser.add_argument(
-        "--variant", default=None, help="Mitsuba variant (llvm_ad_rgb default, cuda_ad_rgb)"
-    )
+    parser.add_argument("--variant", default=None, help="Mitsuba variant (llvm_ad_rgb default, cuda_ad_rgb)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in COMMANDS:

@@ -167,9 +167,7 @@ class BodyModel:
     def joint_variables(self, segment: int) -> list[int]:
         """Pose-vector indices of the joint angles of a segment, in application order."""
         name = self.segments[segment].name
-        return [
-            i for i, v in enumerate(self.variables) if v.segment == name and v.kind == "joint"
-        ]
+        return [i for i, v in enumerate(self.variables) if v.segment == name and v.kind == "joint"]
 
 
 # ---------------------------------------------------------------------------- reading
@@ -233,15 +231,11 @@ def load_body(path: str | os.PathLike) -> BodyModel:
                 raise t.error("parent", "a second root segment (only one may lack a parent)")
             parent = -1
         elif parent_name not in names:
-            raise t.error(
-                "parent", f"unknown parent {parent_name!r} (parents must be listed before)"
-            )
+            raise t.error("parent", f"unknown parent {parent_name!r} (parents must be listed before)")
         else:
             parent = names[parent_name]
         mass = t.num("mass", default=0.0, minimum=0.0)
-        segments.append(
-            Segment(name, parent, np.array(t.vec("origin", 3)), mass, np.array(t.vec("com", 3, (0, 0, 0))))
-        )
+        segments.append(Segment(name, parent, np.array(t.vec("origin", 3)), mass, np.array(t.vec("com", 3, (0, 0, 0)))))
         names[name] = len(segments) - 1
     if not segments or segments[0].parent != -1:
         raise top.error("segment", "the first segment must be the root (no parent)")

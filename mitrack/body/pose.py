@@ -179,4 +179,3 @@ class VariableTable:
         q = np.asarray(q, float)
         bad = (q < self.lower - 1e-9) | (q > self.upper + 1e-9)
         return [self.variables[i].name for i in np.flatnonzero(bad)]
-

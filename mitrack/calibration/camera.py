@@ -312,8 +312,7 @@ def check_rotation(R: np.ndarray, file: str, field_name: str) -> None:
     err = np.abs(R.T @ R - np.eye(3)).max()
     if err > ROTATION_TOLERANCE or np.linalg.det(R) < 0:
         raise InputError(
-            f"{file}: {field_name}: not a rotation matrix "
-            f"(max |R^T R - I| = {err:.3g}, det = {np.linalg.det(R):.6g})"
+            f"{file}: {field_name}: not a rotation matrix (max |R^T R - I| = {err:.3g}, det = {np.linalg.det(R):.6g})"
         )
 
 
@@ -325,10 +324,7 @@ def check_point_pairs(func: str, world, image) -> tuple[np.ndarray, np.ndarray]:
     X = np.asarray(world, dtype=np.float64)
     x = np.asarray(image, dtype=np.float64)
     if X.ndim != 2 or X.shape[1] != 3 or x.shape != (len(X), 2):
-        raise ValueError(
-            f"calibration.{func}(): expected world (N, 3) and image (N, 2), "
-            f"got {X.shape} and {x.shape}"
-        )
+        raise ValueError(f"calibration.{func}(): expected world (N, 3) and image (N, 2), got {X.shape} and {x.shape}")
     bad = np.flatnonzero(~(np.isfinite(X).all(1) & np.isfinite(x).all(1)))
     if bad.size:
         raise ValueError(f"calibration.{func}(): point {int(bad[0])} is not finite")

@@ -35,16 +35,8 @@ import cv2
 import numpy as np
 
 from .camera import Camera, check_point_pairs
-from .refine import DEFAULT_BOUNDS, fit_full, fit_restricted
-from .triangulate import Triangulation, triangulate
-
-# Importable from here as before: the refinement and triangulation live in their own modules.
-__all__ = [
-    "COPLANAR_TOLERANCE", "DEFAULT_BOUNDS", "MODELS", "Calibration", "DLTEstimate", "FailedEstimation",
-    "Triangulation", "calibrate_camera", "camera_from_projection", "decompose_projection",
-    "dlt_from_projection", "estimate_dlt", "fit_full", "fit_restricted", "project_P",
-    "projection_from_dlt", "reprojection_errors", "triangulate",
-]
+from .refine import DEFAULT_BOUNDS, fit_full, fit_restricted  # noqa: F401  (DEFAULT_BOUNDS also importable from here)
+from .triangulate import Triangulation, triangulate  # noqa: F401  (also importable from here)
 
 #: Smallest ratio of the thinnest to the widest extent of the control points (SVD of the
 #: centred coordinates) that is not treated as coplanar.
@@ -175,9 +167,7 @@ def estimate_dlt(world, image) -> DLTEstimate | FailedEstimation:
     X, x = check_point_pairs("estimate_dlt", world, image)
     n = len(X)
     if n < 6:
-        return FailedEstimation(
-            f"only {n} control points; the 11-parameter DLT needs at least 6 non-coplanar points"
-        )
+        return FailedEstimation(f"only {n} control points; the 11-parameter DLT needs at least 6 non-coplanar points")
     sv = np.linalg.svd(X - X.mean(axis=0), compute_uv=False)
     if sv[0] == 0 or sv[2] / sv[0] < COPLANAR_TOLERANCE:
         return FailedEstimation(
@@ -224,9 +214,7 @@ def projection_from_dlt(coefficients) -> np.ndarray:
     """The 3x4 projection matrix (``P[2, 3] = 1``) of 11 DLT coefficients."""
     L = np.asarray(coefficients, dtype=np.float64).ravel()
     if L.shape != (11,) or not np.isfinite(L).all():
-        raise ValueError(
-            f"calibration.projection_from_dlt(): expected 11 finite numbers, got {L.tolist()}"
-        )
+        raise ValueError(f"calibration.projection_from_dlt(): expected 11 finite numbers, got {L.tolist()}")
     return np.append(L, 1.0).reshape(3, 4)
 
 
@@ -265,9 +253,7 @@ def decompose_projection(P, points=None):
         P = P * (1.0 if np.median(w) > 0 else -1.0)
         w = _homog(pts) @ P[2]
         if np.any(w <= 0):
-            return FailedEstimation(
-                f"{int((w <= 0).sum())} of {len(w)} points lie behind the camera of this DLT"
-            )
+            return FailedEstimation(f"{int((w <= 0).sum())} of {len(w)} points lie behind the camera of this DLT")
     M = P[:, :3]
     if np.linalg.det(M) <= 0:
         return FailedEstimation(
@@ -287,13 +273,13 @@ def camera_from_projection(P, size, name="camera", points=None) -> Camera | Fail
     if not dec:
         return dec
     K, R, C = dec
-    return Camera(name, (int(size[0]), int(size[1])), K, np.zeros(4),
-                  cv2.Rodrigues(R)[0].ravel(), -R @ C)
+    return Camera(name, (int(size[0]), int(size[1])), K, np.zeros(4), cv2.Rodrigues(R)[0].ravel(), -R @ C)
 
 
 # ---------------------------------------------------------------------------- the procedure
-def calibrate_camera(world, image, size, *, name="camera", names=(), model="restricted",
-                     bounds=None, anneal_maxiter=300, seed=0) -> Calibration | FailedEstimation:
+def calibrate_camera(
+    world, image, size, *, name="camera", names=(), model="restricted", bounds=None, anneal_maxiter=300, seed=0
+) -> Calibration | FailedEstimation:
     """Calibrate one camera from control points: DLT, back-computation, model fit.
 
     Parameters
@@ -332,12 +318,10 @@ def calibrate_camera(world, image, size, *, name="camera", names=(), model="rest
         return cam
     at_bounds: tuple = ()
     if model in ("restricted", "full"):
-        cam, at_bounds = fit_restricted(X, x, size, cam, bounds=bounds,
-                                        anneal_maxiter=anneal_maxiter, seed=seed)
+        cam, at_bounds = fit_restricted(X, x, size, cam, bounds=bounds, anneal_maxiter=anneal_maxiter, seed=seed)
     if model == "full":
         cam = fit_full(X, x, size, cam)
     res = reprojection_errors(cam, X, x)
-    extra = {"dlt": [float(v) for v in est.coefficients],
-             "reprojection_rms_px": float(np.sqrt(np.mean(res**2)))}
+    extra = {"dlt": [float(v) for v in est.coefficients], "reprojection_rms_px": float(np.sqrt(np.mean(res**2)))}
     cam = replace(cam, extra=extra)
     return Calibration(cam, model, est, res, tuple(names), at_bounds)

@@ -64,8 +64,7 @@ def read_cameras(path: str | os.PathLike, size=None) -> list[Camera]:
             raise InputError(f"{path}: a DLT file has no image size; give it (--size WxH)")
         return cameras_from_dlt(read_dlt(path), size, path)
     raise InputError(
-        f"{path}: unknown camera file type {suffix!r} "
-        f"(use {', '.join(TOML_SUFFIXES + YAML_SUFFIXES + DLT_SUFFIXES)})"
+        f"{path}: unknown camera file type {suffix!r} (use {', '.join(TOML_SUFFIXES + YAML_SUFFIXES + DLT_SUFFIXES)})"
     )
 
 
@@ -90,8 +89,11 @@ def read_calib(path: str | os.PathLike) -> tuple[list[Camera], dict | None]:
     table key the default name); the only other table allowed is ``[metadata]``.
     """
     data = load_toml(path)
-    cameras = [Camera.from_table(Table(value, path, key), default_name=key)
-               for key, value in data.items() if isinstance(value, dict) and "matrix" in value]
+    cameras = [
+        Camera.from_table(Table(value, path, key), default_name=key)
+        for key, value in data.items()
+        if isinstance(value, dict) and "matrix" in value
+    ]
     if not cameras:
         raise InputError(f"{path}: no camera tables (with a 'matrix' key) found")
     seen = set()
@@ -103,9 +105,7 @@ def read_calib(path: str | os.PathLike) -> tuple[list[Camera], dict | None]:
     others = [k for k, v in data.items() if not (isinstance(v, dict) and "matrix" in v)]
     unknown = [k for k in others if k != "metadata"]
     if unknown or (meta is not None and not isinstance(meta, dict)):
-        raise InputError(
-            f"{path}: {(unknown or ['metadata'])[0]}: not a camera table and not [metadata]"
-        )
+        raise InputError(f"{path}: {(unknown or ['metadata'])[0]}: not a camera table and not [metadata]")
     return cameras, meta
 
 
@@ -204,8 +204,7 @@ def read_opencv_yaml(path: str | os.PathLike, size=None) -> list[Camera]:
     cams = []
     for n in names:
         K = mat(f"K_{n}", [(3, 3)])
-        dist = mat(f"dist_{n}", [(1, k) for k in (4, 5, 8)] + [(k, 1) for k in (4, 5, 8)],
-                   required=False)
+        dist = mat(f"dist_{n}", [(1, k) for k in (4, 5, 8)] + [(k, 1) for k in (4, 5, 8)], required=False)
         R = mat(f"R_{n}", [(3, 3), (3, 1), (1, 3)], required=False)
         if R is None:
             R = mat(f"Rot_{n}", [(3, 3)])
@@ -223,8 +222,9 @@ def read_opencv_yaml(path: str | os.PathLike, size=None) -> list[Camera]:
             wh = list(size)
         if any(not (math.isfinite(v) and v > 0 and v == int(v)) for v in wh):
             raise InputError(f"{path}: W_{n}/H_{n}: not positive integers: {wh}")
-        cams.append(Camera(n, (int(wh[0]), int(wh[1])), K,
-                           np.zeros(4) if dist is None else dist.ravel(), R.ravel(), T.ravel()))
+        cams.append(
+            Camera(n, (int(wh[0]), int(wh[1])), K, np.zeros(4) if dist is None else dist.ravel(), R.ravel(), T.ravel())
+        )
     fs.release()
     return cams
 

@@ -54,11 +54,9 @@ def _read_columns(path, columns, optional=()) -> list[tuple[int, dict]]:
     unknown = [h for h in header if h not in columns and h not in optional]
     if missing or unknown:
         raise InputError(
-            f"{path}: header: expected columns {','.join(list(optional) + list(columns))}, "
-            f"got {','.join(header)}"
+            f"{path}: header: expected columns {','.join(list(optional) + list(columns))}, got {','.join(header)}"
         )
-    return [(i + 2, {k.strip(): (v or "").strip() for k, v in r.items()})
-            for i, r in enumerate(rows)]
+    return [(i + 2, {k.strip(): (v or "").strip() for k, v in r.items()}) for i, r in enumerate(rows)]
 
 
 def _number(path, lineno, row, key) -> float:
@@ -68,8 +66,7 @@ def _number(path, lineno, row, key) -> float:
         v = math.nan
     if not math.isfinite(v):
         raise InputError(
-            f"{path}: line {lineno}: point {row.get('name')!r}: {key} = {row[key]!r} "
-            "is not a finite number"
+            f"{path}: line {lineno}: point {row.get('name')!r}: {key} = {row[key]!r} is not a finite number"
         )
     return v
 
@@ -110,14 +107,15 @@ def read_points_csv(path: str | os.PathLike, size, v_up=False, frames=False):
             try:
                 frame = int(row["frame"])
             except ValueError:
-                raise InputError(f"{path}: line {lineno}: frame {row['frame']!r} is not an "
-                                 "integer") from None
+                raise InputError(f"{path}: line {lineno}: frame {row['frame']!r} is not an integer") from None
         name = row["name"]
         if not name:
             raise InputError(f"{path}: line {lineno}: empty point name")
         if (frame, name) in seen:
-            raise InputError(f"{path}: line {lineno}: point {name!r} appears twice"
-                             + (f" in frame {frame}" if "frame" in row else ""))
+            raise InputError(
+                f"{path}: line {lineno}: point {name!r} appears twice"
+                + (f" in frame {frame}" if "frame" in row else "")
+            )
         seen.add((frame, name))
         u, v = _number(path, lineno, row, "u"), _number(path, lineno, row, "v")
         if v_up:

@@ -47,12 +47,12 @@ def _to_camera(x, R0, size, name, full) -> Camera:
     cx, cy = (x[7], x[8]) if full else ((size[0] - 1) / 2, (size[1] - 1) / 2)
     K = np.array([[x[6], 0, cx], [0, x[6], cy], [0, 0, 1.0]])
     dist = np.array([x[9], x[10], 0, 0]) if full else np.zeros(4)
-    return Camera(name, (int(size[0]), int(size[1])), K, dist,
-                  cv2.Rodrigues(R)[0].ravel(), -R @ np.asarray(x[:3], float))
+    return Camera(
+        name, (int(size[0]), int(size[1])), K, dist, cv2.Rodrigues(R)[0].ravel(), -R @ np.asarray(x[:3], float)
+    )
 
 
-def fit_restricted(world, image, size, start: Camera, *, bounds=None, anneal_maxiter=300,
-                   seed=0, name=None):
+def fit_restricted(world, image, size, start: Camera, *, bounds=None, anneal_maxiter=300, seed=0, name=None):
     """Fit the 7 restricted parameters by simulated annealing and a local polish.
 
     Parameters
@@ -92,18 +92,20 @@ def fit_restricted(world, image, size, start: Camera, *, bounds=None, anneal_max
     args = (X, x, R0, size, False)
     # ---- global stage: constrained simulated annealing on the sum of squares (px^2)
     if anneal_maxiter > 0:
+
         def cost(p):
             r = _residuals(p, *args)
             return float(r @ r)
 
-        res = dual_annealing(cost, list(zip(lo, hi, strict=True)), maxiter=int(anneal_maxiter),
-                             rng=np.random.default_rng(seed), x0=x0)
+        res = dual_annealing(
+            cost, list(zip(lo, hi, strict=True)), maxiter=int(anneal_maxiter), rng=np.random.default_rng(seed), x0=x0
+        )
         x0 = np.clip(res.x, lo, hi)
     # ---- local polish: Gauss-Newton within the same bounds
-    ls = least_squares(_residuals, x0, bounds=(lo, hi), args=args, x_scale="jac",
-                       ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=2000)
-    labels = ("centre x", "centre y", "centre z", "rotation x", "rotation y", "rotation z",
-              "focal length")
+    ls = least_squares(
+        _residuals, x0, bounds=(lo, hi), args=args, x_scale="jac", ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=2000
+    )
+    labels = ("centre x", "centre y", "centre z", "rotation x", "rotation y", "rotation z", "focal length")
     near = (ls.x - lo < 1e-6 * half) | (hi - ls.x < 1e-6 * half)
     cam = _to_camera(ls.x, R0, size, name or start.name, False)
     return cam, tuple(label for label, hit in zip(labels, near, strict=True) if hit)
@@ -120,8 +122,15 @@ def fit_full(world, image, size, start: Camera, name=None) -> Camera:
     X, x = check_point_pairs("fit_full", world, image)
     K = np.asarray(start.matrix, float)
     d = np.asarray(start.distortions, float)
-    x0 = np.r_[start.center, 0.0, 0.0, 0.0, 0.5 * (K[0, 0] + K[1, 1]), K[0, 2], K[1, 2],
-               d[0], d[1]]
-    ls = least_squares(_residuals, x0, args=(X, x, start.R, size, True), x_scale="jac",
-                       ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=4000)
+    x0 = np.r_[start.center, 0.0, 0.0, 0.0, 0.5 * (K[0, 0] + K[1, 1]), K[0, 2], K[1, 2], d[0], d[1]]
+    ls = least_squares(
+        _residuals,
+        x0,
+        args=(X, x, start.R, size, True),
+        x_scale="jac",
+        ftol=1e-15,
+        xtol=1e-15,
+        gtol=1e-15,
+        max_nfev=4000,
+    )
     return _to_camera(ls.x, start.R, size, name or start.name, True)

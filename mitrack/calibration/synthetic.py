@@ -15,9 +15,19 @@ import numpy as np
 from .camera import Camera
 
 
-def simulate_control(side=3.0, distance=5.0, focal_px=700.0, size=(768, 576), n=40,
-                     noise_px=0.5, layout="frame", azimuth_deg=35.0, elevation_deg=15.0,
-                     seed=0, margin_px=10.0):
+def simulate_control(
+    side=3.0,
+    distance=5.0,
+    focal_px=700.0,
+    size=(768, 576),
+    n=40,
+    noise_px=0.5,
+    layout="frame",
+    azimuth_deg=35.0,
+    elevation_deg=15.0,
+    seed=0,
+    margin_px=10.0,
+):
     """Synthetic control object and camera, to plan a calibration or test one.
 
     A cube of edge ``side`` (metres) stands on the floor at the origin (centre at

@@ -57,9 +57,7 @@ def triangulate(cameras: list[Camera], image) -> Triangulation:
     uv = np.asarray(image, dtype=np.float64)
     V = len(cameras)
     if uv.ndim != 3 or uv.shape[0] != V or uv.shape[2] != 2:
-        raise ValueError(
-            f"calibration.triangulate(): expected image ({V}, N, 2), got {uv.shape}"
-        )
+        raise ValueError(f"calibration.triangulate(): expected image ({V}, N, 2), got {uv.shape}")
     N = uv.shape[1]
     seen = np.isfinite(uv).all(axis=2)  # (V, N)
     centres = np.array([c.center for c in cameras])
@@ -73,8 +71,7 @@ def triangulate(cameras: list[Camera], image) -> Triangulation:
         if not seen[i].any():
             continue
         pts = uv[i, seen[i]].reshape(-1, 1, 2)
-        xn = cv2.undistortPoints(pts, np.asarray(cam.matrix, float),
-                                 np.asarray(cam.distortions, float)).reshape(-1, 2)
+        xn = cv2.undistortPoints(pts, np.asarray(cam.matrix, float), np.asarray(cam.distortions, float)).reshape(-1, 2)
         Rt = np.hstack([cam.R, np.asarray(cam.translation, float).reshape(3, 1)]) @ T
         A[seen[i], 2 * i] = xn[:, :1] * Rt[2] - Rt[0]
         A[seen[i], 2 * i + 1] = xn[:, 1:2] * Rt[2] - Rt[1]

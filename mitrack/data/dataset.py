@@ -21,18 +21,14 @@ from pathlib import Path
 import numpy as np
 
 from ..io.toml import InputError, Table, load_toml, resolve_path
-from .stages import STAGE_GROUPS, Stage, StagePlan
-
-# The stage plan lives in mitrack.data.stages; importable from here as before.
-__all__ = ["DATASET_FILE", "DEFAULT_PATTERN", "FORMAT_VERSION", "STAGE_GROUPS", "TRANSFERS", "Dataset", "Stage",
-           "StagePlan", "png_size", "portable_path"]
+from .stages import STAGE_GROUPS, Stage, StagePlan  # noqa: F401  (also importable from here)
 
 DATASET_FILE = "dataset.toml"
 FORMAT_VERSION = 1
 DEFAULT_PATTERN = "cam{camera}/{frame:04d}.png"
 TRANSFERS = ("sRGB", "BT.709", "linear")
 _DATASET_KEYS = ("name", "description", "format_version", "fps", "frames", "first_frame",
-                 "image_pattern", "cameras", "image_size", "transfer", "scene", "body", "truth", "flight")
+                 "image_pattern", "cameras", "image_size", "transfer", "scene", "body", "truth", "flight")  # fmt: skip
 _SYNTH_KEYS = ("motion", "body_truth", "spp", "scale", "noise", "noise_space", "seed",
                "integrator", "max_depth", "iou_mean", "iou_min", "seconds_per_frame",
                "mitrack_version")  # fmt: skip

@@ -36,13 +36,7 @@ from ..body.kinematics import G
 from ..body.pose import VariableTable
 from ..io.toml import InputError
 from .presets import PRESETS, preset
-from .profiles import SHAPES, TRANSLATIONS, FlightSpec, Profile, ramp
-
-# The profiles and presets live in their own modules; importable from here as before.
-__all__ = [
-    "PRESETS", "SHAPES", "TRANSLATIONS", "FlightSpec", "Motion", "Profile", "generate", "load_motion",
-    "preset", "ramp", "read_motion_csv",
-]
+from .profiles import SHAPES, TRANSLATIONS, FlightSpec, Profile, ramp  # noqa: F401  (also importable from here)
 
 
 @dataclass
@@ -288,4 +282,3 @@ def load_motion(source: str, body) -> Motion:
             raise InputError(f"--motion: {p}: file does not exist")
         return read_motion_csv(p, body)
     return generate(preset(source), body)  # raises: unknown preset
-

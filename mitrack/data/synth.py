@@ -139,7 +139,7 @@ def check_motion(motion, body, scene_spec=None, floor: float = 0.0,
         low = pts[:, 2].min()
         if low <= floor:
             problems.append(f"frame {f}: body {-(low - floor) * 1000:.0f} mm below the floor")
-        for cam in (scene_spec.cameras if scene_spec is not None else []):
+        for cam in scene_spec.cameras if scene_spec is not None else []:
             zc = (pts @ cam.R.T + cam.translation)[:, 2]
             uv = cam.project(pts)
             w, h = cam.size
@@ -219,7 +219,7 @@ def contact_sheet(ds: Dataset, path: Path, max_height: int = 2400) -> Path:
                 cv2.putText(img, f"{f} {name}", (3, 12), cv2.FONT_HERSHEY_SIMPLEX, 0.35,
                             (255, 255, 160), 1, cv2.LINE_AA)  # fmt: skip
             y, x = gap + i * (th + gap), gap + c * (tw + gap)
-            sheet[y:y + th, x:x + tw] = img
+            sheet[y : y + th, x : x + tw] = img
     write_png(path, sheet)
     return path
 

@@ -283,8 +283,8 @@ def fit_shape(tracker, frames, poses, iterations: int = 30, prior_scale: float =
     def unpack(x):
         theta = x[:n_theta].reshape(E, 4) * sig_theta
         Q = J.poses0.copy()
-        Q[:, J.idx] += x[n_theta:n_theta + nP].reshape(nF, -1) * sig_q
-        c, v = np.split(x[n_theta + nP:], 2)
+        Q[:, J.idx] += x[n_theta : n_theta + nP].reshape(nF, -1) * sig_q
+        c, v = np.split(x[n_theta + nP :], 2)
         cols = J.idx[trans]
         Q[:, cols] += (c[None] + v[None] * dt[:, None]) * sig_q[trans]
         return theta, Q
@@ -349,8 +349,10 @@ def write_body(body_path: str | Path, shape: ShapeModel, theta: np.ndarray, out:
         row["semi_axes"] = [round(float(x), 6) for x in s[k]]
     doc["body"]["name"] = doc["body"].get("name", body_path.stem) + "-customised"
     doc["body"]["description"] = (doc["body"].get("description", "") + " " + note).strip()
-    header = (f"# Written by mitrack.experimental.customise.write_body from {body_path.as_posix()}: "
-              "ellipsoids fitted to\n# images (python -m mitrack.experimental.fit_body_shape). "
-              "Format: docs/model.md.\n")
+    header = (
+        f"# Written by mitrack.experimental.customise.write_body from {body_path.as_posix()}: "
+        "ellipsoids fitted to\n# images (python -m mitrack.experimental.fit_body_shape). "
+        "Format: docs/model.md.\n"
+    )
     atomic_write_text(out, header + tomli_w.dumps(doc))
     return out

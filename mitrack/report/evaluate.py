@@ -123,6 +123,8 @@ def table(result: dict, paper: bool = True) -> str:
         lines.append(f"{result['frames']} frames; {spf:.1f} s and {rpf:.0f} renders (one camera each) per frame")
     if fit:
         r = result["flight_fit"]["residual_rms_mm"]
-        lines.append(f"flight fit (max/RMS error, {result['flight_fit']['file']}): the airborne fields moved onto "
-                     f"one mass-centre parabola; its residuals {r[0]:.1f} / {r[1]:.1f} / {r[2]:.1f} mm (x / y / z)")
+        lines.append(
+            f"flight fit (max/RMS error, {result['flight_fit']['file']}): the airborne fields moved onto "
+            f"one mass-centre parabola; its residuals {r[0]:.1f} / {r[1]:.1f} / {r[2]:.1f} mm (x / y / z)"
+        )
     return "\n".join(lines)
