@@ -21,7 +21,8 @@ from ..io.toml import InputError
 
 
 def add_parser(sub):
-    from ..calibration.dlt import DEFAULT_BOUNDS, MODELS
+    from ..calibration.dlt import MODELS
+    from ..calibration.refine import DEFAULT_BOUNDS
 
     p = sub.add_parser(
         "calibrate",
@@ -51,19 +52,20 @@ def add_parser(sub):
 
 def run(args) -> int:
     from ..calibration import files as calib_io
+    from ..calibration import points
     from ..calibration.dlt import calibrate_camera
 
-    size = calib_io.parse_size(args.size)
-    images = calib_io.parse_named_paths(args.image)
+    size = points.parse_size(args.size)
+    images = points.parse_named_paths(args.image)
     if args.anneal_maxiter < 0:
         raise InputError(f"--anneal-maxiter: must be >= 0, got {args.anneal_maxiter}")
     if not args.centre_bound > 0:
         raise InputError(f"--centre-bound: must be positive, got {args.centre_bound}")
-    control_names, control = calib_io.read_control_csv(args.control)
+    control_names, control = points.read_control_csv(args.control)
     index = {n: i for i, n in enumerate(control_names)}
     cameras = []
     for name, path in images:
-        obs = calib_io.read_points_csv(path, size, v_up=args.v_up)
+        obs = points.read_points_csv(path, size, v_up=args.v_up)
         unknown = [n for _, n, _ in obs if n not in index]
         if unknown:
             raise InputError(

@@ -41,12 +41,13 @@ def add_parser(sub):
 
 def run(args) -> int:
     from ..calibration import files as calib_io
-    from ..calibration.dlt import triangulate
+    from ..calibration import points
+    from ..calibration.triangulate import triangulate
     from ..io.files import write_table_csv
 
-    size = calib_io.parse_size(args.size) if args.size else None
+    size = points.parse_size(args.size) if args.size else None
     cameras = {c.name: c for c in calib_io.read_cameras(args.cameras, size=size)}
-    images = calib_io.parse_named_paths(args.image)
+    images = points.parse_named_paths(args.image)
     views, keys = [], {}
     for name, path in images:
         if name not in cameras:
@@ -54,7 +55,7 @@ def run(args) -> int:
                 f"--image {name}={path}: no camera {name!r} in {args.cameras} "
                 f"(cameras: {', '.join(cameras)})"
             )
-        obs = calib_io.read_points_csv(path, cameras[name].size, v_up=args.v_up, frames=True)
+        obs = points.read_points_csv(path, cameras[name].size, v_up=args.v_up, frames=True)
         views.append((cameras[name], obs))
         for frame, point, _ in obs:
             keys.setdefault((frame, point), len(keys))

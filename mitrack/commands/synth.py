@@ -32,7 +32,7 @@ def _frames(text: str | None):
 
 
 def add_parser(sub):
-    from ..data.motion import PRESETS
+    from ..data.presets import PRESETS
 
     p = sub.add_parser("synth", help="render a synthetic dataset with known truth",
                        description=__doc__.split("\n\n")[0])  # fmt: skip
