@@ -118,7 +118,7 @@ def test_bad_arguments_raise_value_error_naming_function_and_value(kw, match):
 
 
 def test_valley_search_names_an_unknown_method():
-    from mitrack.optimise.descent import OptimResult
+    from mitrack.optimise import OptimResult
     from mitrack.track.valley import valley_search
 
     start = OptimResult(q=np.zeros(5), score=1.0, evaluations=0)

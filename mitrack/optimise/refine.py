@@ -1,7 +1,7 @@
 """The final phase: per-variable 3-point quadratic refinement, with standard errors.
 
 Parameters ``f``, ``q``, ``idx``, ``steps``, ``lower``, ``upper``, ``seed`` and ``f0`` mean
-what they mean in :mod:`mitrack.optimise.descent`; the refinement is monotone too.
+what they mean in :mod:`mitrack.optimise.common`; the refinement is monotone too.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .descent import OptimResult, _check, _Counted, _start, _with
+from .common import CountedScore, OptimResult, check_arguments, start_point, with_values
 
 
 @dataclass(kw_only=True)
@@ -124,7 +124,7 @@ def quadratic_refine(f, q, idx, steps, lower, upper, seed, *, f0=None, rounds=3,
         ``q``; ``step``: h in units of ``steps``).
     """
     fname = "quadratic_refine"
-    q, idx, lo, hi, steps = _check(fname, q, idx, lower, upper, steps)
+    q, idx, lo, hi, steps = check_arguments(fname, q, idx, lower, upper, steps)
     if not (rounds >= 1 and 0 < shrink <= 1 and max_step > 0):
         raise ValueError(f"{fname}(): need rounds >= 1, 0 < shrink <= 1, max_step > 0; "
                          f"got {rounds}, {shrink}, {max_step}")  # fmt: skip
@@ -132,8 +132,8 @@ def quadratic_refine(f, q, idx, steps, lower, upper, seed, *, f0=None, rounds=3,
         raise ValueError(f"{fname}(): sigma_f must be >= 0, got {sigma_f}")
     if not settle >= 0:
         raise ValueError(f"{fname}(): settle must be >= 0, got {settle}")
-    fc = _Counted(f, seed)
-    q, fq = _start(fc, q, idx, lo, hi, f0)
+    fc = CountedScore(f, seed)
+    q, fq = start_point(fc, q, idx, lo, hi, f0)
     start = fq
     hist = []
     curv, se, vert = (np.full(idx.size, np.nan) for _ in range(3))
@@ -145,7 +145,7 @@ def quadratic_refine(f, q, idx, steps, lower, upper, seed, *, f0=None, rounds=3,
                 continue
             x = q[j]
             pts, h, known = _stencil(x, steps[k] * shrink**r, lo[k], hi[k])
-            vals = [fq if i == known else fc(_with(q, [j], p)) for i, p in enumerate(pts)]
+            vals = [fq if i == known else fc(with_values(q, [j], p)) for i, p in enumerate(pts)]
             line = dict(zip(pts.tolist(), vals, strict=True))  # all scores on this line
             line.setdefault(float(x), fq)
             fm, fz, fp = vals
@@ -158,9 +158,9 @@ def quadratic_refine(f, q, idx, steps, lower, upper, seed, *, f0=None, rounds=3,
                                min(x + max_step * h, hi[k]))  # fmt: skip
             vert[k] = pts[1] + u if D > 0 else np.nan
             if float(cand) not in line and np.min(np.abs(pts - cand)) > 1e-12 * h:
-                line[float(cand)] = fc(_with(q, [j], cand))
+                line[float(cand)] = fc(with_values(q, [j], cand))
             if line[p_new := min(line, key=line.get)] < fq:
-                q, fq = _with(q, [j], p_new), line[p_new]
+                q, fq = with_values(q, [j], p_new), line[p_new]
             hist.append(dict(phase="quadratic", evaluations=fc.n, score=fq,
                              step=h / steps[k], var=int(j)))  # fmt: skip
             active[k] = abs(q[j] - x) >= settle * h

@@ -1,7 +1,7 @@
 """Derivative-free pose searches: the paper's downhill stepping and coordinate grid scans.
 
 The common parameters and conventions (``f(q, seed)``, ``q``, ``idx``, ``steps``,
-``lower``, ``upper``, ``f0``; monotone results) are those of :mod:`mitrack.optimise.descent`.
+``lower``, ``upper``, ``f0``; monotone results) are those of :mod:`mitrack.optimise.common`.
 :func:`downhill_stepping` is the optimiser of Yeadon, Trewartha & Knight (2004), kept for
 comparison (``--optimizer stepping``); :func:`grid_scan` gives the tracker's first pass the
 wide basin that local searches lack.
@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .descent import OptimResult, _check, _Counted, _parabola_vertex, _start, _vec, _with
+from .common import CountedScore, OptimResult, as_vector, check_arguments, start_point, with_values
+from .linesearch import parabola_vertex
 from .refine import quadratic_refine
 
 
@@ -20,8 +21,8 @@ def _explore(fc, q, fq, idx, h, lo, hi):
     for k, j in enumerate(idx):
         for s in (1.0, -1.0):
             x = np.clip(q[j] + s * h[k], lo[k], hi[k])
-            if x != q[j] and (v := fc(_with(q, [j], x))) < fq:
-                q, fq = _with(q, [j], x), v
+            if x != q[j] and (v := fc(with_values(q, [j], x))) < fq:
+                q, fq = with_values(q, [j], x), v
                 break
     return q, fq
 
@@ -52,11 +53,11 @@ def downhill_stepping(f, q, idx, steps, lower, upper, seed, *, f0=None, levels=4
         then the ``"quadratic"`` records.
     """
     fname = "downhill_stepping"
-    q, idx, lo, hi, steps = _check(fname, q, idx, lower, upper, steps)
+    q, idx, lo, hi, steps = check_arguments(fname, q, idx, lower, upper, steps)
     if not (levels >= 1 and 0 < shrink < 1):
         raise ValueError(f"{fname}(): need levels >= 1, 0 < shrink < 1; got {levels}, {shrink}")
-    fc = _Counted(f, seed)
-    q, fq = _start(fc, q, idx, lo, hi, f0)
+    fc = CountedScore(f, seed)
+    q, fq = start_point(fc, q, idx, lo, hi, f0)
     start = fq
     hist = []
     for lev in range(int(levels)):
@@ -67,7 +68,7 @@ def downhill_stepping(f, q, idx, steps, lower, upper, seed, *, f0=None, levels=4
                 # ---- multi-variable: exploratory sweep, then pattern moves ----
                 q1, f1 = _explore(fc, q, fq, idx, h, lo, hi)
                 while f1 < fq:  # accelerate along the last successful displacement
-                    qp = _with(q1, idx, np.clip(2 * q1[idx] - q[idx], lo, hi))
+                    qp = with_values(q1, idx, np.clip(2 * q1[idx] - q[idx], lo, hi))
                     q, fq = q1, f1
                     q1, f1 = _explore(fc, qp, fc(qp), idx, h, lo, hi)
             else:
@@ -76,9 +77,9 @@ def downhill_stepping(f, q, idx, steps, lower, upper, seed, *, f0=None, levels=4
                     for s in (1.0, -1.0):
                         f_var = fq
                         while (x := np.clip(q[j] + s * h[k], lo[k], hi[k])) != q[j]:
-                            if not (v := fc(_with(q, [j], x))) < fq:
+                            if not (v := fc(with_values(q, [j], x))) < fq:
                                 break
-                            q, fq = _with(q, [j], x), v
+                            q, fq = with_values(q, [j], x), v
                         if fq < f_var:
                             break
             if not fq < f_sweep:
@@ -118,14 +119,14 @@ def grid_scan(f, q, idx, half_range, spacing, lower, upper, seed, *, f0=None, sw
         One record per sweep (``phase`` ``"scan"``).
     """
     fname = "grid_scan"
-    q, idx, lo, hi, _ = _check(fname, q, idx, lower, upper)
-    spacing = _vec(fname, "spacing", spacing, idx.size)
-    half_range = _vec(fname, "half_range", half_range, idx.size)
+    q, idx, lo, hi, _ = check_arguments(fname, q, idx, lower, upper)
+    spacing = as_vector(fname, "spacing", spacing, idx.size)
+    half_range = as_vector(fname, "half_range", half_range, idx.size)
     if np.any(spacing <= 0) or np.any(half_range < 0):
         raise ValueError(f"{fname}(): need spacing > 0 and half_range >= 0, got {spacing.tolist()}, "
                          f"{half_range.tolist()}")  # fmt: skip
-    fc = _Counted(f, seed)
-    q, fq = _start(fc, q, idx, lo, hi, f0)
+    fc = CountedScore(f, seed)
+    q, fq = start_point(fc, q, idx, lo, hi, f0)
     start = fq
     hist = []
     for _ in range(int(sweeps)):
@@ -133,13 +134,13 @@ def grid_scan(f, q, idx, half_range, spacing, lower, upper, seed, *, f0=None, sw
             n = int(np.floor(half_range[k] / spacing[k] + 1e-9))
             grid = q[j] + spacing[k] * np.arange(-n, n + 1)
             grid = grid[(grid >= lo[k]) & (grid <= hi[k])]
-            vals = np.array([fq if x == q[j] else fc(_with(q, [j], x)) for x in grid])
+            vals = np.array([fq if x == q[j] else fc(with_values(q, [j], x)) for x in grid])
             b = int(np.argmin(vals))
             if vals[b] < fq:
-                q, fq = _with(q, [j], grid[b]), float(vals[b])
+                q, fq = with_values(q, [j], grid[b]), float(vals[b])
             if 0 < b < len(grid) - 1 and vals[b] <= fq:
-                x = float(np.clip(_parabola_vertex(grid[b - 1:b + 2], vals[b - 1:b + 2]), grid[b - 1], grid[b + 1]))
-                if x != q[j] and (v := fc(_with(q, [j], x))) < fq:
-                    q, fq = _with(q, [j], x), v
+                x = float(np.clip(parabola_vertex(grid[b - 1:b + 2], vals[b - 1:b + 2]), grid[b - 1], grid[b + 1]))
+                if x != q[j] and (v := fc(with_values(q, [j], x))) < fq:
+                    q, fq = with_values(q, [j], x), v
         hist.append(dict(phase="scan", evaluations=fc.n, score=fq, step=float(np.max(spacing))))
     return OptimResult(q=q, score=fq, evaluations=fc.n, improved=fq < start, history=hist)

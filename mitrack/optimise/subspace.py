@@ -9,14 +9,15 @@ Newton step of that quadratic model. Its cost is fixed by the number of directio
 ``2 r + r (r - 1) / 2`` evaluations for the model plus a line search.
 
 Parameters ``f``, ``q``, ``idx``, ``steps``, ``lower``, ``upper``, ``seed`` and ``f0`` mean
-what they mean in :mod:`mitrack.optimise.descent`; the step is monotone too.
+what they mean in :mod:`mitrack.optimise.common`; the step is monotone too.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .descent import OptimResult, _check, _Counted, _start, _with, line_search
+from .common import CountedScore, OptimResult, check_arguments, start_point, with_values
+from .linesearch import line_search
 
 __all__ = ["subspace_newton"]
 
@@ -60,7 +61,7 @@ def subspace_newton(f, q, idx, basis, steps, lower, upper, seed, *, f0=None, h=2
         ``stencil`` (True if a stencil point won).
     """
     fname = "subspace_newton"
-    q, idx, lo, hi, steps = _check(fname, q, idx, lower, upper, steps)
+    q, idx, lo, hi, steps = check_arguments(fname, q, idx, lower, upper, steps)
     B = np.asarray(basis, dtype=np.float64)
     if B.ndim == 1:
         B = B[:, None]
@@ -71,12 +72,12 @@ def subspace_newton(f, q, idx, basis, steps, lower, upper, seed, *, f0=None, h=2
     B, R = np.linalg.qr(B)
     if np.min(np.abs(np.diag(R))) < 1e-9 * np.max(np.abs(np.diag(R))):
         raise ValueError(f"{fname}(): basis of shape {B.shape} is rank-deficient")
-    fc = _Counted(f, seed)
-    q, fq = _start(fc, q, idx, lo, hi, f0)
+    fc = CountedScore(f, seed)
+    q, fq = start_point(fc, q, idx, lo, hi, f0)
     start, x0, r = fq, q[idx], B.shape[1]
 
     def point(c):
-        return _with(q, idx, np.clip(x0 + h * steps * (B @ c), lo, hi))
+        return with_values(q, idx, np.clip(x0 + h * steps * (B @ c), lo, hi))
 
     E = np.eye(r)
     samples = []  # (score, pose) of every stencil point
