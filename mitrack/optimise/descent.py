@@ -20,6 +20,9 @@ The common parameters (``f(q, seed)``, ``q``, ``idx``, ``steps``, ``lower``, ``u
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import numpy as np
 
 from .common import CountedScore, OptimResult, as_vector, check_arguments, start_point
@@ -179,44 +182,112 @@ def _direction_rule(fname, method, P, inverse_hessian):
     return BFGS(P, inverse_hessian)
 
 
-def _gradient(fname, grad, q, idx, seed):
-    """``grad(q, idx, seed)``'s gradient as a flat float64 array (not yet checked)."""
-    out = grad(q, idx, seed)
-    if not (isinstance(out, tuple) and len(out) == 2):
-        raise TypeError(f"{fname}(): grad must return (value, gradient), got {out!r}")
-    return np.asarray(out[1], dtype=np.float64).reshape(-1)
+@dataclass(kw_only=True)
+class _Descent:
+    """What stays fixed during one descent: the score, the gradients, the variables, the rule.
 
-
-def _search(f, q, d, g, z, idx, steps, lower, upper, seed, fq, t, rule, max_line_evals, min_step):
-    """Line searches along the rule's direction ``d``, then, if that fails, along ``-z``.
-
-    ``-z`` is tried only where ``d`` is a different, downhill direction; otherwise ``-z``
-    alone gets the first, full search. Every direction is scaled so that its largest
-    component is one step. The rescue gets half the budget: near convergence it mostly
-    confirms a stop.
-
-    Returns
-    -------
-    ls : OptimResult or None
-        The last line search (None if no direction could move).
-    d : ndarray or None
-        The direction that improved.
-    rescued : bool
-        The improving direction was the rescue ``-z``.
-    evaluations : int
-        Evaluations of all the line searches.
+    ``fc`` counts every evaluation (the line searches' included); ``lo``, ``hi`` are
+    ``lower[idx]``, ``upper[idx]``.
     """
-    ls, n = None, 0
-    for k, dk in enumerate([d, -z] if d @ g < 0 and not np.array_equal(d, -z) else [-z]):
-        if not (scale := np.max(np.abs(dk / steps), initial=0.0)) > 0:
-            break
-        t0 = rule.initial_step(scale, t) if k == 0 else t
-        ls = line_search(f, q, dk / scale, idx, lower, upper, seed, f0=fq, initial_step=t0,
-                         max_evals=max(2, max_line_evals // (1 + k)), min_step=min_step)  # fmt: skip
-        n += ls.evaluations
-        if ls.improved:
-            return ls, dk, k > 0, n
-    return ls, None, False, n
+
+    fname: str
+    f: Callable
+    grad: Callable
+    fallback: Callable | None
+    fc: CountedScore
+    rule: DirectionRule
+    idx: np.ndarray
+    steps: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    seed: int
+    max_line_evals: int
+    min_step: float
+
+    def gradient(self, rescue, q):
+        """The gradient at ``q`` (of ``fallback`` if ``rescue``) as a flat float64 array, unchecked."""
+        out = (self.fallback if rescue else self.grad)(q, self.idx, self.seed)
+        if not (isinstance(out, tuple) and len(out) == 2):
+            raise TypeError(f"{self.fname}(): grad must return (value, gradient), got {out!r}")
+        return np.asarray(out[1], dtype=np.float64).reshape(-1)
+
+    def search(self, q, fq, d, g, z, t):
+        """Line searches from ``q`` along the rule's direction ``d``, then, if that fails, ``-z``.
+
+        ``-z`` is tried only where ``d`` is a different, downhill direction; otherwise ``-z``
+        alone gets the first, full search. Every direction is scaled so that its largest
+        component is one step; ``t`` is the last accepted length. The rescue gets half the
+        budget: near convergence it mostly confirms a stop. Every evaluation is added to
+        ``fc``.
+
+        Returns
+        -------
+        ls : OptimResult or None
+            The last line search (None if no direction could move).
+        d : ndarray or None
+            The direction that improved.
+        rescued : bool
+            The improving direction was the rescue ``-z``.
+        """
+        ls = None
+        for k, dk in enumerate([d, -z] if d @ g < 0 and not np.array_equal(d, -z) else [-z]):
+            if not (scale := np.max(np.abs(dk / self.steps), initial=0.0)) > 0:
+                break
+            t0 = self.rule.initial_step(scale, t) if k == 0 else t
+            ls = line_search(self.f, q, dk / scale, self.idx, self.lower, self.upper, self.seed, f0=fq,
+                             initial_step=t0, max_evals=max(2, self.max_line_evals // (1 + k)),
+                             min_step=self.min_step)  # fmt: skip
+            self.fc.n += ls.evaluations
+            if ls.improved:
+                return ls, dk, k > 0
+        return ls, None, False
+
+    def run(self, q, fq, iterations, extra_iterations, extra_gain):
+        """The loop: gradients, line searches, the fallback, stopping. Returns ``(q, score, history, gradients)``."""
+        hist, ngrad, t, fc, rule = [], 0, 1.0, self.fc, self.rule
+        rescue = False  # the next gradient comes from ``fallback``
+        gain = float("inf")  # relative score decrease of the last accepted line search
+        for it in range(iterations + extra_iterations):
+            if it >= iterations and not gain >= extra_gain:
+                break
+            g = self.gradient(rescue, q)
+            ngrad += 1
+            if g.size != self.idx.size or not np.all(np.isfinite(g)):
+                hist.append(dict(phase="gradient", evaluations=fc.n, score=fq, step=0.0,
+                                 reason=f"bad gradient {g.tolist()}"))  # fmt: skip
+                break
+            x = q[self.idx]
+            # Components pushing against an active bound cannot move: drop them so that they
+            # neither eat the step normalisation nor pollute the curvature memory.
+            g = np.where(((x <= self.lo) & (g > 0)) | ((x >= self.hi) & (g < 0)), 0.0, g)
+            z = rule.preconditioner @ g
+            ls, d, rescued = self.search(q, fq, rule.direction(x, g, z), g, z, t)
+            if ls is None or not ls.improved:
+                if self.fallback is not None and not rescue:
+                    rescue = True  # another gradient's direction, no curvature pair
+                    rule.forget()
+                    hist.append(dict(phase="fallback", evaluations=fc.n, score=fq, step=0.0))
+                    continue
+                hist.append(dict(phase="gradient", evaluations=fc.n, score=fq, step=0.0,
+                                 reason="no improvement"))  # fmt: skip
+                break
+            gain = (fq - ls.score) / abs(fq) if fq else 0.0
+            t, q, fq = ls.history[-1]["step"], ls.q, ls.score
+            rule.accepted(x, g, z, d, rescued)
+            hist.append(dict(phase="gradient", evaluations=fc.n, score=fq, step=t, fallback=rescue))
+            if t < self.min_step and self.fallback is not None and not rescue:
+                rescue = True  # a creeping main gradient: one step along the other
+                rule.forget()
+                continue
+            if rescue:  # back to the main gradient; a pair of two gradients' values is no curvature
+                rescue = False
+                rule.forget()
+            if t < self.min_step:
+                hist[-1]["reason"] = "small step"
+                break
+        return q, fq, hist, ngrad
 
 
 def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, *, f0=None,
@@ -224,7 +295,7 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
                      fallback=None, extra_iterations=0, extra_gain=1e-3):  # fmt: skip
     """Multi-variable descent along preconditioned gradient directions with line searches.
 
-    The gradient serves as a direction only (AD magnitudes may be off by a factor 0.5-2
+    The gradient serves as a direction only (AD magnitudes may be off by a constant factor
     per variable kind). ``method`` picks the direction rule (:data:`METHODS`); every
     direction is scaled so that ``max |d_i / steps_i| = 1`` and :func:`line_search` picks its
     length (starting from the last accepted one, or BFGS's own). When the rule's direction
@@ -273,53 +344,12 @@ def gradient_descent(f, grad, q, idx, steps, lower, upper, seed, iterations=10, 
     """
     fname = "gradient_descent"
     q, idx, lo, hi, steps = check_arguments(fname, q, idx, lower, upper, steps)
-    P = np.diag(steps**2)
-    rule = _direction_rule(fname, method, P, inverse_hessian)
+    rule = _direction_rule(fname, method, np.diag(steps**2), inverse_hessian)
     fc = CountedScore(f, seed)
-    q, fq = start_point(fc, q, idx, lo, hi, f0)
-    start, hist, ngrad, t = fq, [], 0, 1.0
-    rescue = False  # the next gradient comes from ``fallback``
-    gain = float("inf")  # relative score decrease of the last accepted line search
-    for it in range(int(iterations) + max(int(extra_iterations), 0)):
-        if it >= int(iterations) and not gain >= extra_gain:
-            break
-        g = _gradient(fname, fallback if rescue else grad, q, idx, seed)
-        ngrad += 1
-        if g.size != idx.size or not np.all(np.isfinite(g)):
-            hist.append(dict(phase="gradient", evaluations=fc.n, score=fq, step=0.0,
-                             reason=f"bad gradient {g.tolist()}"))  # fmt: skip
-            break
-        x = q[idx]
-        # Components pushing against an active bound cannot move: drop them so that they
-        # neither eat the step normalisation nor pollute the curvature memory.
-        g = np.where(((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0)), 0.0, g)
-        z = P @ g
-        d = rule.direction(x, g, z)
-        ls, d, rescued, n = _search(f, q, d, g, z, idx, steps, lower, upper, seed, fq, t, rule, max_line_evals,
-                                    min_step)  # fmt: skip
-        fc.n += n
-        if ls is None or not ls.improved:
-            if fallback is not None and not rescue:
-                rescue = True  # another gradient's direction, no curvature pair
-                rule.forget()
-                hist.append(dict(phase="fallback", evaluations=fc.n, score=fq, step=0.0))
-                continue
-            hist.append(dict(phase="gradient", evaluations=fc.n, score=fq, step=0.0,
-                             reason="no improvement"))  # fmt: skip
-            break
-        gain = (fq - ls.score) / abs(fq) if fq else 0.0
-        t, q, fq = ls.history[-1]["step"], ls.q, ls.score
-        rule.accepted(x, g, z, d, rescued)
-        hist.append(dict(phase="gradient", evaluations=fc.n, score=fq, step=t, fallback=rescue))
-        if t < min_step and fallback is not None and not rescue:
-            rescue = True  # a creeping main gradient: one step along the other
-            rule.forget()
-            continue
-        if rescue:  # back to the main gradient; a pair of two gradients' values is no curvature
-            rescue = False
-            rule.forget()
-        if t < min_step:
-            hist[-1]["reason"] = "small step"
-            break
+    q, start = start_point(fc, q, idx, lo, hi, f0)
+    descent = _Descent(fname=fname, f=f, grad=grad, fallback=fallback, fc=fc, rule=rule, idx=idx, steps=steps,
+                       lower=lower, upper=upper, lo=lo, hi=hi, seed=seed, max_line_evals=max_line_evals,
+                       min_step=min_step)  # fmt: skip
+    q, fq, hist, ngrad = descent.run(q, start, int(iterations), max(int(extra_iterations), 0), extra_gain)
     return OptimResult(q=q, score=fq, evaluations=fc.n, gradient_evaluations=ngrad,
                        improved=fq < start, history=hist, inverse_hessian=rule.inverse_hessian)  # fmt: skip

@@ -71,6 +71,78 @@ def _stencil(x, h, lo, hi):
     return pts, h, (int(hit[0]) if hit.size else None)
 
 
+def _vertex_move(fc, q, fq, j, x, pts, h, known, lo, hi, max_step):
+    """Score variable ``j``'s stencil ``pts`` and keep the best of it and its parabola's vertex.
+
+    The vertex move is at most ``max_step * h`` from ``x`` and within ``[lo, hi]``; where the
+    parabola is not convex the best of the three points is the candidate. ``known`` is the
+    index of the stencil point whose score is ``fq`` (None if off the stencil).
+
+    Returns
+    -------
+    q, fq
+        The pose and score after the move (unchanged unless it scored better).
+    vals : list of 3 floats
+        The stencil's scores.
+    line : dict
+        Every score on this line, by the variable's value (stencil, start, candidate).
+    vertex : float
+        The unclamped vertex (nan if not convex).
+    """
+    vals = [fq if i == known else fc(with_values(q, [j], p)) for i, p in enumerate(pts)]
+    line = dict(zip(pts.tolist(), vals, strict=True))  # all scores on this line
+    line.setdefault(float(x), fq)
+    fm, fz, fp = vals
+    D = fm - 2 * fz + fp
+    cand = pts[int(np.argmin(vals))]
+    if D > 0:
+        u = h * (fm - fp) / (2 * D)
+        cand = np.clip(pts[1] + u, max(x - max_step * h, lo), min(x + max_step * h, hi))
+    vertex = pts[1] + u if D > 0 else np.nan
+    if float(cand) not in line and np.min(np.abs(pts - cand)) > 1e-12 * h:
+        line[float(cand)] = fc(with_values(q, [j], cand))
+    if line[p_new := min(line, key=line.get)] < fq:
+        q, fq = with_values(q, [j], p_new), line[p_new]
+    return q, fq, vals, line, vertex
+
+
+def _line_statistics(vals, line, centre, h):
+    """Curvature, standard error per unit noise, and the residual of one variable's line.
+
+    ``vals`` are the stencil's scores at ``centre - h, centre, centre + h``; ``line`` every
+    score on the line. Returns ``(curvature, se / sigma_f, rss, dof)``: see
+    :func:`quadratic_refine` for the formulas; ``rss`` and ``dof`` are those of a
+    least-squares parabola through four or more finite scores (else 0, 0).
+    """
+    fm, fz, fp = vals
+    D = fm - 2 * fz + fp
+    spread = np.sqrt((fp - fz) ** 2 + (fz - fm) ** 2 + (fm - fp) ** 2)
+    se = h * spread / D**2 if D > 0 else np.inf
+    ys = np.array(list(line.values()))
+    rss, dof = 0.0, 0
+    if len(line) >= 4 and np.all(np.isfinite(ys)):
+        V = np.vander((np.array(list(line)) - centre) / h, 3)
+        res = ys - V @ np.linalg.lstsq(V, ys, rcond=None)[0]
+        rss, dof = float(res @ res), len(ys) - 3
+    return D / h**2, se, rss, dof
+
+
+def _check_settings(fname, rounds, shrink, max_step, sigma_f, settle):
+    """Raise a ``ValueError`` naming ``fname`` for a setting of :func:`quadratic_refine` out of range."""
+    if not (rounds >= 1 and 0 < shrink <= 1 and max_step > 0):
+        raise ValueError(f"{fname}(): need rounds >= 1, 0 < shrink <= 1, max_step > 0; "
+                         f"got {rounds}, {shrink}, {max_step}")  # fmt: skip
+    if sigma_f is not None and not sigma_f >= 0:
+        raise ValueError(f"{fname}(): sigma_f must be >= 0, got {sigma_f}")
+    if not settle >= 0:
+        raise ValueError(f"{fname}(): settle must be >= 0, got {settle}")
+
+
+def _pooled_noise(rss, dof):
+    """Score noise pooled over the variables' line fits, shape (m,) each: ``(sigma_f, dof)``; nan with no dof."""
+    return (float(np.sqrt(rss.sum() / dof.sum())) if dof.sum() else np.nan), int(dof.sum())
+
+
 def quadratic_refine(f, q, idx, steps, lower, upper, seed, *, f0=None, rounds=3, shrink=0.5,
                      max_step=2.0, sigma_f=None, settle=0.0):  # fmt: skip
     """Per-variable 3-point quadratic refinement, with curvatures and standard errors.
@@ -125,13 +197,7 @@ def quadratic_refine(f, q, idx, steps, lower, upper, seed, *, f0=None, rounds=3,
     """
     fname = "quadratic_refine"
     q, idx, lo, hi, steps = check_arguments(fname, q, idx, lower, upper, steps)
-    if not (rounds >= 1 and 0 < shrink <= 1 and max_step > 0):
-        raise ValueError(f"{fname}(): need rounds >= 1, 0 < shrink <= 1, max_step > 0; "
-                         f"got {rounds}, {shrink}, {max_step}")  # fmt: skip
-    if sigma_f is not None and not sigma_f >= 0:
-        raise ValueError(f"{fname}(): sigma_f must be >= 0, got {sigma_f}")
-    if not settle >= 0:
-        raise ValueError(f"{fname}(): settle must be >= 0, got {settle}")
+    _check_settings(fname, rounds, shrink, max_step, sigma_f, settle)
     fc = CountedScore(f, seed)
     q, fq = start_point(fc, q, idx, lo, hi, f0)
     start = fq
@@ -145,40 +211,13 @@ def quadratic_refine(f, q, idx, steps, lower, upper, seed, *, f0=None, rounds=3,
                 continue
             x = q[j]
             pts, h, known = _stencil(x, steps[k] * shrink**r, lo[k], hi[k])
-            vals = [fq if i == known else fc(with_values(q, [j], p)) for i, p in enumerate(pts)]
-            line = dict(zip(pts.tolist(), vals, strict=True))  # all scores on this line
-            line.setdefault(float(x), fq)
-            fm, fz, fp = vals
-            D = fm - 2 * fz + fp
-            # ---- vertex step (bounded), or the best of the three if not convex ----
-            cand = pts[int(np.argmin(vals))]
-            if D > 0:
-                u = h * (fm - fp) / (2 * D)
-                cand = np.clip(pts[1] + u, max(x - max_step * h, lo[k]),
-                               min(x + max_step * h, hi[k]))  # fmt: skip
-            vert[k] = pts[1] + u if D > 0 else np.nan
-            if float(cand) not in line and np.min(np.abs(pts - cand)) > 1e-12 * h:
-                line[float(cand)] = fc(with_values(q, [j], cand))
-            if line[p_new := min(line, key=line.get)] < fq:
-                q, fq = with_values(q, [j], p_new), line[p_new]
+            q, fq, vals, line, vert[k] = _vertex_move(fc, q, fq, j, x, pts, h, known, lo[k], hi[k], max_step)
             hist.append(dict(phase="quadratic", evaluations=fc.n, score=fq,
                              step=h / steps[k], var=int(j)))  # fmt: skip
             active[k] = abs(q[j] - x) >= settle * h
-            # ---- local statistics of this line (a later round's replace them) ----
-            curv[k] = D / h**2
-            spread = np.sqrt((fp - fz) ** 2 + (fz - fm) ** 2 + (fm - fp) ** 2)
-            se[k] = h * spread / D**2 if D > 0 else np.inf  # times sigma_f below
-            ys = np.array(list(line.values()))
-            rss[k], dof[k] = 0.0, 0
-            if len(line) >= 4 and np.all(np.isfinite(ys)):
-                V = np.vander((np.array(list(line)) - pts[1]) / h, 3)
-                res = ys - V @ np.linalg.lstsq(V, ys, rcond=None)[0]
-                rss[k], dof[k] = float(res @ res), len(ys) - 3
-    if sigma_f is None:
-        sig = float(np.sqrt(rss.sum() / dof.sum())) if dof.sum() else np.nan
-        dof = int(dof.sum())
-    else:
-        sig, dof = float(sigma_f), 0
+            # the local statistics of this line (a later round's replace them)
+            curv[k], se[k], rss[k], dof[k] = _line_statistics(vals, line, pts[1], h)
+    sig, dof = (float(sigma_f), 0) if sigma_f is not None else _pooled_noise(rss, dof)
     se = np.where(np.isinf(se), np.inf, se * sig)
     return RefineResult(q=q, score=fq, evaluations=fc.n, improved=fq < start, history=hist,
                         curvature=curv, se=se, vertex=vert, sigma_f=sig, sigma_f_dof=dof)

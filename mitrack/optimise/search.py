@@ -103,8 +103,8 @@ def grid_scan(f, q, idx, half_range, spacing, lower, upper, seed, *, f0=None, sw
     ``|k * spacing| <= half_range``, inside the bounds; it moves to the best grid point, then
     to the vertex of the parabola through that point and its two neighbours if that scores
     better still. Local searches cannot find a limb that moved farther than its own width
-    (the half-twist's arms move up to 63 deg between frames); a grid of cheap coarse
-    renders can.
+    (in a twisting somersault the arms can swing by many times their width between
+    fields); a grid of cheap coarse renders can.
 
     Parameters
     ----------

@@ -1,8 +1,8 @@
 """A Newton step of the score in the span of a few directions (the valley step).
 
-Where the score is a long, curved, nearly flat valley (the half-twist's pelvis height with
-both arms' abduction and the pelvis A-P position together), gradient steps zig-zag across
-it and coordinate-wise refinement crawls along it. :func:`subspace_newton` fits the
+Where the score is a long, curved, nearly flat valley (e.g. pelvis height coupled with
+both arms' abduction and the pelvis A-P position in a piked somersault), gradient steps
+zig-zag across it and coordinate-wise refinement crawls along it. :func:`subspace_newton` fits the
 score's gradient and Hessian in a few directions that are expected to span the valley,
 from finite differences at one seed (common random numbers), and searches along the
 Newton step of that quadratic model. Its cost is fixed by the number of directions ``r``:
@@ -20,6 +20,36 @@ from .common import CountedScore, OptimResult, check_arguments, start_point, wit
 from .linesearch import line_search
 
 __all__ = ["subspace_newton"]
+
+
+def _stencil_model(at, f0, r):
+    """Gradient and Hessian, shapes (r,) and (r, r), of the score ``at(c)`` from its stencil.
+
+    ``at`` scores the point of coefficients ``c`` (shape (r,), in stencil steps); ``f0`` is
+    the score at ``c = 0``. The formulas are those of :func:`subspace_newton`.
+    """
+    E = np.eye(r)
+    fp = np.array([at(E[i]) for i in range(r)])
+    fm = np.array([at(-E[i]) for i in range(r)])
+    H = np.diag(fp - 2 * f0 + fm)
+    for i in range(r):
+        for j in range(i + 1, r):
+            H[i, j] = H[j, i] = at(E[i] + E[j]) - fp[i] - fp[j] + f0
+    return 0.5 * (fp - fm), H
+
+
+def _model_step(g, H):
+    """The model's step ``c`` (stencil steps) and the eigenvalues ``w`` of ``H``.
+
+    The Newton step where ``H`` is positive definite; else downhill along the least
+    curvature, one stencil step; no step (and nan eigenvalues) where ``H`` is not finite.
+    """
+    if not np.all(np.isfinite(H)):  # a stencil point scored non-finite: no model
+        return np.full(g.size, np.nan), np.zeros(g.size)
+    w, V = np.linalg.eigh(H)
+    if w[0] > 0:
+        return w, -np.linalg.solve(H, g)
+    return w, -V[:, 0] * (np.sign(V[:, 0] @ g) or 1.0)  # not convex: downhill along the least curvature
 
 
 def subspace_newton(f, q, idx, basis, steps, lower, upper, seed, *, f0=None, h=2.0, max_evals=6,
@@ -79,7 +109,6 @@ def subspace_newton(f, q, idx, basis, steps, lower, upper, seed, *, f0=None, h=2
     def point(c):
         return with_values(q, idx, np.clip(x0 + h * steps * (B @ c), lo, hi))
 
-    E = np.eye(r)
     samples = []  # (score, pose) of every stencil point
 
     def at(c):
@@ -87,21 +116,7 @@ def subspace_newton(f, q, idx, basis, steps, lower, upper, seed, *, f0=None, h=2
         samples.append((fc(p), p))
         return samples[-1][0]
 
-    fp = np.array([at(E[i]) for i in range(r)])
-    fm = np.array([at(-E[i]) for i in range(r)])
-    H = np.diag(fp - 2 * fq + fm)
-    for i in range(r):
-        for j in range(i + 1, r):
-            H[i, j] = H[j, i] = at(E[i] + E[j]) - fp[i] - fp[j] + fq
-    g = 0.5 * (fp - fm)
-    if np.all(np.isfinite(H)):
-        w, V = np.linalg.eigh(H)
-        if w[0] > 0:
-            c = -np.linalg.solve(H, g)
-        else:  # not convex: downhill along the least curvature
-            c = -V[:, 0] * (np.sign(V[:, 0] @ g) or 1.0)
-    else:  # a stencil point scored non-finite: no model, the best stencil point only
-        w, c = np.full(r, np.nan), np.zeros(r)
+    w, c = _model_step(*_stencil_model(at, fq, r))
     move = h * (B @ c)  # increments
     if (top := np.max(np.abs(move), initial=0.0)) > max_newton:
         c, move = c * (max_newton / top), move * (max_newton / top)
