@@ -365,36 +365,57 @@ def test_score_noise():
 @pytest.mark.parametrize(
     "call, match",
     [
-        (lambda: opt.quadratic_refine(bowl, Q0, IDX, STEPS[:5], LO, HI, 0),
-         r"quadratic_refine\(\): steps has length 5, expected 6"),
-        (lambda: opt.quadratic_refine(bowl, Q0, IDX, -STEPS, LO, HI, 0),
-         r"quadratic_refine\(\): steps must be > 0, got \[-0.01"),
-        (lambda: opt.gradient_descent(bowl, None, Q0, IDX, STEPS, HI, LO, 0),
-         r"gradient_descent\(\): lower > upper for variable 0: 1.1 > -0.9"),
-        (lambda: opt.gradient_descent(bowl, None, Q0, IDX, STEPS, LO, HI, 0, method="adam"),
-         r"gradient_descent\(\): method must be .* got 'adam'"),
-        (lambda: opt.line_search(bowl, Q0, np.ones(3), IDX, LO, HI, 0),
-         r"line_search\(\): direction has length 3, expected 6"),
-        (lambda: opt.line_search(bowl, Q0, np.ones(6), IDX, LO, HI, 0, initial_step=0),
-         r"line_search\(\): need initial_step > 0.* got 0"),
-        (lambda: opt.line_search(bowl, Q0, np.ones(6), IDX, LO, HI, 0, min_step=-1.0),
-         r"line_search\(\): need min_step >= 0, got -1.0"),
-        (lambda: opt.downhill_stepping(bowl, Q0, IDX, STEPS, LO[:4], HI, 0),
-         r"downhill_stepping\(\): lower has length 4, expected 6"),
-        (lambda: opt.downhill_stepping(bowl, Q0, np.array([0, 6]), STEPS[:2], LO, HI, 0),
-         r"downhill_stepping\(\): idx \[0, 6\] must be distinct indices < 6"),
-        (lambda: opt.fd_gradient(bowl, Q0, IDX, np.zeros(6), 0),
-         r"fd_gradient\(\): steps must be > 0, got \[0.0"),
-        (lambda: opt.bound_around(Q0, -0.1, LO, HI),
-         r"bound_around\(\): max_change must be >= 0, got \[-0.1"),
-        (lambda: opt.extrapolate(np.zeros(2), np.zeros(3)),
-         r"extrapolate\(\): prev2 has length 2, expected 3"),
-        (lambda: opt.quadratic_refine(bowl, Q0, IDX, STEPS, LO, HI, 0, sigma_f=-1.0),
-         r"quadratic_refine\(\): sigma_f must be >= 0, got -1.0"),
-        (lambda: opt.grid_scan(bowl, Q0, IDX, STEPS, np.zeros(6), LO, HI, 0),
-         r"grid_scan\(\): need spacing > 0 and half_range >= 0, got \[0.0"),
-        (lambda: opt.grid_scan(bowl, Q0, IDX, STEPS[:2], STEPS, LO, HI, 0),
-         r"grid_scan\(\): half_range has length 2, expected 6"),
+        (
+            lambda: opt.quadratic_refine(bowl, Q0, IDX, STEPS[:5], LO, HI, 0),
+            r"quadratic_refine\(\): steps has length 5, expected 6",
+        ),
+        (
+            lambda: opt.quadratic_refine(bowl, Q0, IDX, -STEPS, LO, HI, 0),
+            r"quadratic_refine\(\): steps must be > 0, got \[-0.01",
+        ),
+        (
+            lambda: opt.gradient_descent(bowl, None, Q0, IDX, STEPS, HI, LO, 0),
+            r"gradient_descent\(\): lower > upper for variable 0: 1.1 > -0.9",
+        ),
+        (
+            lambda: opt.gradient_descent(bowl, None, Q0, IDX, STEPS, LO, HI, 0, method="adam"),
+            r"gradient_descent\(\): method must be .* got 'adam'",
+        ),
+        (
+            lambda: opt.line_search(bowl, Q0, np.ones(3), IDX, LO, HI, 0),
+            r"line_search\(\): direction has length 3, expected 6",
+        ),
+        (
+            lambda: opt.line_search(bowl, Q0, np.ones(6), IDX, LO, HI, 0, initial_step=0),
+            r"line_search\(\): need initial_step > 0.* got 0",
+        ),
+        (
+            lambda: opt.line_search(bowl, Q0, np.ones(6), IDX, LO, HI, 0, min_step=-1.0),
+            r"line_search\(\): need min_step >= 0, got -1.0",
+        ),
+        (
+            lambda: opt.downhill_stepping(bowl, Q0, IDX, STEPS, LO[:4], HI, 0),
+            r"downhill_stepping\(\): lower has length 4, expected 6",
+        ),
+        (
+            lambda: opt.downhill_stepping(bowl, Q0, np.array([0, 6]), STEPS[:2], LO, HI, 0),
+            r"downhill_stepping\(\): idx \[0, 6\] must be distinct indices < 6",
+        ),
+        (lambda: opt.fd_gradient(bowl, Q0, IDX, np.zeros(6), 0), r"fd_gradient\(\): steps must be > 0, got \[0.0"),
+        (lambda: opt.bound_around(Q0, -0.1, LO, HI), r"bound_around\(\): max_change must be >= 0, got \[-0.1"),
+        (lambda: opt.extrapolate(np.zeros(2), np.zeros(3)), r"extrapolate\(\): prev2 has length 2, expected 3"),
+        (
+            lambda: opt.quadratic_refine(bowl, Q0, IDX, STEPS, LO, HI, 0, sigma_f=-1.0),
+            r"quadratic_refine\(\): sigma_f must be >= 0, got -1.0",
+        ),
+        (
+            lambda: opt.grid_scan(bowl, Q0, IDX, STEPS, np.zeros(6), LO, HI, 0),
+            r"grid_scan\(\): need spacing > 0 and half_range >= 0, got \[0.0",
+        ),
+        (
+            lambda: opt.grid_scan(bowl, Q0, IDX, STEPS[:2], STEPS, LO, HI, 0),
+            r"grid_scan\(\): half_range has length 2, expected 6",
+        ),
     ],
 )
 def test_bad_arguments_raise_value_error_naming_function_and_value(call, match):

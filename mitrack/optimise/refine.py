@@ -219,5 +219,15 @@ def quadratic_refine(f, q, idx, steps, lower, upper, seed, *, f0=None, rounds=3,
             curv[k], se[k], rss[k], dof[k] = _line_statistics(vals, line, pts[1], h)
     sig, dof = (float(sigma_f), 0) if sigma_f is not None else _pooled_noise(rss, dof)
     se = np.where(np.isinf(se), np.inf, se * sig)
-    return RefineResult(q=q, score=fq, evaluations=fc.n, improved=fq < start, history=hist,
-                        curvature=curv, se=se, vertex=vert, sigma_f=sig, sigma_f_dof=dof)
+    return RefineResult(
+        q=q,
+        score=fq,
+        evaluations=fc.n,
+        improved=fq < start,
+        history=hist,
+        curvature=curv,
+        se=se,
+        vertex=vert,
+        sigma_f=sig,
+        sigma_f_dof=dof,
+    )

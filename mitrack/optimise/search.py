@@ -139,7 +139,7 @@ def grid_scan(f, q, idx, half_range, spacing, lower, upper, seed, *, f0=None, sw
             if vals[b] < fq:
                 q, fq = with_values(q, [j], grid[b]), float(vals[b])
             if 0 < b < len(grid) - 1 and vals[b] <= fq:
-                x = float(np.clip(parabola_vertex(grid[b - 1:b + 2], vals[b - 1:b + 2]), grid[b - 1], grid[b + 1]))
+                x = float(np.clip(parabola_vertex(grid[b - 1 : b + 2], vals[b - 1 : b + 2]), grid[b - 1], grid[b + 1]))
                 if x != q[j] and (v := fc(with_values(q, [j], x))) < fq:
                     q, fq = with_values(q, [j], x), v
         hist.append(dict(phase="scan", evaluations=fc.n, score=fq, step=float(np.max(spacing))))
