@@ -147,3 +147,24 @@ def test_conjugate_gradient_directions_are_conjugate_after_an_exact_line_search(
     rule.forget()
     np.testing.assert_array_equal(rule.direction(x1, g1, P @ g1), -(P @ g1))
     assert rule.inverse_hessian is None
+
+
+def test_gradient_and_fallback_are_asked_at_the_descents_seed():
+    """One seed for every score and gradient of a descent (common random numbers)."""
+    seeds = []
+
+    def uphill(q, idx, s):  # fails every line search, so the fallback is asked too
+        seeds.append(("grad", s))
+        return None, -grad(q, idx, s)[1]
+
+    def right(q, idx, s):
+        seeds.append(("fallback", s))
+        return grad(q, idx, s)
+
+    def f(q, s):
+        seeds.append(("f", s))
+        return bowl(q)
+
+    r = opt.gradient_descent(f, uphill, Q0, IDX, STEPS, LO, HI, 11, iterations=6, fallback=right)
+    assert r.improved and {kind for kind, _ in seeds} == {"f", "grad", "fallback"}
+    assert {s for _, s in seeds} == {11}
