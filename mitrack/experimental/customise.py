@@ -43,7 +43,7 @@ import numpy as np
 from ..body.mesh import BodyMesh
 from ..body.model import BodyModel
 from ..io.files import atomic_write_text
-from ..optimise import descent as opt
+from .. import optimise as opt
 
 
 class ShapeModel:
