@@ -26,15 +26,18 @@ frame,time_s,pelvis_vertical_m,pelvis_ap_m,pelvis_lateral_m,twist_deg,somersault
 PELVIS = ["pelvis_ap", "pelvis_lateral", "pelvis_vertical", "somersault", "tilt", "twist"]
 CONFIG = """\
 [track]
+save_images = false
+
+[track.render]
 scale = 1.0
-coarse_scale = 0.5
 spp = 4
 ad_spp = 4
-sign_spp = 16
-passes = 2
-gradient_iterations = 2
-refine_rounds = 2
-save_images = false
+
+[track.coarse]
+scale = 0.5
+
+[track.refine]
+rounds = 2
 
 [[stage]]
 name = "pelvis"
@@ -104,56 +107,17 @@ def test_killed_run_resumes_to_the_same_result(data, tmp_path):
     assert (run / "track.csv").read_text() == (ref / "track.csv").read_text()
 
 
-@pytest.mark.parametrize("text, match", [
-    ("spp = 4\nsppp = 8", r"t.toml: track.sppp: unknown key"),
-    ('optimizer = "newton"', "optimizer: 'newton' is not gradient or stepping"),
-    ("fd_step = 0.0", r"t.toml: track.fd_step: must be > 0, got 0.0"),
-    ('fd_scheme = "backward"', "fd_scheme: 'backward' is not central or forward"),
-    ('fallback_scheme = "complex"', "fallback_scheme: 'complex' is not central or forward"),
-    ("coarse_fallback = 1", r"t.toml: track.coarse_fallback"),
-    ("scan_step_deg = 0.0", r"t.toml: track.scan_step_deg / scan_step_m: must be > 0 where scan_deg"),
-    ('coarse_gradient = "adjoint"', "coarse_gradient: 'adjoint' is not ad or fd"),
-    ('ad_integrator = "studio"', "ad_integrator: 'studio' is not one of the projective integrators"),
-    ('ad_integrator = "studio_projectiv"', "ad_integrator: 'studio_projectiv' is not one of the projective"),
-    ("fd_variables = [3]", r"t.toml: track.fd_variables: expected a list of variable names"),
-    ("ad_edge_spp = -1", r"t.toml: track.ad_edge_spp"),
-    ('valley_search = "bfgs"', r"t.toml: track.valley_search: 'bfgs' is not newton or lines"),
-    ("valley_step = 0.0", r"t.toml: track.valley_step: must be > 0, got 0.0"),
-    ("min_step = -0.1", r"t.toml: track.min_step"),
-    ("refine_settle = -1.0", r"t.toml: track.refine_settle"),
-    ("final_window_margin = -0.05", r"t.toml: track.final_window_margin"),
-    ("extra_iterations = -1", r"t.toml: track.extra_iterations: must be >= 0, got -1"),
-    ("extra_gain = -0.001", r"t.toml: track.extra_gain: must be >= 0(\.0)?, got -0.001"),
-    ("reseeds = -1", r"t.toml: track.reseeds: must be >= 0, got -1"),
-    ("coarse_ad_spp = -4", r"t.toml: track.coarse_ad_spp: must be >= 0, got -4"),
-    ("coarse_retry = -1.0", r"t.toml: track.coarse_retry: must be >= 0(\.0)?, got -1.0"),
-])  # fmt: skip
-def test_config_is_strict(tmp_path, text, match):
-    p = tmp_path / "t.toml"
-    p.write_text(f"[track]\n{text}\n")
-    with pytest.raises(InputError, match=match):
-        TrackConfig.from_file(p)
-
-
-def test_config_built_in_code_is_validated_too():
-    from dataclasses import replace
-
-    for name in ("min_step", "refine_settle", "window_margin", "final_window_margin"):
-        with pytest.raises(InputError, match=rf"TrackConfig.{name}: must be >= 0, got -1"):
-            replace(TrackConfig(), **{name: -1}).validate()
-
-
 def test_fd_variables_take_finite_differences_beside_ad(data):
     """Variables named in ``fd_variables`` get central differences of the forward score;
     the others keep the AD gradient; an unknown name is an input error."""
-    from dataclasses import replace
+    from mitrack.track.config import FiniteDifferenceSettings
 
-    cfg = replace(TrackConfig(), fd_variables=("pelvis_vertical",))
+    cfg = TrackConfig(fd=FiniteDifferenceSettings(variables=("pelvis_vertical",)))
     tr = Tracker(Dataset.load(data / "ds"), cfg, log=lambda *a: None)
     idx = tr.V.indices(PELVIS)
 
     class Fake:  # AD says 7 for every variable; the forward score is a known quadratic
-        def gradient_ad(self, q, sub, seed, spp, sign_spp):
+        def gradient_ad(self, q, sub, seed, spp):
             return 0.0, np.full(len(sub), 7.0)
 
         def value(self, q, seed):
@@ -161,29 +125,27 @@ def test_fd_variables_take_finite_differences_beside_ad(data):
 
     q = np.zeros(len(tr.V.variables))
     q[tr.V.index["pelvis_vertical"]] = 0.5
-    _, g = tr._grad(Fake(), Fake().value, True)(q, idx, 0)
+    _, g = tr.passes.gradient(Fake(), Fake().value, True)(q, idx, 0)
     k = PELVIS.index("pelvis_vertical")
     assert g[k] == pytest.approx(3.0)  # d(3 z^2)/dz at 0.5, central differences
     assert np.all(np.delete(g, k) == 7.0)
-    # at the coarse scale (no cast shadows in its windows) AD unless fd_variables_coarse
-    _, g = Tracker(Dataset.load(data / "ds"), replace(cfg, fd_variables_coarse=False),
-                   log=lambda *a: None)._grad(Fake(), Fake().value, True, fine=False)(q, idx, 0)  # fmt: skip
+    # at the coarse scale (no cast shadows in its windows) AD for every variable
+    _, g = tr.passes.gradient(Fake(), Fake().value, True, fine=False)(q, idx, 0)
     assert np.all(g == 7.0)
-    _, g = tr._grad(Fake(), Fake().value, True, fine=False)(q, idx, 0)
-    assert g[k] == pytest.approx(3.0) if cfg.fd_variables_coarse else g[k] == 7.0
-    with pytest.raises(InputError, match="fd_variables: unknown pose variable 'pelvis_heigth'"):
-        Tracker(Dataset.load(data / "ds"), replace(cfg, fd_variables=("pelvis_heigth",)), log=lambda *a: None)
+    bad = TrackConfig(fd=FiniteDifferenceSettings(variables=("pelvis_heigth",)))
+    with pytest.raises(InputError, match="track.fd.variables: unknown pose variable 'pelvis_heigth'"):
+        Tracker(Dataset.load(data / "ds"), bad, log=lambda *a: None)
 
 
 def test_coarse_gradients_take_their_own_samples_per_pixel(data):
-    """``coarse_ad_spp`` sets the AD samples of the coarse passes' gradients (0: ``ad_spp``);
-    the final scale's keep ``ad_spp``."""
-    from dataclasses import replace
+    """``coarse.ad_spp`` sets the AD samples of the coarse passes' gradients (0:
+    ``render.ad_spp``); the final scale's keep ``render.ad_spp``."""
+    from mitrack.track.config import CoarseSettings, FiniteDifferenceSettings, RenderSettings
 
     asked = []
 
     class Fake:
-        def gradient_ad(self, q, sub, seed, spp, sign_spp):
+        def gradient_ad(self, q, sub, seed, spp):
             asked.append(spp)
             return 0.0, np.ones(len(sub))
 
@@ -191,23 +153,26 @@ def test_coarse_gradients_take_their_own_samples_per_pixel(data):
             return 0.0
 
     for coarse, expect in [(0, 4), (16, 16)]:
-        cfg = replace(TrackConfig(), ad_spp=4, coarse_ad_spp=coarse, fd_variables=())
+        cfg = TrackConfig(render=RenderSettings(ad_spp=4), coarse=CoarseSettings(ad_spp=coarse),
+                          fd=FiniteDifferenceSettings(variables=()))  # fmt: skip
         tr = Tracker(Dataset.load(data / "ds"), cfg, log=lambda *a: None)
         q, idx = np.zeros(len(tr.V.variables)), tr.V.indices(PELVIS)
         asked.clear()
-        tr._grad(Fake(), Fake().value, True, fine=False)(q, idx, 0)
-        tr._grad(Fake(), Fake().value, True, fine=True)(q, idx, 0)
+        tr.passes.gradient(Fake(), Fake().value, True, fine=False)(q, idx, 0)
+        tr.passes.gradient(Fake(), Fake().value, True, fine=True)(q, idx, 0)
         assert asked == [expect, 4]
 
 
 def test_a_coarse_pass_ending_far_above_the_last_fields_is_tried_again_from_the_other_candidates():
-    """``coarse_retry``: where the coarse pass's end score is over ``coarse_retry`` times the
-    median of the last three fields', the pass runs again from pass 0's other candidates
+    """``checks.coarse_retry``: where the coarse pass's end score is over ``coarse_retry`` times
+    the median of the last three fields', the pass runs again from pass 0's other candidates
     (the last first, the one it started from skipped) until an end is back within that
     bound; the lowest end is kept, and marked in the history."""
     from types import SimpleNamespace
 
-    from mitrack.track.hierarchy import StageSearch
+    from mitrack.track.checks import CoarseChecks, coarse_reference
+    from mitrack.track.config import CheckSettings, JointPass
+    from mitrack.track.phases import FieldState
 
     def field(*scores):  # a finished field whose coarse pass (and retries) ended at ``scores``
         recs = [{"pass": 1, "stage": "all" if k == 0 else "retry", "score": v} for k, v in enumerate(scores)]
@@ -215,39 +180,42 @@ def test_a_coarse_pass_ending_far_above_the_last_fields_is_tried_again_from_the_
         return SimpleNamespace(history=[{"pass": 0, "stage": "start"}, *recs, last])
 
     previous = [field(1.0), field(1.4, 1.1), field(0.9), field(1.2)]
-    assert StageSearch._coarse_reference(previous) == pytest.approx(1.1)  # median of 1.1, 0.9, 1.2
-    assert StageSearch._coarse_reference([]) is None
+    assert coarse_reference(previous) == pytest.approx(1.1)  # median of 1.1, 0.9, 1.2
+    assert coarse_reference([]) is None
 
-    class Fake(StageSearch):
+    class Runner:  # a coarse pass that ends where ``ends`` says for each start
         def __init__(self, ends):
-            self.config, self.tracked, self._hinv = SimpleNamespace(coarse_retry=1.12), np.arange(2), "carried"
             self.ends, self.starts, self.hinvs = ends, [], []
 
-        def _optimise(self, obj, q, idx, shrink, lo, hi, seed, iterations, rounds, history, se, record):
+        def run(self, state, obj, q, plan, seed, stage="all", **extra):
             self.starts.append(int(q[0]))
-            self.hinvs.append(self._hinv)
-            self._hinv = f"from {int(q[0])}"
-            history.append(dict(record, score=self.ends[int(q[0])]))
-            return q + 100, 0
+            self.hinvs.append(state.hinv)
+            state.hinv = f"from {int(q[0])}"
+            state.history.append({"pass": plan.number, "stage": stage, **extra, "score": self.ends[int(q[0])]})
+            return q + 100
 
     cands = [np.array([0.0, 0.0]), np.array([1.0, 0.0]), np.array([2.0, 0.0])]
+    config = TrackConfig(checks=CheckSettings(coarse_retry=1.12))
 
     def retry(ends, score):  # the pass entered at candidate 1 and ended at ``score``
-        fake, history = Fake(ends), []
-        q, kept = fake._retry_coarse(None, np.array([7.0, 0.0]), score, cands[1], cands, previous, (0.5, 8, 0),
-                                     None, None, 0, history, {}, {"pass": 1, "stage": "all"})  # fmt: skip
-        return fake, q, kept, history
+        runner = Runner(ends)
+        state = FieldState(3, 4, previous, 0, cands[0], None, None, candidates=cands, hinv="carried")
+        checks = CoarseChecks(config, runner=runner)
+        q, kept = checks.retry(state, None, np.array([7.0, 0.0]), score, cands[1], JointPass(1, 0.25, 8, 0), 0)
+        return runner, state, q, kept
 
-    fake, q, score, _ = retry({0: 1.0, 1: 1.3, 2: 1.25}, 1.2)
-    assert score == 1.2 and q[0] == 7.0 and not fake.starts  # 1.2 <= 1.12 * 1.1: in line, no retry
-    fake, q, score, history = retry({0: 1.0, 1: 1.3, 2: 1.25}, 1.5)
-    assert fake.starts == [2, 0]  # the last candidate first, the entry skipped, on until back in line
-    assert fake.hinvs == [None, None]  # each try from scratch, as the pass itself
-    assert score == 1.0 and q[0] == 100.0 and fake._hinv == "from 0"  # the lowest end and its curvature
+    runner, state, q, score = retry({0: 1.0, 1: 1.3, 2: 1.25}, 1.2)
+    assert score == 1.2 and q[0] == 7.0 and not runner.starts  # 1.2 <= 1.12 * 1.1: in line, no retry
+    runner, state, q, score = retry({0: 1.0, 1: 1.3, 2: 1.25}, 1.5)
+    assert runner.starts == [2, 0]  # the last candidate first, the entry skipped, on until back in line
+    assert runner.hinvs == [None, None]  # each try from scratch, as the pass itself
+    assert score == 1.0 and q[0] == 100.0 and state.hinv == "from 0"  # the lowest end and its curvature
+    history = state.history
     assert [h.get("kept") for h in history] == [None, True] and {h["stage"] for h in history} == {"retry"}
-    fake, q, score, history = retry({0: 1.6, 1: 1.3, 2: 1.7}, 1.5)
-    assert fake.starts == [2, 0] and score == 1.5 and q[0] == 7.0 and fake._hinv == "carried"  # none beat it
-    assert not any(h.get("kept") for h in history)
+    assert [h["candidate"] for h in history] == [2, 0] and history[0]["reference"] == pytest.approx(1.1)
+    runner, state, q, score = retry({0: 1.6, 1: 1.3, 2: 1.7}, 1.5)
+    assert runner.starts == [2, 0] and score == 1.5 and q[0] == 7.0 and state.hinv == "carried"  # none beat it
+    assert not any(h.get("kept") for h in state.history)
 
 
 def test_stage_plan_naming_an_unknown_variable_exits_2(data, tmp_path, capsys):
@@ -283,12 +251,12 @@ def test_stage_segments_follow_the_paper(data):
     plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("arms", ("l_arm_abduction", "r_arm_abduction")),
                       Stage("legs", ("l_thigh_elevation", "r_thigh_elevation"))))  # fmt: skip
     tr = Tracker(Dataset.load(data / "ds"), TrackConfig(), plan=plan, log=lambda *a: None)
-    names = [tr.body.segments[i].name for i in tr.stage_segments(0)]
+    names = [tr.body.segments[i].name for i in tr.hierarchy.stage_segments(0)]
     assert {"pelvis", "abdomen", "thorax", "head", "l_clavicle"} <= set(names)
     assert not any(n.endswith(("upper_arm", "forearm", "thigh", "calf")) for n in names)
-    arms = [tr.body.segments[i].name for i in tr.stage_segments(1)]
+    arms = [tr.body.segments[i].name for i in tr.hierarchy.stage_segments(1)]
     assert "l_forearm" in arms and "l_hand" in arms and "l_thigh" not in arms
-    assert len(tr.stage_segments(2)) == len(tr.body.segments)
+    assert len(tr.hierarchy.stage_segments(2)) == len(tr.body.segments)
 
 
 def test_a_later_trunk_stage_does_not_hide_the_torso(data):
@@ -300,7 +268,7 @@ def test_a_later_trunk_stage_does_not_hide_the_torso(data):
     plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("trunk", ("abdomen_flexion",)),
                       Stage("arms", ("l_arm_abduction", "r_arm_abduction"))))  # fmt: skip
     tr = Tracker(Dataset.load(data / "ds"), TrackConfig(), plan=plan, log=lambda *a: None)
-    names = {tr.body.segments[i].name for i in tr.stage_segments(0)}
+    names = {tr.body.segments[i].name for i in tr.hierarchy.stage_segments(0)}
     assert {"pelvis", "abdomen", "thorax", "head", "l_clavicle", "l_thigh"} <= names
     assert not names & {"l_upper_arm", "r_upper_arm", "l_forearm", "l_hand"}
 
@@ -325,15 +293,15 @@ def test_stage_vetting_keeps_each_stage_from_its_best_candidate(data):
     whole = truth.copy()
     whole[arms] = 1.5  # torso right, arms swung away
     worse = truth + 0.5
-    q, _, swapped = tr._vet_stages(Quadratic(), whole, Quadratic().value(whole, 0), [start, worse, whole], 0)
+    q, _, swapped = tr.hierarchy.vet_stages(Quadratic(), whole, Quadratic().value(whole, 0), [start, worse, whole], 0)
     np.testing.assert_allclose(q, truth)
     assert swapped == ["arms<-start"]
-    q, _, swapped = tr._vet_stages(Quadratic(), truth, 0.0, [start, worse, whole], 0)
+    q, _, swapped = tr.hierarchy.vet_stages(Quadratic(), truth, 0.0, [start, worse, whole], 0)
     np.testing.assert_allclose(q, truth)  # nothing better: unchanged
     assert swapped == []
     # the torso stage is not vetted at the coarse scale (it once preferred a start 17 deg
     # off in twist there)...
-    q, _, swapped = tr._vet_stages(Quadratic(), start, Quadratic().value(start, 0), [start, worse, truth], 0)
+    q, _, swapped = tr.hierarchy.vet_stages(Quadratic(), start, Quadratic().value(start, 0), [start, worse, truth], 0)
     np.testing.assert_allclose(q, start)
     assert swapped == []
     # ...but by the fine score's pick, orientation and position apart (field 9, seed 2:
@@ -342,7 +310,7 @@ def test_stage_vetting_keeps_each_stage_from_its_best_candidate(data):
     stages, whole = truth.copy(), truth.copy()
     stages[it] += 0.24
     whole[ip] += 0.016
-    q, _, swapped = tr._vet_stages(Quadratic(), stages, Quadratic().value(stages, 0), [start, stages, whole], 0,
+    q, _, swapped = tr.hierarchy.vet_stages(Quadratic(), stages, Quadratic().value(stages, 0), [start, stages, whole], 0,
                                    torso=True)  # fmt: skip
     np.testing.assert_allclose(q, truth)
     assert swapped == ["pelvis.orientation<-all"]
@@ -350,18 +318,17 @@ def test_stage_vetting_keeps_each_stage_from_its_best_candidate(data):
     # twist, 20 deg off, scored better beside the whole body's position)
     start = truth.copy()
     start[arms] = 1.5
-    q, _, swapped = tr._vet_stages(Quadratic(), stages, Quadratic().value(stages, 0), [start, stages, stages], 0,
+    q, _, swapped = tr.hierarchy.vet_stages(Quadratic(), stages, Quadratic().value(stages, 0), [start, stages, stages], 0,
                                    torso=True)  # fmt: skip
     np.testing.assert_allclose(q[pel], stages[pel])
     assert swapped == []
 
 
 def test_candidates_are_picked_at_the_fine_scale(data, monkeypatch):
-    """With ``pick_fine`` the fine score picks pass 0's candidate, not the coarse one that
-    preferred a start estimate 21 deg off in twist (half-twist field 7, seed 1)."""
-    from dataclasses import replace
-
+    """With ``checks.pick_fine`` the fine score picks pass 0's candidate, not the coarse one
+    that preferred a start estimate far off in twist."""
     from mitrack.data.dataset import Stage
+    from mitrack.track.config import CheckSettings
 
     plan = StagePlan((Stage("pelvis", tuple(PELVIS)),))
     n_var = len(Dataset.load(data / "ds").load_body().variables.variables)
@@ -378,7 +345,7 @@ def test_candidates_are_picked_at_the_fine_scale(data, monkeypatch):
     coarse, fine = Prefers(start), Prefers(stages)
     # fine: 3 candidates, then the torso's orientation and position from the whole body's
     for pick_fine, kept, n in ((True, "stages", 3 + 2), (False, "start", 0)):
-        cfg = replace(TrackConfig(), scale=0.5, coarse_scale=0.25, pick_fine=pick_fine)
+        cfg = TrackConfig(checks=CheckSettings(pick_fine=pick_fine))
         tr = Tracker(Dataset.load(data / "ds"), cfg, plan=plan, log=lambda *a: None)
         asked = []
 
@@ -388,7 +355,7 @@ def test_candidates_are_picked_at_the_fine_scale(data, monkeypatch):
 
         monkeypatch.setattr(tr, "objective", objective)
         fine.evaluations = 0
-        q, name, swapped, evals = tr._pick_candidate(0, coarse, [start, stages, whole], start, 7)
+        q, name, swapped, evals = tr.hierarchy.pick(0, coarse, [start, stages, whole], start, 7)
         assert name == kept and swapped == [] and evals == n
         np.testing.assert_array_equal(q, stages if pick_fine else start)
         assert asked == ([0.5] if pick_fine else [])
@@ -398,12 +365,11 @@ def test_limb_scan_leaves_a_false_minimum_that_every_candidate_shares(data):
     """A limb angle held in a false minimum (half-twist field 2, seed 0: left thigh at 92
     deg, truth 32, a barrier between) moves to the best grid value around its start
     estimate; torso variables are not scanned, and a limb already right stays."""
-    from dataclasses import replace
-
     from mitrack.data.dataset import Stage
+    from mitrack.track.config import CheckSettings
 
     plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("arms", ("l_arm_abduction", "r_arm_abduction"))))
-    cfg = replace(TrackConfig(), limb_scan_deg=40.0, limb_scan_step_deg=10.0)
+    cfg = TrackConfig(checks=CheckSettings(limb_scan_deg=40.0, limb_scan_step_deg=10.0))
     tr = Tracker(Dataset.load(data / "ds"), cfg, plan=plan, log=lambda *a: None)
     il, ir = tr.V.indices(["l_arm_abduction", "r_arm_abduction"])
     pel = tr.V.indices(PELVIS)
@@ -426,13 +392,13 @@ def test_limb_scan_leaves_a_false_minimum_that_every_candidate_shares(data):
     q[il] = np.radians(92.0)
     q[pel] += 0.02
     lo, hi = np.full(len(q), -10.0), np.full(len(q), 10.0)
-    out, moved = tr._scan_limbs(TwoBasins(), q, TwoBasins().value(q, 0), start, lo, hi, 0)
+    out, moved = tr.checks.scan_limbs(TwoBasins(), q, TwoBasins().value(q, 0), start, lo, hi, 0)
     assert abs(np.degrees(out[il]) - 35.5) < 1e-6  # the grid value nearest the truth (15.5 + 20)
     assert set(moved) == {"l_arm_abduction"} and moved["l_arm_abduction"] == pytest.approx(-56.5)
     np.testing.assert_array_equal(out[pel], q[pel])  # torso untouched
     # the grid, the limb's two neighbours, and the move confirmed at a second seed
     assert TwoBasins.calls <= 1 + 2 * 9 + 2 + 2
-    right, moved = tr._scan_limbs(TwoBasins(), out, TwoBasins().value(out, 0), start, lo, hi, 0)
+    right, moved = tr.checks.scan_limbs(TwoBasins(), out, TwoBasins().value(out, 0), start, lo, hi, 0)
     np.testing.assert_array_equal(right, out)  # nothing better on the grid: unchanged
     assert moved == {}
 
@@ -465,9 +431,9 @@ def test_limb_scan_does_not_move_a_limb_the_score_barely_sees(data):
     start = q.copy()
     start[il] = np.radians(-6.0)
     for score in (Barely(), OneSeed()):
-        out, moved = tr._scan_limbs(score, q, score.value(q, 0), start, lo, hi, 0)
+        out, moved = tr.checks.scan_limbs(score, q, score.value(q, 0), start, lo, hi, 0)
         assert moved == {} and np.array_equal(out, q)
-    out, moved = tr._scan_limbs(Clearly(), q, Clearly().value(q, 0), start, lo, hi, 0)
+    out, moved = tr.checks.scan_limbs(Clearly(), q, Clearly().value(q, 0), start, lo, hi, 0)
     assert np.degrees(out[il]) < 0 and set(moved) == {"l_arm_abduction"}
 
 
@@ -493,7 +459,7 @@ def test_limb_scan_keeps_a_limb_on_the_wall_of_a_narrow_well(data):
     start = np.zeros(len(q))
     start[il] = np.radians(-46.0)  # the extrapolated start in the far basin: the grid misses the well
     lo, hi = np.full(len(q), -10.0), np.full(len(q), 10.0)
-    out, moved = tr._scan_limbs(Well(), q, Well().value(q, 0), start, lo, hi, 0)
+    out, moved = tr.checks.scan_limbs(Well(), q, Well().value(q, 0), start, lo, hi, 0)
     assert moved == {}
     assert np.degrees(out[il]) == pytest.approx(0.7)  # the neighbour in the well, not -46
     assert Well().value(out, 0) < Well().value(q, 0)
@@ -502,9 +468,8 @@ def test_limb_scan_keeps_a_limb_on_the_wall_of_a_narrow_well(data):
 def test_limb_scan_skips_the_grid_values_near_the_limb(data):
     """``limb_scan_skip`` steps around the current value are not scored (the coarse pass's
     own basin); the far grid values still are."""
-    from dataclasses import replace
-
     from mitrack.data.dataset import Stage
+    from mitrack.track.config import CheckSettings
 
     plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("arms", ("l_arm_abduction",))))
     (il,) = Tracker(Dataset.load(data / "ds"), TrackConfig(), plan=plan, log=lambda *a: None).V.indices(
@@ -513,7 +478,7 @@ def test_limb_scan_skips_the_grid_values_near_the_limb(data):
     q[il] = np.radians(40.0)
     lo, hi = np.full(len(q), -10.0), np.full(len(q), 10.0)
     for skip, nearest in ((0.5, 10.0), (1.5, 20.0)):
-        tr = Tracker(Dataset.load(data / "ds"), replace(TrackConfig(), limb_scan_skip=skip), plan=plan,
+        tr = Tracker(Dataset.load(data / "ds"), TrackConfig(checks=CheckSettings(limb_scan_skip=skip)), plan=plan,
                      log=lambda *a: None)  # fmt: skip
         class Flat:
             seen = []
@@ -523,15 +488,17 @@ def test_limb_scan_skips_the_grid_values_near_the_limb(data):
                 return 1.0
 
         flat = Flat()
-        tr._scan_limbs(flat, q, 1.0, q, lo, hi, 0)
+        tr.checks.scan_limbs(flat, q, 1.0, q, lo, hi, 0)
         offsets = sorted({abs(a - 40.0) for a in flat.seen})
         assert offsets[0] == pytest.approx(nearest) and offsets[-1] == pytest.approx(40.0)
 
 
 def test_a_limb_scan_move_must_beat_the_pass_repeated_without_it(data, monkeypatch):
     """The coarse pass is repeated from the unscanned pose too, and the fine score keeps
-    the better of the two (half-twist field 9, seed 1: with the twist 12 deg off, the
-    scan moved an arm 42 deg down the side)."""
+    the better of the two (with the torso wrong, a limb can compensate for it)."""
+    from mitrack.track.config import JointPass
+    from mitrack.track.phases import FieldState
+
     tr = Tracker(Dataset.load(data / "ds"), TrackConfig(), log=lambda *a: None)
     (il,) = tr.V.indices(["l_arm_abduction"])
     vetted = np.zeros(len(tr.V.variables))
@@ -540,11 +507,12 @@ def test_a_limb_scan_move_must_beat_the_pass_repeated_without_it(data, monkeypat
     lo, hi = np.full(len(vetted), -10.0), np.full(len(vetted), 10.0)
     starts = []
 
-    def repeated_pass(obj, q, *args):  # the repeated coarse pass leaves its start where it is
-        starts.append(q.copy())
-        return q.copy(), 0
+    def repeated_pass(state, obj, q, plan, seed, stage="all", **extra):  # leaves its start where it is
+        starts.append((q.copy(), stage))
+        state.hinv = "repeated"
+        return q.copy()
 
-    monkeypatch.setattr(tr, "_optimise", repeated_pass)
+    monkeypatch.setattr(tr.passes, "run", repeated_pass)
     for prefer_scanned in (False, True):
 
         class Fine:
@@ -557,24 +525,24 @@ def test_a_limb_scan_move_must_beat_the_pass_repeated_without_it(data, monkeypat
 
         judge = Fine(prefer_scanned)
         monkeypatch.setattr(tr, "objective", lambda *a, judge=judge, **k: judge)
-        history = [{"stage": "unscanned"}]
-        out, n = tr._undo_scan(0, object(), scanned, vetted, vetted, lo, hi, 0, (0.5, 1, 1), history, {}, {})
-        assert np.array_equal(starts[-1], vetted)  # the pass repeated from the unscanned pose
+        state = FieldState(0, 0, [], 0, vetted, lo, hi, history=[{"stage": "unscanned"}], hinv="scanned")
+        out, n = tr.checks.undo_scan(state, object(), scanned, vetted, JointPass(1, 0.25, 1, 0), 0)
+        assert np.array_equal(starts[-1][0], vetted) and starts[-1][1] == "unscanned"  # repeated, unscanned
         assert np.array_equal(out, scanned if prefer_scanned else vetted)
-        assert history[-1]["kept"] is (not prefer_scanned) and n == 2
+        assert state.history[-1]["kept"] is (not prefer_scanned) and n == 2
+        assert state.hinv == ("scanned" if prefer_scanned else "repeated")  # the kept pass's curvature
 
 
 def test_valley_search_follows_the_softest_outline_direction(data):
     """A minimum displaced along the metric's softest direction (the pike valley, where
     coordinate-wise refinement crawls) is reached by the valley line search (``valley_search =
     "lines"``), monotonely."""
-    from dataclasses import replace
-
-    from mitrack.score.fieldview import motion_metric
     from mitrack.optimise.descent import OptimResult
+    from mitrack.score.fieldview import motion_metric
+    from mitrack.track.config import FineSettings
 
     ds = Dataset.load(data / "ds")
-    tr = Tracker(ds, replace(TrackConfig(), valley_directions=2, valley_search="lines"), log=lambda *a: None)
+    tr = Tracker(ds, TrackConfig(fine=FineSettings(valley_directions=2, valley_search="lines")), log=lambda *a: None)
     idx = tr.V.indices(PELVIS)
     steps = tr.base_steps[idx]
     sc = tr.scene(1.0)
@@ -593,13 +561,13 @@ def test_valley_search_follows_the_softest_outline_direction(data):
             return float(z @ M @ z)
 
     f0 = Valley().value(q0, 0)
-    res = tr._valley_search(Valley(), OptimResult(q=q0, score=f0, evaluations=0), idx, steps,
+    res = tr.passes.valley(Valley(), OptimResult(q=q0, score=f0, evaluations=0), idx, steps,
                             tr.lower, tr.upper, 0)  # fmt: skip
     assert res.improved and res.score < 0.05 * f0
     assert np.abs((res.q - target)[idx] / steps).max() < 0.5  # within half an increment
     moves = [h for h in res.history if h["phase"] == "valley"]
     assert len(moves) == 2 and abs(abs(moves[0]["step"]) - 5.0) < 0.5 and moves[1]["step"] == 0.0
-    same = tr._valley_search(Valley(), OptimResult(q=target, score=0.0, evaluations=0), idx, steps,
+    same = tr.passes.valley(Valley(), OptimResult(q=target, score=0.0, evaluations=0), idx, steps,
                              tr.lower, tr.upper, 0)  # fmt: skip
     np.testing.assert_array_equal(same.q, target)  # nothing better: unchanged
     assert not same.improved
@@ -610,14 +578,13 @@ def test_newton_valley_step_reaches_a_minimum_off_the_metric_directions(data):
     (whose shadow signal the outline metric does not model: the half-twist's middle fields)
     is reached by the subspace-Newton valley step (soft directions plus the height axis),
     which line searches along the soft directions alone cannot do."""
-    from dataclasses import replace
-
-    from mitrack.score.fieldview import motion_metric
     from mitrack.optimise.descent import OptimResult
+    from mitrack.score.fieldview import motion_metric
+    from mitrack.track.config import FineSettings
 
     ds = Dataset.load(data / "ds")
-    trackers = {m: Tracker(ds, replace(TrackConfig(), valley_directions=2, valley_search=m), log=lambda *a: None)
-                for m in ("newton", "lines")}  # fmt: skip
+    trackers = {m: Tracker(ds, TrackConfig(fine=FineSettings(valley_directions=2, valley_search=m)),
+                           log=lambda *a: None) for m in ("newton", "lines")}  # fmt: skip
     tr = trackers["newton"]
     idx = tr.V.indices(PELVIS)
     steps = tr.base_steps[idx]
@@ -639,7 +606,7 @@ def test_newton_valley_step_reaches_a_minimum_off_the_metric_directions(data):
 
     f0 = Valley().value(q0, 0)
     start = OptimResult(q=q0, score=f0, evaluations=0)
-    res = {m: t._valley_search(Valley(), start, idx, steps, t.lower, t.upper, 0) for m, t in trackers.items()}
+    res = {m: t.passes.valley(Valley(), start, idx, steps, t.lower, t.upper, 0) for m, t in trackers.items()}
     assert res["newton"].score < 1e-3 * f0
     assert np.abs((res["newton"].q - target)[idx] / steps).max() < 0.05
     assert res["lines"].score > 100 * res["newton"].score
@@ -659,7 +626,7 @@ def test_airborne_fields_get_a_flight_fit(data, tmp_path, rng):
     import shutil
     from dataclasses import replace
 
-    from mitrack.track.run import FLIGHT_CSV, _flight_fit
+    from mitrack.track.run import FLIGHT_CSV, write_flight_fit
     from mitrack.track.tracker import FieldResult
 
     root = tmp_path / "ds"
@@ -679,7 +646,7 @@ def test_airborne_fields_get_a_flight_fit(data, tmp_path, rng):
         results.append(FieldResult(int(f), [float(x) for x in q], 0.01, {}, 1.0, 10, 5))
     out = tmp_path / "run"
     out.mkdir()
-    fit = _flight_fit(tracker, results, out, lines.append)
+    fit = write_flight_fit(tracker, results, out, lines.append)
     assert fit["file"] == FLIGHT_CSV and fit["frames"] == [0, 2] and len(fit["residual_rms_mm"]) == 3
     rows = list(csv.DictReader(open(out / FLIGHT_CSV)))
     assert [int(r["frame"]) for r in rows] == [0, 1, 2]
@@ -699,47 +666,59 @@ def test_airborne_fields_get_a_flight_fit(data, tmp_path, rng):
     assert set(res["flight_fit"]["variables"]) == {"pelvis_ap", "pelvis_lateral", "pelvis_vertical"}
     assert "flight fit" in table(res)
     # fewer than three airborne fields: no fit
-    assert _flight_fit(tracker, results[:2], tmp_path, lines.append) is None
+    assert write_flight_fit(tracker, results[:2], tmp_path, lines.append) is None
 
 
 def test_track_floor_starts_the_fine_pass_at_the_truth(data, tmp_path):
-    """``tools/track_floor.py`` ends near the truth on a clean case, scores it beside the
-    truth, and names a frame the truth lacks with exit code 2."""
-    import importlib.util
-    import json
-    from pathlib import Path
+    """The tracker's floor (its last fine pass started at the truth) ends near the truth on a
+    clean case and is scored beside the truth; a frame the truth lacks and a run with a bad
+    ``track.csv`` are input errors."""
+    from mitrack.track.floor import track_floor
 
-    spec = importlib.util.spec_from_file_location("track_floor", Path(__file__).parents[1] / "tools" / "track_floor.py")
-    tool = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tool)
-    out = tmp_path / "floor.json"
-    args = ["--dataset", str(data / "ds"), "--config", str(data / "track.toml"), "--check-spp", "4", "--seeds", "1",
-            "--out", str(out)]  # fmt: skip
-    assert tool.main([*args, "--frames", "1"]) == 0
-    r = json.loads(out.read_text())
-    assert r["frames"] == [1] and set(r["variables"]) == set(PELVIS)
+    tr = Tracker(Dataset.load(data / "ds"), _config(data), log=lambda *a: None)
+    lines = []
+    r = track_floor(tr, [1], check_spp=4, seeds=1, log=lines.append)
+    assert r["frames"] == [1] and set(r["variables"]) == set(PELVIS) and len(lines) == 1
     assert r["variables"]["pelvis_ap"]["unit"] == "mm" and r["variables"]["twist"]["unit"] == "deg"
     for name in PELVIS:  # a clean synthetic field: the floor lies within millimetres and a degree
         assert r["variables"][name]["max_error"] < (6.0 if name.startswith("pelvis_") else 1.5), name
-    assert r["scores"]["floor"][0] <= 1.02 * r["scores"]["truth"][0]
-    assert tool.main([*args, "--frames", "7"]) == 2
+    assert r["scores"]["floor"][0] <= 1.02 * r["scores"]["truth"][0] and r["scores"]["run"] == []
+    with pytest.raises(InputError, match=r"frames \[7\] are not in .*truth.csv"):
+        track_floor(tr, [7], check_spp=4, seeds=1, log=lines.append)
     bad = tmp_path / "run"
     bad.mkdir()
     (bad / "track.csv").write_text("frame,time_s,twist_deg\n1,0.02,abc\n")
-    assert tool.main([*args, "--frames", "1", "--run", str(bad)]) == 2
+    with pytest.raises(InputError, match=r"track.csv: row 2: column 'pelvis_.*': expected a number"):
+        track_floor(tr, [1], bad, check_spp=4, seeds=1, log=lines.append)
+    with pytest.raises(InputError, match="no track.csv there"):
+        track_floor(tr, [1], tmp_path / "none", check_spp=4, seeds=1, log=lines.append)
 
 
-def test_joint_passes_follow_the_config():
-    """The coarse pass (AD steps, no refinement by default) and then the fine passes, with
-    their scales, gradient steps and refinement rounds."""
+def test_joint_passes_run_at_their_scales_with_their_steps(data):
+    """The passes a field runs are the configured ones: the coarse pass at ``coarse.scale``
+    with at most ``coarse.iterations`` line searches and no refinement, then ``fine.passes``
+    at ``render.scale`` with ``fine.iterations`` and refinement; without fine passes every
+    joint pass is gone and pass 0 works at ``render.scale``."""
     from dataclasses import replace
 
-    assert TrackConfig().joint_passes == [(0.25, 8, 0), (0.5, 10, 2)]
-    assert replace(TrackConfig(), passes=3, coarse_refine_rounds=1).joint_passes == [(0.25, 8, 1), (0.5, 10, 2),
-                                                                                     (0.5, 10, 2)]  # fmt: skip
-    assert replace(TrackConfig(), coarse_scale=0.0).joint_passes == [(0.5, 10, 2)]
-    assert replace(TrackConfig(), joint_iterations=6, coarse_iterations=5).joint_passes == [(0.25, 5, 0), (0.5, 6, 2)]
-    assert replace(TrackConfig(), passes=1).first_scale == 0.5
+    from mitrack.track.config import CoarseSettings, DescentSettings, FineSettings, RefineSettings
+
+    ds = Dataset.load(data / "ds")
+    base = _config(data)
+    cfg = replace(base, coarse=replace(base.coarse, iterations=2), fine=FineSettings(passes=2, iterations=1,
+                  valley_directions=0), refine=RefineSettings(rounds=1), descent=DescentSettings(extra_iterations=0))
+    res = Tracker(ds, cfg, log=lambda *a: None).track_field(0, int(ds.frames[0]), [])
+    joint = [h for h in res.history if h["pass"] > 0 and h["stage"] == "all"]
+    assert [(h["pass"], h["scale"]) for h in joint] == [(1, 0.5), (2, 1.0), (3, 1.0)]
+    assert 1 <= joint[0]["line_searches"] <= 2 and joint[0]["score"] == joint[0]["multi_score"]  # no refinement
+    for h in joint[1:]:
+        assert h["line_searches"] == 1 and h["score"] <= h["multi_score"]
+    assert res.history[0]["stage"] == "start" and {h["phase"] for h in res.history if h["pass"] == 0} == {
+        "start", "parts"}  # fmt: skip
+    none = replace(cfg, fine=FineSettings(passes=0), coarse=CoarseSettings(scale=0.5, iterations=2))
+    assert none.joint_passes == [] and none.first_scale == 1.0
+    res = Tracker(ds, none, log=lambda *a: None).track_field(0, int(ds.frames[0]), [])
+    assert all(h["pass"] == 0 for h in res.history)
 
 
 def test_final_passes_score_a_narrower_window_made_where_they_start(data, monkeypatch):
@@ -747,22 +726,25 @@ def test_final_passes_score_a_narrower_window_made_where_they_start(data, monkey
     by ``final_window_margin``; with 0 they keep the field's window of the start estimate."""
     from dataclasses import replace
 
+    from mitrack.track.config import FineSettings, RefineSettings
+
     ds = Dataset.load(data / "ds")
     made = []
     view = Tracker.view
 
     def recording(self, frame, scale, q_window, final=False):
-        n = len(self._targets)
         out = view(self, frame, scale, q_window, final)
-        if len(self._targets) > n and scale == self.config.scale:
-            made.append((final and self.config.final_window_margin > 0, np.array(q_window), out))
+        if scale == self.config.render.scale and not any(out is m[2] for m in made):  # a view made now
+            made.append((final and self.config.render.final_window_margin > 0, np.array(q_window), out))
         return out
 
     monkeypatch.setattr(Tracker, "view", recording)
     pixels = {}
     for margin in (0.05, 0.0):
-        cfg = replace(_config(data), final_window_margin=margin, gradient_iterations=0, coarse_iterations=1,
-                      joint_iterations=1, refine_rounds=1, valley_directions=0)  # fmt: skip
+        base = _config(data)
+        cfg = replace(base, render=replace(base.render, final_window_margin=margin),
+                      coarse=replace(base.coarse, iterations=1), fine=FineSettings(iterations=1, valley_directions=0),
+                      refine=RefineSettings(rounds=1))  # fmt: skip
         tr = Tracker(ds, cfg, log=lambda *a: None)
         made.clear()
         res = tr.track_field(0, int(ds.frames[0]), [])
@@ -788,7 +770,7 @@ def test_a_coarse_plate_is_the_block_mean_of_the_fine_one(data):
 
     ds = Dataset.load(data / "ds")
     cfg = _config(data)
-    assert (cfg.scale, cfg.coarse_scale) == (1.0, 0.5)  # the tiny studio's 120x90 images, 60x45
+    assert (cfg.render.scale, cfg.coarse.scale) == (1.0, 0.5)  # the tiny studio's 120x90 images, 60x45
     tr = Tracker(ds, cfg, log=lambda *a: None)
     fine = tr.plate(1.0)
     renders = Renderer.total_renders

@@ -20,7 +20,7 @@ import argparse
 import json
 import tempfile
 import time
-from dataclasses import asdict, replace
+from dataclasses import replace
 from pathlib import Path
 
 
@@ -30,17 +30,17 @@ def main(argv=None):
     ap.add_argument("--frames", type=int, default=11, help="frames to synthesise (without --dataset)")
     ap.add_argument("--dataset", default=None, help="existing half-twist dataset (default: synthesise one)")
     ap.add_argument("--optimizers", default="gradient,stepping")
-    ap.add_argument("--config", default=None, help="a TOML with a [track] table over the defaults")
+    ap.add_argument("--config", default=None, help="a TOML with [track] tables over the defaults")
     ap.add_argument("--seeds", default="0", help="comma-separated render seeds (one run per optimiser and seed)")
     args = ap.parse_args(argv)
     from mitrack.render import backend
 
     backend.init()
     from mitrack.body.model import default_body_path
-    from mitrack.io.toml import scenes_dir
     from mitrack.data.dataset import Dataset
-    from mitrack.report.evaluate import evaluate
     from mitrack.data.synth import SynthSettings, synthesise
+    from mitrack.io.toml import scenes_dir
+    from mitrack.report.evaluate import evaluate
     from mitrack.track.run import TrackConfig, track
 
     work = Path(tempfile.mkdtemp(prefix="mitrack-bench-"))
@@ -60,7 +60,7 @@ def main(argv=None):
             results = track(ds, work / f"run-{key}", cfg, progress=False)
             ev = evaluate(work / f"run-{key}", data / "truth.csv")
             out["runs"][key] = {
-                "config": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(cfg).items()},
+                "config": cfg.to_dict(),
                 "wall_s": time.perf_counter() - t,
                 "seconds_per_field": ev["seconds_per_frame"],
                 "renders_per_field": ev["renders_per_frame"],

@@ -81,7 +81,7 @@ def tracker_check(dataset: str, frame: int, scale: float, ad_spp) -> dict:
     obj = tr.objective(frame, scale, None, truth)
     steps = tr.base_steps[idx]  # gradients compared in increment units
     t = time.perf_counter()
-    fd = opt.fd_gradient(obj.value, q, idx, cfg.fd_step * steps, 3)
+    fd = opt.fd_gradient(obj.value, q, idx, cfg.fd.step * steps, 3)
     out = {"frame": frame, "scale": scale, "fd_seconds": time.perf_counter() - t,
            "names": [tr.V.variables[i].name for i in idx], "fd": fd.tolist(), "ad": {}}  # fmt: skip
     for spp in ad_spp:

@@ -99,7 +99,7 @@ def main(argv=None) -> int:
     fit = customise.fit_shape(tr, frames, start, iterations=a.iterations, prior_weight=a.prior_weight,
                               free=free, fit_poses=not a.at_truth,
                               times=times if a.flight else None)  # fmt: skip
-    shape = customise.ShapeModel(tr.body, tr.scene(tr.config.scale).measured_mesh)
+    shape = customise.ShapeModel(tr.body, tr.scene(tr.config.render.scale).measured_mesh)
     customise.write_body(ds.body_path, shape, fit.theta, a.out,
                          note=f"Fitted to {a.dataset.name} fields {frames[0]}-{frames[-1]}.")  # fmt: skip
     print(f"score {fit.score_start:.6f} -> {fit.score_end:.6f} in {fit.seconds:.0f} s; wrote {a.out}")

@@ -2,7 +2,7 @@
 """Where the tracker's score has its minimum, moved from the truth pose one variable at a time.
 
 For every frame of a synthetic dataset and every named variable, the fine-scale score
-(``TrackConfig().scale``, the tracker's window region) is evaluated at the truth pose with
+(``TrackConfig().render.scale``, the tracker's window region) is evaluated at the truth pose with
 that variable offset by ``--offsets`` (mm for positions, deg for angles), averaged over
 ``--seeds`` render seeds (common random numbers across offsets), and a parabola through
 them gives the score's minimum. A perfect model of the target's rendering puts it at 0;
@@ -10,7 +10,7 @@ the offset is the bias that no search can remove. Each integrator in ``--integra
 is measured in turn (``studio``: every lamp exact plus unoccluded ambient light;
 ``studio_indirect``: the same plus one path-traced bounce, as the target's ``path``
 render has; a ``+baked`` suffix bakes the body's indirect light at the truth pose,
-``TrackConfig.indirect_samples`` directions per vertex, default 64 here).
+``track.render.indirect_samples`` directions per vertex, default 64 here).
 
     python tools/score_bias.py --dataset DIR [--out score_bias.json]
         [--integrators studio,studio_indirect,studio+baked] [--indirect-samples 64]
@@ -71,7 +71,9 @@ def main(argv=None):
     for label in args.integrators.split(","):
         integrator, _, suffix = label.partition("+")
         samples = args.indirect_samples if suffix == "baked" else 0
-        cfg = replace(TrackConfig(), integrator=integrator, indirect_samples=samples, save_images=False)
+        base = TrackConfig()
+        render = replace(base.render, integrator=integrator, indirect_samples=samples)
+        cfg = replace(base, render=render, save_images=False)
         tr = Tracker(ds, cfg, log=lambda *a: None)
         truth = ds.truth(tr.body)
         names = args.variables.split(",")
@@ -81,7 +83,7 @@ def main(argv=None):
         for frame in frames:
             qt = truth.q[truth_frames.index(frame)]
             tr.bake(qt)
-            obj = tr.objective(frame, cfg.scale, None, qt)
+            obj = tr.objective(frame, cfg.render.scale, None, qt)
             for name, i in zip(names, idx):
                 unit = 1.0 if tr.V.variables[i].is_angle else 1e-3
                 step = np.radians(offsets) if tr.V.variables[i].is_angle else offsets * unit

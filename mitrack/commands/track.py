@@ -8,7 +8,8 @@ def add_parser(sub):
     p.add_argument("dataset", help="dataset folder (with dataset.toml)")
     p.add_argument("--out", required=True, help="run folder")
     p.add_argument("--config", default=None,
-                   help="TOML with a [track] table and/or [[stage]] tables overriding the dataset's plan")  # fmt: skip
+                   help="TOML with [track] tables over the defaults (every key: mitrack/configs/track.toml) "
+                        "and/or [[stage]] tables overriding the dataset's plan")  # fmt: skip
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--optimizer", choices=("gradient", "stepping"), default=None)
     p.add_argument("--no-progress", action="store_true")
@@ -18,9 +19,9 @@ def add_parser(sub):
 def run(args) -> int:
     from dataclasses import replace
 
-    from ..render import backend
-    from ..io.toml import Table, load_toml
     from ..data.dataset import Dataset, StagePlan
+    from ..io.toml import Table, load_toml
+    from ..render import backend
     from ..track.run import TrackConfig, track
 
     backend.init(args.variant)

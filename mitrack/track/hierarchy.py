@@ -1,13 +1,12 @@
 """Pass 0 of a field: the paper's hierarchy placed on part-colour silhouettes, and the
-colour score's checks of the limbs it placed (:class:`StageSearch`, a part of
-:class:`mitrack.track.tracker.Tracker`).
+colour score's pick among its candidates (:class:`Hierarchy`).
 
-The part silhouettes (:meth:`mitrack.score.fieldview.FieldView.part_silhouette`) give a basin
-as wide as a limb's reach, the colour score one a limb's width; so the silhouettes place
-each stage, the colour at the fine scale picks among the candidates
-(:meth:`StageSearch._pick_candidate`, :meth:`StageSearch._vet_stages`), and
-after the coarse joint pass a colour grid checks every limb angle
-(:meth:`StageSearch._scan_limbs`). Measurements: docs/tracking.md, *The loop*.
+The stage plan (Yeadon, Trewartha & Knight 2004) tracks the torso first, then the limbs
+outward, each stage drawing only its own and earlier stages' segments. The part silhouettes
+(:meth:`mitrack.score.fieldview.FieldView.part_silhouette`) give a basin as wide as a limb's
+reach, the colour score one a limb's width; so the silhouettes place each stage and then the
+whole body, and the colour score picks among the candidates (:meth:`Hierarchy.pick`) and vets
+their limb stages (:meth:`Hierarchy.vet_stages`). Measurements: docs/tracking.md, *The loop*.
 """
 
 from __future__ import annotations
@@ -18,25 +17,49 @@ import time
 import numpy as np
 
 from ..optimise import search
-from ..optimise.descent import _with
+from .config import TrackConfig
+from .phases import FieldState
 
-__all__ = ["StageSearch"]
+__all__ = ["Hierarchy", "RIDE_ALONG"]
 
-#: Variable groups whose later stages do not hide their segments (see StageSearch.stage_segments).
+#: Variable groups whose later stages do not hide their segments (see Hierarchy.stage_segments).
 RIDE_ALONG = ("pelvis", "trunk", "head")
 
+#: Names of pass 0's candidates, in the order of ``FieldState.candidates``.
+CANDIDATES = ("start", "stages", "all")
 
-class StageSearch:
-    """Pass-0 methods of :class:`mitrack.track.tracker.Tracker` (they use its ``config``, ``V``,
-    ``plan``, ``kinds``, ``base_steps``, ``body`` and :meth:`view`)."""
+
+class Hierarchy:
+    """Pass 0 of every field of a run.
+
+    Parameters
+    ----------
+    config : TrackConfig
+    body : mitrack.body.model.Body
+        The tracked body (its segments, ancestors and pose variables).
+    plan : mitrack.data.dataset.StagePlan
+        The stages, in order.
+    tracked : ndarray of int
+        Indices of the plan's variables.
+    base_steps : ndarray, shape (n,)
+        Pass 0's increments per variable (m, rad).
+    views : object
+        Gives ``view(frame, scale, q_window)`` and ``objective(frame, scale, segments,
+        q_window)`` (:class:`mitrack.track.tracker.Tracker`).
+    """
+
+    def __init__(self, config: TrackConfig, body, plan, tracked, base_steps, views):
+        self.config, self.body, self.plan, self.tracked = config, body, plan, tracked
+        self.base_steps, self.views = base_steps, views
+        self.V = body.variables
+        self.kinds = np.array([v.kind for v in self.V])
 
     def stage_segments(self, k: int) -> list:
-        """Segments drawn at stage ``k`` (Yeadon et al. 2004: no limbs while the torso is
-        tracked): every segment whose chain from the root holds no *limb* variable that a
-        later stage tracks. Untracked segments ride along, and so do the trunk and head
-        while a later stage tracks their joints (at their current values): with the
-        star jump's abdomen flexion in a later stage, the pelvis stage drew the pelvis
-        alone, whose torso-coloured pixels then fitted on the target's chest, 191 mm high."""
+        """Segments drawn at stage ``k`` (no limbs while the torso is tracked): every segment
+        whose chain from the root holds no *limb* variable that a later stage tracks.
+        Untracked segments ride along, and so do the trunk and head while a later stage
+        tracks their joints (at their current values): drawn alone, the pelvis's
+        torso-coloured pixels fit anywhere on the target's torso."""
         later = set(self.plan.variables) - set(self.plan.cumulative(k))
         moved_later = {self.V[n].segment for n in later if self.V[n].group not in RIDE_ALONG}
         keep = []
@@ -46,15 +69,74 @@ class StageSearch:
                 keep.append(i)
         return keep
 
-    def _pick_candidate(self, frame, coarse, cands, q_start, seed):
-        """The colour score picks the best of pass 0's candidates (start estimate, stages,
-        whole body), then vets its limb stages (:meth:`_vet_stages`).
+    def run(self, state: FieldState, q: np.ndarray) -> np.ndarray:
+        """Pass 0 from ``q`` (the start estimate) at the coarse scale.
 
-        The score is taken at ``scale`` with ``pick_fine``, else with ``coarse`` (the
-        coarse objective of pass 0). In the half-twist's field 7 (render seed 1) the coarse
-        score preferred the start estimate, its twist 21 deg short, to the stages' pose,
-        0.5 deg off (0.0320 against 0.0338); at 0.5 scale the stages' pose scored lower
-        (0.0299 against 0.0322). Picked at the coarse scale, the field ended 17 deg off.
+        Each stage is placed on the part silhouettes with its segments drawn, then the
+        whole body (all tracked variables, the torso's twist and position now pinned by the
+        limbs); the colour score picks among the start estimate, the stages' result and the
+        whole body's (:meth:`pick`). Sets ``state.candidates``; returns the pose picked
+        (``q`` itself without ``hierarchy.silhouette``).
+        """
+        cfg = self.config
+        if not cfg.hierarchy.silhouette:
+            return q
+        frame, first = state.frame, cfg.first_scale
+        for s, stage in enumerate(self.plan.stages):
+            q = self.align_parts(state, q, self.V.indices(stage.variables), s, state.seed + 11 * s, stage.name)
+        obj = self.views.objective(frame, first, None, state.q_start)
+        seed = state.seed + 97
+        q_parts = self.align_parts(state, q, self.tracked, None, seed, "all")
+        # the colour score picks (monotone; the part chamfer's own minimum can be centimetres off)
+        state.candidates = [state.q_start, q, q_parts]
+        q, kept, swapped, n = self.pick(frame, obj, state.candidates, state.q_start, seed)
+        state.history[-1]["kept"] = kept
+        if swapped:
+            state.history[-1]["swapped"] = swapped
+        state.evaluations += obj.evaluations + n
+        return q
+
+    def align_parts(self, state: FieldState, q, idx, s, seed: int, name: str) -> np.ndarray:
+        """Wide-basin placement of a stage: part-colour silhouettes, grid scan then stepping.
+
+        The stage's variables ``idx`` are scanned one at a time on a grid
+        (``hierarchy.scan_deg`` / ``scan_m`` either side, ``scan_step_*`` apart; with the
+        whole body drawn, ``s`` None, only the body's orientation) and then refined by
+        downhill stepping, both on the part silhouettes with stage ``s``'s segments drawn.
+        Appends a ``phase="parts"`` record (``chamfer_px``: the mean chamfer distance,
+        pixels). Returns the placed pose.
+        """
+        h = self.config.hierarchy
+        t0 = time.perf_counter()
+        view = self.views.view(state.frame, self.config.first_scale, state.q_start)
+        segs = None if s is None else self.stage_segments(s)
+        f = view.part_silhouette(segs)
+        lo, hi = state.lo, state.hi
+        cand, n = q, 0
+        if h.scan_deg > 0 or h.scan_m > 0:
+            ang = np.array([self.V.variables[i].is_angle for i in idx])
+            half = np.where(ang, math.radians(h.scan_deg), h.scan_m)
+            step = np.where(ang, math.radians(h.scan_step_deg), h.scan_step_m)
+            # with the whole body drawn only the body's orientation is scanned (the torso-only
+            # stage cannot see its twist); a limb scanned there could jump to a far minimum
+            # where another limb hides it (one thigh over the other when the legs are together)
+            sel = (half > 0) & ((self.kinds[idx] == "orientation") if s is None else True)
+            if sel.any():
+                sc = search.grid_scan(f, cand, idx[sel], half[sel], step[sel], lo, hi, seed)
+                cand, n = sc.q, sc.evaluations
+        st = search.downhill_stepping(f, cand, idx, 4.0 * self.base_steps[idx], lo, hi, seed, levels=3, refine=False)
+        state.history.append({"pass": 0, "stage": name, "phase": "parts", "kept": True,
+                              "chamfer_px": float(st.score), "evaluations": n + st.evaluations,
+                              "seconds": time.perf_counter() - t0, "q": [float(x) for x in st.q[idx]]})  # fmt: skip
+        return st.q
+
+    def pick(self, frame: int, coarse, cands: list, q_start, seed: int):
+        """The colour score picks the best of pass 0's candidates (start estimate, stages,
+        whole body), then vets its stages (:meth:`vet_stages`).
+
+        The score is taken at ``render.scale`` with ``checks.pick_fine``, else with
+        ``coarse`` (pass 0's coarse objective): the coarse score can prefer a start estimate
+        whose twist is far off.
 
         Returns
         -------
@@ -62,37 +144,28 @@ class StageSearch:
         kept : str
             ``"start"``, ``"stages"`` or ``"all"``: the candidate picked.
         swapped : list of str
-            The limb stages swapped in from other candidates.
+            The stages swapped in from other candidates.
         evaluations : int
-            Forward evaluations at ``scale`` (0 without ``pick_fine``).
+            Forward evaluations at ``render.scale`` (0 without ``pick_fine``).
         """
         cfg = self.config
-        pick = self.objective(frame, cfg.scale, None, q_start) if cfg.pick_fine else coarse
+        fine = cfg.checks.pick_fine
+        pick = self.views.objective(frame, cfg.render.scale, None, q_start) if fine else coarse
         vals = [pick.value(c, seed) for c in cands]
         best = int(np.argmin(vals))
-        q, _, swapped = self._vet_stages(pick, cands[best], vals[best], cands, seed, torso=cfg.pick_fine)
-        return q, ["start", "stages", "all"][best], swapped, (pick.evaluations if pick is not coarse else 0)
+        q, _, swapped = self.vet_stages(pick, cands[best], vals[best], cands, seed, torso=fine)
+        return q, CANDIDATES[best], swapped, (pick.evaluations if pick is not coarse else 0)
 
-    def _vet_stages(self, obj, q, value, cands, seed, torso=False):
+    def vet_stages(self, obj, q, value: float, cands: list, seed: int, torso: bool = False):
         """Limb stage by limb stage, the colour score vets the chosen pose's variables
-        against every other candidate's values for them (start estimate, hierarchy, whole
-        body).
+        against every other candidate's values for them.
 
         The candidates are whole poses, so one wrong limb can ride along with a better
-        torso: in the half-twist's field 1 (render seed 2) the part silhouettes swung both
-        arms from 170 deg, where they were, to the 200 deg bound, and the whole-body pose
-        that carried them still scored best. A stage's variables are swapped in only where
-        that lowers the score (monotone); costs at most ``(stages - 1) x 2`` evaluations
-        (up to 4 more with ``torso``).
-        The first (torso) stage is vetted only with ``torso`` (the fine score's pick), by
-        variable kind (its orientation and its position separately) and never from the
-        start estimate: in field 9 (seed 2, 8 spp) the fine score picked the stages' pose,
-        twist 13.5 deg off, over the whole body's, whose twist was 0.6 deg off but its
-        pelvis 16 mm to the side; the coarse pass kept the twist 11 deg off and an arm
-        followed it 41 deg off. The start estimate's torso, extrapolated, not fitted to
-        the field, scored better where it was 17 deg off in twist, at the coarse scale
-        (field 7, seed 1; final score 0.0221 against 0.0175) and at the fine one (field 7,
-        seed 2, 8 spp: 20 deg off, and the field ended 14 deg off).
+        torso. A stage's variables are swapped in only where that lowers ``obj``'s score
+        (monotone); at most ``(stages - 1) x 2`` evaluations (up to 4 more with ``torso``).
+        The first (torso) stage is vetted only with ``torso`` (the fine score's pick), its
+        orientation and position apart, and never from the start estimate: extrapolated,
+        not fitted to the field, its torso can score better while far off in twist.
 
         Returns
         -------
@@ -100,10 +173,9 @@ class StageSearch:
         value : float
             Its score by ``obj``.
         swapped : list of str
-            ``"STAGE<-CANDIDATE"`` (``"STAGE.KIND<-CANDIDATE"`` for the torso) for every
-            swap kept.
+            ``"STAGE<-CANDIDATE"`` (``"STAGE.KIND<-CANDIDATE"`` for the torso) per swap kept.
         """
-        names = ["start", "stages", "all"]
+        names = list(CANDIDATES)
         swapped = []
         groups = []
         if torso and self.plan.stages:
@@ -123,176 +195,3 @@ class StageSearch:
                     q, value = trial, v
                     swapped.append(f"{gname}<-{name}")
         return q, value, swapped
-
-    def _scan_limbs(self, obj, q, value, q_start, lo, hi, seed):
-        """Each limb-stage angle in turn, scored by the colour on a grid around its start
-        estimate (``limb_scan_deg`` either side, ``limb_scan_step_deg`` apart), the other
-        variables held; the best grid value replaces the current one if it scores lower.
-        Run after the coarse joint pass, when the torso is refined.
-
-        The part silhouettes can hold a limb in a false minimum that every candidate of
-        pass 0 shares: in the half-twist's field 2 (render seed 0, 2026-12-17) the
-        whole-body chamfer swung the left thigh from 42 to 92 deg (truth 32), where it
-        also scored lower than the hierarchy's 42 deg, and the coarse colour score has a
-        barrier between 60 and 75 deg. Scanned in pass 0 instead, with the torso still at
-        its start estimate, field 8 lost an arm: the colour there preferred the right arm
-        40 deg down the side, also at 0.5 scale. A move must lower the score by
-        ``limb_scan_margin`` (relative) and also at a second render seed: in field 5
-        (seed 1, baked indirect light) the left arm scored 0.01528 at 46 deg off against
-        0.01529 where it was, 3 deg off (0.07 %), within noise at other seeds too, and it
-        was moved. Before that, the limb's value half a grid step either side must score
-        worse than the grid's best: in field 5 (seed 1, valley steps by subspace Newton) the
-        left arm sat 5.7 deg off on the wall of a well 10 deg wide (the arm along a line of
-        sight), and the grid's 46 deg off scored lower than the wall but not than the well
-        (0.01528 against 0.01534 and 0.01492, 8 spp); the nearer point is taken instead
-        where it improves. Costs at most ``2 x limb_scan_deg / limb_scan_step_deg + 4``
-        coarse evaluations per limb angle.
-
-        Returns
-        -------
-        q : ndarray, shape (n,)
-        moved : dict
-            Variable name -> change kept (deg), for the variables that moved.
-        """
-        cfg = self.config
-        moved = {}
-        if cfg.limb_scan_deg <= 0 or cfg.limb_scan_step_deg <= 0:
-            return q, moved
-        half, step = math.radians(cfg.limb_scan_deg), math.radians(cfg.limb_scan_step_deg)
-        offsets = np.arange(-half, half + 1e-9, step)
-        for stage in self.plan.stages[1:]:
-            for i in self.V.indices(stage.variables):
-                if not self.V.variables[i].is_angle:
-                    continue
-                best, x0 = value, q[i]
-                for x in np.unique(np.clip(q_start[i] + offsets, lo[i], hi[i])):
-                    if abs(x - q[i]) < cfg.limb_scan_skip * step:
-                        continue  # the incumbent, and with limb_scan_skip >= 1 its own basin
-                    trial = q.copy()
-                    trial[i] = x
-                    v = obj.value(trial, seed)
-                    if v < best:
-                        best, bx = v, x
-                if best < value * (1.0 - cfg.limb_scan_margin):
-                    # the incumbent may sit on the wall of a well narrower than the grid (an
-                    # arm along the line of sight): its neighbours half a grid step away
-                    # stand for its basin, and the nearer of the two minima wins a tie
-                    near = [(obj.value(_with(q, i, x), seed), x)
-                            for x in np.clip(x0 + np.array([-0.5, 0.5]) * step, lo[i], hi[i]) if x != x0]  # fmt: skip
-                    vn, xn = min(near, default=(np.inf, x0))
-                    if vn <= best:
-                        if vn < value:
-                            q, value = _with(q, i, xn), vn
-                        continue
-                    # by a margin, and confirmed at a second seed: a limb that the score
-                    # barely sees scores the same anywhere, and one seed's noise (0.07 %)
-                    # once moved such an arm by 49 deg
-                    trial = _with(q, i, bx)
-                    if obj.value(trial, seed + 1) < obj.value(q, seed + 1):
-                        q, value = trial, best
-                        moved[self.V.variables[i].name] = round(math.degrees(bx - x0), 2)
-        return q, moved
-
-    def _undo_scan(self, frame, obj, q, q_vetted, q_start, lo, hi, seed, effort, history, se, record):
-        """A limb scan's move must also beat the coarse pass repeated without it, judged at
-        ``scale`` with ``pick_fine`` (else by ``obj``). With the torso still wrong after the
-        coarse pass, a limb can compensate for it: in the half-twist's field 9 (render seed 1,
-        no coarse refinement) the twist was 12 deg off and the scan moved the right arm 42 deg
-        down the side, where the repeated pass left it. Returns the pose kept and the fine
-        evaluations spent judging. ``effort``: ``(shrink, iterations, rounds)`` of the pass."""
-        cfg = self.config
-        hinv = self._hinv  # the BFGS curvature that the kept pass hands to the fine one
-        alt, _ = self._optimise(obj, q_vetted, self.tracked, effort[0], lo, hi, seed, effort[1], effort[2],
-                                history, se, record)  # fmt: skip
-        judge = self.objective(frame, cfg.scale, None, q_start) if cfg.pick_fine else obj
-        n0 = judge.evaluations
-        undo = judge.value(alt, seed) < judge.value(q, seed)
-        history[-1]["kept"] = bool(undo)
-        if not undo:
-            self._hinv = hinv
-        return (alt if undo else q), (judge.evaluations - n0 if judge is not obj else 0)
-
-    @staticmethod
-    def _coarse_reference(previous) -> float | None:
-        """Median over the last three fields of the coarse joint pass's end score (pass 1,
-        whole body; the lowest of its retries where there were any), None before the
-        second field."""
-        ends = []
-        for r in previous[-3:]:
-            scores = [h["score"] for h in r.history
-                      if h.get("pass") == 1 and h.get("stage") in ("all", "retry") and "score" in h]  # fmt: skip
-            if scores:
-                ends.append(min(scores))
-        return float(np.median(ends)) if ends else None
-
-    def _retry_coarse(self, obj, q, score, q_entry, cands, previous, effort, lo, hi, seed, history, se, record):
-        """The coarse joint pass again from pass 0's other candidates (``cands`` but
-        ``q_entry``, the pose it started from; the last candidate first), where its end
-        score ``score`` is over ``coarse_retry`` times that of the last fields
-        (:meth:`_coarse_reference`), until an end is back within that bound.
-
-        Returns ``(q, score)``: the end with the lowest score (``q`` if no retry beats
-        it). Each retry is a ``stage="retry"`` record of the history, the kept one marked
-        ``kept``; the BFGS estimate carried to the next pass is the kept end's. Each try is
-        :meth:`_optimise` with the pass's own effort and seed, so ``stepping`` retries too.
-
-        In the half-twist's field 9 (render seed 1) the start estimate had the twist 29 deg
-        off and the hierarchy's pick the pelvis 28 mm to the side; the coarse pass from that
-        pick ended with the twist 15.6 deg off, scoring 0.0175 (the truth: 0.0131; fields
-        6-8: 0.0145), and the field was lost.
-        """
-        ref = self._coarse_reference(previous)
-        limit = self.config.coarse_retry
-        if not (limit > 0 and ref is not None and score > limit * ref):
-            return q, score
-        shrink, iterations, rounds = effort
-        best = (score, q, None, self._hinv)
-        tried = [q_entry]
-        for k in reversed(range(len(cands))):  # the whole body's silhouettes first, the start last
-            if any(np.array_equal(cands[k], t) for t in tried):
-                continue
-            tried.append(cands[k])
-            self._hinv = None  # each try starts as the pass did, from the image-motion metric
-            qr, _ = self._optimise(obj, cands[k].copy(), self.tracked, shrink, lo, hi, seed, iterations, rounds,
-                                   history, se, dict(record, stage="retry", candidate=k, reference=ref))  # fmt: skip
-            if history[-1]["score"] < best[0]:
-                best = (history[-1]["score"], qr, len(history) - 1, self._hinv)
-            if best[0] <= limit * ref:  # back in line with the last fields: no more tries
-                break
-        self._hinv = best[3]
-        if best[2] is not None:
-            history[best[2]]["kept"] = True
-        return best[1], best[0]
-
-    def _align_parts(self, frame, scale, q_start, q, idx, s, lo, hi, seed, check, history, name):
-        """Wide-basin start of a stage: part-colour silhouettes, grid scan then stepping.
-
-        The stage's variables are scanned one at a time on a grid (``scan_deg`` /
-        ``scan_m`` either side, ``scan_step_*`` apart) and then refined by downhill stepping,
-        both on :meth:`FieldView.part_silhouette` with the stage's segments drawn (all with
-        ``s`` None). With a ``check`` objective the answer is kept only if its colour score
-        agrees (the stage stays monotone).
-        """
-        cfg = self.config
-        t0 = time.perf_counter()
-        view = self.view(frame, scale, q_start)
-        segs = None if s is None else self.stage_segments(s)
-        f = view.part_silhouette(segs)
-        cand, n = q, 0
-        if cfg.scan_deg > 0 or cfg.scan_m > 0:
-            ang = np.array([self.V.variables[i].is_angle for i in idx])
-            half = np.where(ang, math.radians(cfg.scan_deg), cfg.scan_m)
-            step = np.where(ang, math.radians(cfg.scan_step_deg), cfg.scan_step_m)
-            # with the whole body drawn only the body's orientation is scanned (the torso-only
-            # stage cannot see its twist); a limb scanned there could jump to a far minimum
-            # where another limb hides it (one thigh over the other when the legs are together)
-            sel = (half > 0) & ((self.kinds[idx] == "orientation") if s is None else True)
-            if sel.any():
-                sc = search.grid_scan(f, cand, idx[sel], half[sel], step[sel], lo, hi, seed)
-                cand, n = sc.q, sc.evaluations
-        st = search.downhill_stepping(f, cand, idx, 4.0 * self.base_steps[idx], lo, hi, seed, levels=3, refine=False)
-        keep = True if check is None else check.value(st.q, seed) < check.value(q, seed)
-        history.append({"pass": 0, "stage": name, "phase": "parts", "kept": bool(keep),
-                        "chamfer_px": float(st.score), "evaluations": n + st.evaluations,
-                        "seconds": time.perf_counter() - t0, "q": [float(x) for x in st.q[idx]]})  # fmt: skip
-        return st.q if keep else q

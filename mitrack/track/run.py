@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.toml import InputError
 from ..io.files import atomic_write_text, write_table_csv
+from ..io.toml import InputError
 from .config import TrackConfig
 from .tracker import FieldResult, Tracker
 
-__all__ = ["TrackConfig", "FieldResult", "Tracker", "failure_flags", "track"]
+__all__ = ["TrackConfig", "FieldResult", "Tracker", "failure_flags", "track", "write_flight_fit"]
 
 STATE_FILE = "state.json"
 #: The airborne fields moved onto one mass-centre parabola (:func:`mitrack.track.flight.fit_flight`).
@@ -48,7 +48,7 @@ def _csv(tracker: Tracker, results: list, path: Path) -> None:
     write_table_csv(path, header, rows)
 
 
-def _flight_fit(tracker: Tracker, results: list, out: Path, log) -> dict | None:
+def write_flight_fit(tracker: Tracker, results: list, out: Path, log) -> dict | None:
     """Write ``track-flight.csv``: the airborne fields moved onto one mass-centre parabola.
 
     Only with ``TrackConfig.ballistic``, a ``flight`` in the dataset and at least three
@@ -123,7 +123,7 @@ def track(dataset, out, config: TrackConfig | None = None, plan=None, resume: bo
         probe.unlink()
     except OSError as exc:
         raise InputError(f"{out}: output folder is not writable ({exc.strerror})") from None
-    snapshot = {"dataset": str(dataset.root), "config": _jsonable(asdict(config)),
+    snapshot = {"dataset": str(dataset.root), "config": config.to_dict(),
                 "stages": plan.to_toml() if plan else dataset.stages.to_toml()}  # fmt: skip
     state_path = out / STATE_FILE
     results: list = []
@@ -160,10 +160,10 @@ def track(dataset, out, config: TrackConfig | None = None, plan=None, resume: bo
                         score=f"{res.score:.4f}")  # fmt: skip
         bar.update(1)
     bar.close()
-    flight = _flight_fit(tracker, results, out, log)
+    flight = write_flight_fit(tracker, results, out, log)
     run = {
         "dataset": str(dataset.root),
-        "config": _jsonable(asdict(config)),
+        "config": config.to_dict(),
         "stages": snapshot["stages"],
         "tracked": [tracker.V.variables[i].name for i in tracker.tracked],
         "backend": backend.describe(),
@@ -179,7 +179,3 @@ def track(dataset, out, config: TrackConfig | None = None, plan=None, resume: bo
         run["flight_fit"] = flight
     atomic_write_text(out / "run.json", json.dumps(run, indent=1))
     return results
-
-
-def _jsonable(d: dict) -> dict:
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}

@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..optimise import descent as opt
-from ..score.fieldview import motion_metric
 from ..optimise.subspace import subspace_newton
+from ..score.fieldview import motion_metric
 
 __all__ = ["valley_search"]
 

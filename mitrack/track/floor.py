@@ -1,0 +1,134 @@
+"""The tracker's floor: where the last fine pass ends when it starts at the truth pose.
+
+For every frame of a synthetic dataset, the tracker's last joint pass (gradient steps, valley
+step and quadratic refinement at ``render.scale``, the last pass's increments, the search
+bounds around the truth) starts at the truth pose (:func:`floor_pass`). Its end point is where
+the score, the body model and the search's noise leave a perfect tracker. :func:`track_floor`
+also scores the end point and the truth at a check sample count (averaged over render
+seeds), and a run's result for the field, which tells a search that stopped short (the run
+scoring higher than the floor) from a flat or biased score (the truth scoring higher than
+both). ``tools/track_floor.py`` writes the result as JSON.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..io.toml import InputError
+from ..optimise import descent as opt
+from .config import JointPass
+from .phases import FieldState
+
+__all__ = ["floor_pass", "read_run_poses", "track_floor"]
+
+
+def read_run_poses(run, variables) -> dict:
+    """Poses of a tracking run's ``track.csv`` (the truth's columns, display units) by frame,
+    internal units; a missing file or a bad cell is an :class:`InputError`."""
+    path = Path(run) / "track.csv"
+    if not path.is_file():
+        raise InputError(f"{run}: no track.csv there")
+    poses = {}
+    with open(path, newline="") as fh:
+        for n, row in enumerate(csv.DictReader(fh), start=2):  # the truth's columns, score, flag, SEs
+            q = np.zeros(len(variables.variables))
+            for i, v in enumerate(variables.variables):
+                col = f"{v.name}_{v.display_unit}"
+                try:
+                    x = float(row[col])
+                except (KeyError, TypeError, ValueError):
+                    raise InputError(f"{path}: row {n}: column {col!r}: expected a number, got "
+                                     f"{row.get(col)!r}") from None  # fmt: skip
+                q[i] = math.radians(x) if v.is_angle else x
+            if not str(row.get("frame", "")).isdigit():
+                raise InputError(f"{path}: row {n}: frame: expected an integer, got {row.get('frame')!r}")
+            poses[int(row["frame"])] = q
+    return poses
+
+
+def floor_pass(tracker, frame: int, q_truth: np.ndarray):
+    """The tracker's last fine pass (its number's increments, ``fine.iterations``,
+    ``refine.rounds``, its seed) from ``q_truth`` in ``frame``'s view made there, without the
+    field's start estimate or pass 0.
+
+    Returns the end pose (shape (n,), internal units) and the pass's objective.
+    """
+    cfg = tracker.config
+    tracker.bake(q_truth)
+    obj = tracker.objective(frame, cfg.render.scale, None, q_truth)
+    lo, hi = opt.bound_around(q_truth, tracker.search, tracker.lower, tracker.upper)
+    state = FieldState(0, frame, [], cfg.seed + 1009 * frame, q_truth, lo, hi)
+    p = max(len(cfg.joint_passes), 1)
+    last = JointPass(p, cfg.render.scale, cfg.fine.iterations, cfg.refine.rounds)
+    return tracker.passes.run(state, obj, q_truth.copy(), last, state.seed + 101 * p, stage="floor"), obj
+
+
+def track_floor(tracker, frames=None, run=None, check_spp: int = 32, seeds: int = 2, log=print) -> dict:
+    """:func:`floor_pass` for each frame of ``tracker``'s dataset, with the checks' scores.
+
+    Parameters
+    ----------
+    tracker : mitrack.track.tracker.Tracker
+        Of a dataset with a truth.
+    frames : list of int, optional
+        Default: every frame of the dataset.
+    run : str or Path, optional
+        A tracking run whose ``track.csv`` is scored beside the floor.
+    check_spp, seeds : int
+        Samples per pixel and render seeds (averaged) of the scores compared.
+    log : callable
+        Takes one line per frame.
+
+    Returns
+    -------
+    dict
+        ``frames``; ``variables``: name -> ``unit`` (mm or deg), ``error`` (per frame, end
+        point minus truth), ``mean``, ``rms``, ``max_error``; ``scores``: ``truth``,
+        ``floor`` and ``run`` (per frame); ``check_spp``, ``seeds``, ``seconds``.
+
+    Raises
+    ------
+    InputError
+        A frame the truth lacks, or a bad ``run``.
+    """
+    ds = tracker.dataset
+    truth = ds.truth(tracker.body)
+    truth_frames = [int(f) for f in truth.frames]
+    frames = [int(f) for f in (ds.frames if frames is None else frames)]
+    missing = sorted(set(frames) - set(truth_frames))
+    if missing:
+        raise InputError(f"frames {missing} are not in {ds.root / ds.truth_file} (frames)")
+    run_q = read_run_poses(run, tracker.V) if run else {}
+    idx = tracker.tracked
+    V = tracker.V.variables
+    names = [V[i].name for i in idx]
+    to_unit = np.array([math.degrees(1.0) if V[i].is_angle else 1000.0 for i in idx])
+    errors, scores = [], {"truth": [], "floor": [], "run": []}
+    t0 = time.perf_counter()
+    for frame in frames:
+        qt = truth.q[truth_frames.index(frame)]
+        q, obj = floor_pass(tracker, frame, qt)
+        errors.append((q - qt)[idx] * to_unit)
+
+        def check(x, obj=obj):
+            return float(np.mean([obj.value(x, 7000 + s, check_spp) for s in range(seeds)]))
+
+        scores["truth"].append(check(qt))
+        scores["floor"].append(check(q))
+        if frame in run_q:
+            scores["run"].append(check(run_q[frame]))
+        line = " ".join(f"{n} {e:+.2f}" for n, e in zip(names, errors[-1]))
+        log(f"frame {frame}: {line}; score truth {scores['truth'][-1]:.5f} floor {scores['floor'][-1]:.5f}"
+            + (f" run {scores['run'][-1]:.5f}" if frame in run_q else ""))  # fmt: skip
+    E = np.array(errors)
+    variables = {n: {"unit": "deg" if V[i].is_angle else "mm", "error": E[:, k].tolist(),
+                     "mean": float(E[:, k].mean()), "rms": float(np.sqrt((E[:, k] ** 2).mean())),
+                     "max_error": float(np.abs(E[:, k]).max())}
+                 for k, (n, i) in enumerate(zip(names, idx))}  # fmt: skip
+    return {"frames": frames, "check_spp": check_spp, "seeds": seeds, "seconds": time.perf_counter() - t0,
+            "variables": variables, "scores": scores}  # fmt: skip

@@ -1,0 +1,170 @@
+"""The phases of one field, on a shared :class:`FieldState`.
+
+:meth:`mitrack.track.tracker.Tracker.track_field` runs them in order:
+
+1. :func:`start_estimate`: the previous results extrapolated (in flight under gravity), the
+   start estimate bounded near the previous field, the search bounds set.
+2. Pass 0, the hierarchy (:class:`mitrack.track.hierarchy.Hierarchy`): the stage plan on
+   the part-colour silhouettes, and the colour score's pick among its candidates.
+3. :func:`joint_passes`: all tracked variables together, the coarse pass then the fine ones
+   (each a :class:`mitrack.track.passes.PassRunner` run); after the coarse pass its checks
+   (:class:`mitrack.track.checks.CoarseChecks`: retry, stage vetting, limb scan).
+4. :func:`final_score`: the result scored at the final scale.
+
+Every evaluation's render seed is ``FieldState.seed`` (the run's seed plus ``1009 x frame``)
+plus a fixed offset per phase, so a field tracks the same whether or not it is resumed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..optimise import descent as opt
+from .flight import extrapolate_flight
+
+__all__ = ["FieldState", "start_estimate", "joint_passes", "final_score"]
+
+
+@dataclass
+class FieldState:
+    """What the phases of one field share and hand on.
+
+    Attributes
+    ----------
+    k : int
+        Position of the field in the run (0: the first).
+    frame : int
+        Its frame number.
+    previous : list of mitrack.track.tracker.FieldResult
+        The results of the earlier fields.
+    seed : int
+        The field's base render seed (``config.seed + 1009 * frame``); each phase adds its offset.
+    q_start : ndarray, shape (n,)
+        The start estimate, internal units (m, rad).
+    lo, hi : ndarray, shape (n,)
+        Search bounds of every pass.
+    history : list of dict
+        The field's records, one per phase and pass, in order (checkpointed with the result).
+    se : dict
+        Variable name -> standard error from the last refinement (m or deg).
+    evaluations : int
+        Forward score evaluations counted so far.
+    candidates : list of ndarray
+        Pass 0's candidate poses (start estimate, stages, whole body; the start estimate alone
+        without the silhouettes).
+    hinv : ndarray or None
+        The BFGS inverse-Hessian estimate carried from pass to pass, shape (m, m) over the
+        tracked variables (None: the next pass starts from the metric or the increments).
+    q_final : ndarray or None
+        The pose entering the fine passes, where their window is made (None before them).
+    """
+
+    k: int
+    frame: int
+    previous: list
+    seed: int
+    q_start: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    history: list = field(default_factory=list)
+    se: dict = field(default_factory=dict)
+    evaluations: int = 0
+    candidates: list = field(default_factory=list)
+    hinv: np.ndarray | None = None
+    q_final: np.ndarray | None = None
+
+
+def start_estimate(tracker, k: int, frame: int, previous: list) -> tuple[FieldState, np.ndarray]:
+    """The field's start estimate and its state (the paper's linear extrapolation).
+
+    The dataset's initial pose (first field), the previous result (second), then the linear
+    extrapolation of the previous two; in airborne frames the mass centre goes onto the
+    parabola under gravity (:func:`mitrack.track.flight.extrapolate_flight`). Every variable is
+    bounded to within ``start.max_*_change`` of the previous field's value, unless the
+    unbounded extrapolation fits the target's part silhouettes better (limbs move further
+    between frames than the bound). Bakes the indirect light at the start estimate.
+
+    Returns
+    -------
+    state : FieldState
+        With ``q_start``, the search bounds and the ``start`` record.
+    q : ndarray, shape (n,)
+        The current pose (a copy of ``q_start``'s values).
+    """
+    cfg = tracker.config
+    if k == 0:
+        q = tracker.dataset.initial_q(tracker.body)
+        ref = q
+    elif k == 1:
+        q = ref = np.array(previous[-1].q)
+    else:
+        ref = np.array(previous[-1].q)
+        prev2 = np.array(previous[-2].q)
+        ds = tracker.dataset
+        if tracker.kin is not None and all(ds.in_flight(f) for f in (frame, previous[-1].frame, previous[-2].frame)):
+            moving = [i for i in tracker.tracked if tracker.kinds[i] == "translation"]
+            q = extrapolate_flight(tracker.kin, prev2, ref, (frame - previous[-1].frame) / ds.fps, moving)
+        else:
+            q = opt.extrapolate(prev2, ref)
+    lo, hi = opt.bound_around(ref, tracker.max_change, tracker.lower, tracker.upper)
+    q_raw = q.copy()
+    q = np.clip(q, lo, hi)  # the start estimate stays near the previous field...
+    lo, hi = opt.bound_around(ref, tracker.search, tracker.lower, tracker.upper)
+    first = cfg.first_scale
+    if cfg.hierarchy.silhouette and k >= 2 and not np.allclose(q, q_raw):
+        # ...unless the unbounded extrapolation fits the target's silhouette better (limbs
+        # can move far beyond the bound between frames)
+        q_raw = np.clip(q_raw, lo, hi)
+        sil = tracker.view(frame, first, q).part_silhouette()
+        if sil(q_raw) < sil(q):
+            q = q_raw
+            tracker.forget_view(frame, first)  # its windows join the start's mask
+    q_start = q.copy()
+    tracker.bake(q_start)
+    state = FieldState(k, frame, previous, cfg.seed + 1009 * frame, q_start, lo, hi)
+    state.history.append({"pass": 0, "stage": "start", "phase": "start",
+                          "q": [float(x) for x in q_start[tracker.tracked]]})  # fmt: skip
+    state.candidates = [q_start]
+    return state, q
+
+
+def joint_passes(tracker, state: FieldState, q: np.ndarray) -> np.ndarray:
+    """All tracked variables together with the whole body drawn: the coarse pass, its checks
+    (:meth:`mitrack.track.checks.CoarseChecks.after_coarse`), then the fine passes.
+
+    The passes follow ``config.joint_passes``; the fine ones score a window of their own made
+    at the pose entering them (``render.final_window_margin``), and the indirect light is
+    baked again there. Returns the pose after the last pass.
+    """
+    cfg = tracker.config
+    plan = cfg.joint_passes
+    for jp in plan:
+        p = jp.number
+        if p > 1 and jp.scale == cfg.render.scale and plan[p - 2].scale != jp.scale:
+            tracker.bake(q)  # the body's indirect light at the coarse passes' result
+        if jp.scale == cfg.render.scale and p > 1 and state.q_final is None:
+            state.q_final = q.copy()
+        if state.q_final is None:
+            obj = tracker.objective(state.frame, jp.scale, None, state.q_start)
+        else:
+            obj = tracker.objective(state.frame, jp.scale, None, state.q_final, final=True)
+        seed = state.seed + 101 * p
+        q_entry = q
+        q = tracker.passes.run(state, obj, q, jp, seed)
+        n = obj.evaluations
+        state.evaluations += n
+        if p == 1 and jp.scale != cfg.render.scale:
+            q = tracker.checks.after_coarse(state, obj, q, q_entry, jp, seed)
+            state.evaluations += obj.evaluations - n  # the checks' and the repeated passes'
+    return q
+
+
+def final_score(tracker, state: FieldState, q: np.ndarray) -> float:
+    """The field's score at ``render.scale`` in the fine passes' window (the start
+    estimate's without fine passes)."""
+    final = state.q_final is not None
+    obj = tracker.objective(state.frame, tracker.config.render.scale, None,
+                            state.q_final if final else state.q_start, final)  # fmt: skip
+    return obj.value(q, seed=state.seed + 7)
