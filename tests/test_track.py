@@ -711,8 +711,8 @@ def test_joint_passes_run_at_their_scales_with_their_steps(data):
     joint = [h for h in res.history if h["pass"] > 0 and h["stage"] == "all"]
     assert [(h["pass"], h["scale"]) for h in joint] == [(1, 0.5), (2, 1.0), (3, 1.0)]
     assert 1 <= joint[0]["line_searches"] <= 2 and joint[0]["score"] == joint[0]["multi_score"]  # no refinement
-    for h in joint[1:]:
-        assert h["line_searches"] == 1 and h["score"] <= h["multi_score"]
+    for h in joint[1:]:  # one step (a failed one may hand its step to the fallback), then refinement
+        assert h.get("line_searches", 0) <= 1 and h["score"] <= h["multi_score"]
     assert res.history[0]["stage"] == "start" and {h["phase"] for h in res.history if h["pass"] == 0} == {
         "start", "parts"}  # fmt: skip
     none = replace(cfg, fine=FineSettings(passes=0), coarse=CoarseSettings(scale=0.5, iterations=2))

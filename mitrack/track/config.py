@@ -16,8 +16,9 @@ The settings are frozen dataclasses grouped by the tracker's phases (:mod:`mitra
 =====================  ==========================================================================
 
 All defaults live here, once: each field's metadata holds its one- or two-line ``doc`` and
-its bounds (``minimum``, ``maximum``, ``above``: exclusive minimum, ``choices``), and one
-routine (:func:`check_settings`) validates a config built in code or read from a file. The
+its bounds (:func:`mitrack.track.settings.setting`), and one routine
+(:func:`mitrack.track.settings.check_settings`) validates a config built in code or read
+from a file. The
 shipped example :func:`example_config_path` (``mitrack/configs/track.toml``) lists every key
 with its default and doc (:func:`example_toml` writes it). What the defaults were chosen on
 is measured in docs/tracking.md.
@@ -25,38 +26,23 @@ is measured in docs/tracking.md.
 
 from __future__ import annotations
 
-import json
-import textwrap
-from dataclasses import dataclass, field, fields, is_dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
-from ..io.toml import InputError, Table, load_toml
+from ..io.toml import Table, load_toml
 from ..render.scene import INTEGRATORS
 from ..score.difference import ScoreSettings
+from .settings import check_settings, commented_toml, group, read_table, setting, to_plain
 
 __all__ = ["TrackConfig", "StartSettings", "HierarchySettings", "CoarseSettings", "FineSettings",
            "RefineSettings", "DescentSettings", "FiniteDifferenceSettings", "RenderSettings", "CheckSettings",
-           "JointPass", "check_settings", "example_config_path", "example_toml"]  # fmt: skip
+           "JointPass", "MOVED", "check_settings", "example_config_path", "example_toml"]  # fmt: skip
 
 KINDS = ("translation", "orientation", "joint")
 PROJECTIVE = tuple(k for k in INTEGRATORS if k.endswith("_projective"))
 
 
-def setting(default, doc: str, *, minimum=None, maximum=None, above=None, choices=None):
-    """A settings field: its default, its doc (what it does, its unit) and its bounds.
-
-    The type is the default's (``bool``, ``int``, ``float``, ``str``, or ``tuple`` of
-    ``str``); ``choices`` bound a string or each item of a tuple.
-    """
-    meta = {"doc": doc, "type": type(default), "minimum": minimum, "maximum": maximum, "above": above,
-            "choices": choices}  # fmt: skip
-    return field(default=default, metadata=meta)
-
-
-def group(cls, doc: str):
-    """A nested settings table (``[track.NAME]``) of type ``cls``."""
-    return field(default_factory=cls, metadata={"doc": doc, "type": cls})
 
 
 @dataclass(frozen=True)
@@ -265,7 +251,7 @@ class TrackConfig:
 
     def to_dict(self) -> dict:
         """The settings as nested plain dicts and lists (JSON-serialisable)."""
-        return _plain(self)
+        return to_plain(self)
 
     @classmethod
     def from_file(cls, path, base: "TrackConfig | None" = None) -> "TrackConfig":
@@ -275,83 +261,9 @@ class TrackConfig:
         """
         top = Table(load_toml(path), path)
         top.check_keys(("track", "stage"))
-        cfg = _read(cls, top.get("track", {}), base or cls(), str(path), "track")
+        cfg = read_table(cls, top.get("track", {}), base or cls(), str(path), "track", MOVED)
         cfg.validate(f"{path}: track")
         return cfg
-
-
-# ---------------------------------------------------------------------------- one generic routine
-def check_value(value, meta, where: str):
-    """``value`` checked against a field's metadata; returns it as stored (a TOML integer
-    for a float setting becomes a float, a list for a tuple becomes a tuple).
-
-    Raises :class:`InputError` ``WHERE: what is wrong``.
-    """
-    kind = meta["type"]
-    if kind is bool and not isinstance(value, bool):
-        raise InputError(f"{where}: expected true or false, got {value!r}")
-    numeric = (int, float) if kind is float else int
-    if kind in (int, float) and (isinstance(value, bool) or not isinstance(value, numeric)):
-        raise InputError(f"{where}: expected {'a number' if kind is float else 'an integer'}, got {value!r}")
-    if kind is str and not isinstance(value, str):
-        raise InputError(f"{where}: expected a string, got {value!r}")
-    if kind is tuple:
-        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
-            raise InputError(f"{where}: expected a list of names, got {value!r}")
-        value = tuple(value)
-    choices = meta["choices"]
-    for v in value if kind is tuple else (value,) if kind is str else ():
-        if choices is not None and v not in choices:
-            raise InputError(f"{where}: {v!r} is not one of {', '.join(choices)}")
-    if kind in (int, float):
-        if kind is float:
-            value = float(value)
-        if meta["minimum"] is not None and not value >= meta["minimum"]:
-            raise InputError(f"{where}: must be >= {meta['minimum']}, got {value}")
-        if meta["above"] is not None and not value > meta["above"]:
-            raise InputError(f"{where}: must be > {meta['above']}, got {value}")
-        if meta["maximum"] is not None and not value <= meta["maximum"]:
-            raise InputError(f"{where}: must be <= {meta['maximum']}, got {value}")
-    return value
-
-
-def check_settings(settings, where: str) -> None:
-    """Validate a settings dataclass and its nested tables from their fields' metadata;
-    errors name the dotted field (``WHERE.fine.iterations: ...``)."""
-    for f in fields(settings):
-        value = getattr(settings, f.name)
-        kind = f.metadata["type"]
-        if is_dataclass(kind):
-            if not isinstance(value, kind):
-                raise InputError(f"{where}.{f.name}: expected {kind.__name__}, got {value!r}")
-            check_settings(value, f"{where}.{f.name}")
-        else:
-            check_value(value, f.metadata, f"{where}.{f.name}")
-
-
-def _read(cls, data, base, file: str, where: str):
-    """``base`` with the keys of the TOML table ``data`` (at dotted ``where``) read into it."""
-    if not isinstance(data, dict):
-        raise InputError(f"{file}: {where}: expected a table, got {data!r}")
-    known = {f.name: f for f in fields(cls)}
-    kw = {}
-    for key, value in data.items():
-        if key not in known:
-            if where == "track" and key in MOVED:
-                raise InputError(f"{file}: track.{key}: {MOVED[key]}")
-            raise InputError(f"{file}: {where}.{key}: unknown key (allowed: {', '.join(known)})")
-        kind = known[key].metadata["type"]
-        if is_dataclass(kind):
-            kw[key] = _read(kind, value, getattr(base, key), file, f"{where}.{key}")
-        else:
-            kw[key] = check_value(value, known[key].metadata, f"{file}: {where}.{key}")
-    return replace(base, **kw)
-
-
-def _plain(x):
-    if is_dataclass(x):
-        return {f.name: _plain(getattr(x, f.name)) for f in fields(x)}
-    return list(x) if isinstance(x, tuple) else x
 
 
 #: Keys of the old flat ``[track]`` table: where each went, or that it was removed.
@@ -388,34 +300,9 @@ def example_config_path() -> Path:
     return Path(str(files("mitrack") / "configs" / "track.toml"))
 
 
-def _toml(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, tuple):
-        return "[" + ", ".join(json.dumps(v) for v in value) + "]"
-    return json.dumps(value) if isinstance(value, str) else repr(value)
-
-
 def example_toml(config: TrackConfig | None = None) -> str:
     """The text of a commented config file holding every setting of ``config`` (default:
-    the defaults), each key after its doc."""
-    config = config or TrackConfig()
-    lines = ["# Tracking settings (mitrack track --config FILE): every key at its default.",
-             "# A config file need only hold the keys it changes; unknown keys are errors.", ""]  # fmt: skip
-
-    def table(settings, name: str) -> None:
-        lines.append(f"[{name}]")
-        nested = []
-        for f in fields(settings):
-            if is_dataclass(f.metadata["type"]):
-                nested.append(f)
-                continue
-            lines.extend(textwrap.wrap(f.metadata["doc"], 118, initial_indent="# ", subsequent_indent="# ",
-                                       break_on_hyphens=False))
-            lines.append(f"{f.name} = {_toml(getattr(settings, f.name))}")
-        for f in nested:
-            lines.extend(["", f"# {f.metadata['doc']}"])
-            table(getattr(settings, f.name), f"{name}.{f.name}")
-
-    table(config, "track")
-    return "\n".join(lines) + "\n"
+    the defaults), each key after its doc (the shipped example's text)."""
+    header = ["# Tracking settings (mitrack track --config FILE): every key at its default.",
+              "# A config file need only hold the keys it changes; unknown keys are errors.", ""]  # fmt: skip
+    return commented_toml(config or TrackConfig(), "track", header)

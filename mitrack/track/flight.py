@@ -41,8 +41,8 @@ def extrapolate_flight(kin: Kinematics, prev2: np.ndarray, prev1: np.ndarray, dt
         c = 2 c1 - c2 - (0, 0, g dt^2)
 
     which is exact for an airborne body (no external force but gravity). The linear
-    extrapolation alone puts the pelvis ``g dt^2`` too high (53 mm at the half-twist's
-    13.6 frames/s, 3.9 mm at 50 fields/s).
+    extrapolation alone puts the pelvis ``g dt^2`` too high (53 mm at 13.6 frames/s,
+    3.9 mm at 50 fields/s).
 
     Parameters
     ----------

@@ -87,6 +87,27 @@ def failure_flags(scores: np.ndarray, factor: float = 1.6, window: int = 2) -> n
     return out
 
 
+def _open_run(out: Path, snapshot: dict, resume: bool) -> list:
+    """Make the run folder ``out`` (it must be writable) and return the fields a ``--resume``
+    continues from (none for a new run); a run with another ``snapshot`` is an error."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise InputError(f"{out}: output folder is not writable ({exc.strerror})") from None
+    state_path = out / STATE_FILE
+    if not state_path.exists():
+        return []
+    if not resume:
+        raise InputError(f"{state_path}: a run exists in this folder; use --resume or another --out")
+    state = json.loads(state_path.read_text())
+    if state["snapshot"] != snapshot:
+        raise InputError(f"{state_path}: --resume with a different dataset, config or stage plan")
+    return [FieldResult(**r) for r in state["fields"]]
+
+
 def track(dataset, out, config: TrackConfig | None = None, plan=None, resume: bool = False,
           progress: bool = True, stop_after: int | None = None) -> list:
     """Track every field of ``dataset`` into the folder ``out``.
@@ -116,24 +137,10 @@ def track(dataset, out, config: TrackConfig | None = None, plan=None, resume: bo
 
     config = config or TrackConfig()
     out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise InputError(f"{out}: output folder is not writable ({exc.strerror})") from None
     snapshot = {"dataset": str(dataset.root), "config": config.to_dict(),
                 "stages": plan.to_toml() if plan else dataset.stages.to_toml()}  # fmt: skip
     state_path = out / STATE_FILE
-    results: list = []
-    if state_path.exists():
-        if not resume:
-            raise InputError(f"{state_path}: a run exists in this folder; use --resume or another --out")
-        state = json.loads(state_path.read_text())
-        if state["snapshot"] != snapshot:
-            raise InputError(f"{state_path}: --resume with a different dataset, config or stage plan")
-        results = [FieldResult(**r) for r in state["fields"]]
+    results = _open_run(out, snapshot, resume)
     log_path = out / "track.log"
 
     def log(line: str) -> None:  # the per-stage scores, appended as they come

@@ -1,8 +1,8 @@
 """Valley steps of the final-scale passes: moves along the score's long, flat valleys.
 
-The BFGS steps and the coordinate-wise refinement leave such valleys early (the
-half-twist's pike: pelvis height, A-P, somersault and thighs together; in the twist's
-middle fields pelvis height with both arms' abduction). The outline-motion metric
+The BFGS steps and the coordinate-wise refinement leave such valleys early (in a pike:
+pelvis height, A-P, somersault and thighs together; mid-twist: pelvis height with both
+arms' abduction). The outline-motion metric
 (:func:`mitrack.score.fieldview.motion_metric`) names the variable combinations that move the
 outline least; :func:`valley_search` searches along them, or fits the score's quadratic
 model in their span (:func:`mitrack.optimise.subspace.subspace_newton`).
