@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from mitrack.cli import main
-from mitrack.io.toml import InputError
 from mitrack.data.dataset import Dataset, StagePlan
+from mitrack.io.toml import InputError
 from mitrack.report.evaluate import evaluate, table
 from mitrack.track.run import TrackConfig, Tracker, failure_flags, track
 
@@ -310,16 +310,16 @@ def test_stage_vetting_keeps_each_stage_from_its_best_candidate(data):
     stages, whole = truth.copy(), truth.copy()
     stages[it] += 0.24
     whole[ip] += 0.016
-    q, _, swapped = tr.hierarchy.vet_stages(Quadratic(), stages, Quadratic().value(stages, 0), [start, stages, whole], 0,
-                                   torso=True)  # fmt: skip
+    vet = tr.hierarchy.vet_stages
+    q, _, swapped = vet(Quadratic(), stages, Quadratic().value(stages, 0), [start, stages, whole], 0, torso=True)
     np.testing.assert_allclose(q, truth)
     assert swapped == ["pelvis.orientation<-all"]
     # never from the start estimate, extrapolated rather than fitted (field 7, seed 2: its
     # twist, 20 deg off, scored better beside the whole body's position)
     start = truth.copy()
     start[arms] = 1.5
-    q, _, swapped = tr.hierarchy.vet_stages(Quadratic(), stages, Quadratic().value(stages, 0), [start, stages, stages], 0,
-                                   torso=True)  # fmt: skip
+    vet = tr.hierarchy.vet_stages
+    q, _, swapped = vet(Quadratic(), stages, Quadratic().value(stages, 0), [start, stages, stages], 0, torso=True)
     np.testing.assert_allclose(q[pel], stages[pel])
     assert swapped == []
 

@@ -18,10 +18,10 @@ The settings are frozen dataclasses grouped by the tracker's phases (:mod:`mitra
 All defaults live here, once: each field's metadata holds its one- or two-line ``doc`` and
 its bounds (:func:`mitrack.track.settings.setting`), and one routine
 (:func:`mitrack.track.settings.check_settings`) validates a config built in code or read
-from a file. The
-shipped example :func:`example_config_path` (``mitrack/configs/track.toml``) lists every key
-with its default and doc (:func:`example_toml` writes it). What the defaults were chosen on
-is measured in docs/tracking.md.
+from a file. The shipped example :func:`example_config_path` (``mitrack/configs/track.toml``)
+lists every key with its default and doc (:func:`example_toml` writes it); a key of the old
+flat ``[track]`` table is an error naming its new place (:data:`MOVED`). What the defaults
+were chosen on is measured in docs/tracking.md.
 """
 
 from __future__ import annotations
@@ -227,6 +227,7 @@ class TrackConfig:
 
     @property
     def score_settings(self) -> ScoreSettings:
+        """The score's variant and weights (``render.region``, ``w_rgb``, ``w_norm``)."""
         r = self.render
         return ScoreSettings(w_rgb=r.w_rgb, w_norm=r.w_norm, region=r.region)
 
