@@ -12,6 +12,7 @@ from mitrack.body.model import default_body_path, load_body
 from mitrack.cli import main
 from mitrack.data.dataset import Dataset
 from mitrack.experimental import customise as cu
+from mitrack.track.config import RenderSettings
 from mitrack.track.run import TrackConfig, Tracker
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -108,7 +109,7 @@ def test_fit_recovers_a_wider_trunk(body, tmp_path, mi):
                "--body-truth", str(tmp_path / "wide.toml"), "--spp", "32", "--no-progress"])  # fmt: skip
     assert rc == 0
     ds = Dataset.load(tmp_path / "ds")
-    tr = Tracker(ds, TrackConfig(scale=1.0, spp=8, ad_spp=8), log=lambda s: None)
+    tr = Tracker(ds, TrackConfig(render=RenderSettings(scale=1.0, spp=8, ad_spp=8)), log=lambda s: None)
     poses = ds.truth().q[:2]
     fit = cu.fit_shape(tr, [0, 1], poses, iterations=6, free=("widths",), fit_poses=False, prior_weight=0.0,
                        log=lambda s: None)  # fmt: skip

@@ -6,7 +6,8 @@ import pytest
 from mitrack.body.model import default_body_path, load_body
 from mitrack.track.flight import G, extrapolate_flight, fit_flight
 from mitrack.body.kinematics import Kinematics
-from mitrack.data.motion import generate, preset
+from mitrack.data.motion import generate
+from mitrack.data.presets import preset
 
 
 @pytest.fixture(scope="module")

@@ -171,14 +171,14 @@ class _Joint:
     def __init__(self, tracker, frames, poses, spp, ad_spp, seed):
         cfg = tracker.config
         self.frames, self.seed, self.ad_spp = list(frames), int(seed), int(ad_spp)
-        self.scene = tracker.scene(cfg.scale)
+        self.scene = tracker.scene(cfg.render.scale)
         self.shape = ShapeModel(tracker.body, self.scene.measured_mesh)
         self.poses0 = np.array(poses, float)
         self.idx = np.asarray(tracker.tracked)
         V = tracker.V
         self.steps = np.array([1e-3 if V.variables[i].is_angle else 1e-4 for i in self.idx])
-        views = [tracker.view(f, cfg.scale, q) for f, q in zip(self.frames, self.poses0)]
-        self.objs = [v.objective(cfg.score_settings, spp, None, cfg.integrator) for v in views]
+        views = [tracker.view(f, cfg.render.scale, q) for f, q in zip(self.frames, self.poses0)]
+        self.objs = [v.objective(cfg.score_settings, spp, None, cfg.render.integrator) for v in views]
         self.evaluations = 0
 
     def set_shape(self, theta) -> None:
@@ -255,7 +255,7 @@ def fit_shape(tracker, frames, poses, iterations: int = 30, prior_scale: float =
         raise ValueError(f"fit_shape(): free: unknown shape variables {sorted(unknown)}; choose from {FREE_KINDS}")
     cfg = tracker.config
     t0 = time.perf_counter()
-    J = _Joint(tracker, frames, poses, spp or cfg.spp, ad_spp or cfg.ad_spp, seed)
+    J = _Joint(tracker, frames, poses, spp or cfg.render.spp, ad_spp or cfg.render.ad_spp, seed)
     E = len(J.shape.semi)
     sig_theta = np.tile([prior_scale] * 3 + [prior_offset_m], (E, 1))
     V = tracker.V

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..body.kinematics import G, Kinematics
-from ..optimise.descent import extrapolate
+from ..optimise import extrapolate
 
 
 def _shift(kin: Kinematics, q: np.ndarray, shift: np.ndarray, translations) -> None:
@@ -35,14 +35,14 @@ def extrapolate_flight(kin: Kinematics, prev2: np.ndarray, prev1: np.ndarray, dt
     """Start pose of a field in flight: the mass centre extrapolated under gravity.
 
     Every variable is extrapolated linearly (``2 * prev1 - prev2``, as in
-    :func:`mitrack.optimise.descent.extrapolate`), then the body is translated so that its mass
+    :func:`mitrack.optimise.start.extrapolate`), then the body is translated so that its mass
     centre lies on the parabola through the two previous mass centres::
 
         c = 2 c1 - c2 - (0, 0, g dt^2)
 
     which is exact for an airborne body (no external force but gravity). The linear
-    extrapolation alone puts the pelvis ``g dt^2`` too high (53 mm at the half-twist's
-    13.6 frames/s, 3.9 mm at 50 fields/s).
+    extrapolation alone puts the pelvis ``g dt^2`` too high (53 mm at 13.6 frames/s,
+    3.9 mm at 50 fields/s).
 
     Parameters
     ----------

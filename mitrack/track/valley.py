@@ -1,8 +1,8 @@
 """Valley steps of the final-scale passes: moves along the score's long, flat valleys.
 
-The BFGS steps and the coordinate-wise refinement leave such valleys early (the
-half-twist's pike: pelvis height, A-P, somersault and thighs together; in the twist's
-middle fields pelvis height with both arms' abduction). The outline-motion metric
+The BFGS steps and the coordinate-wise refinement leave such valleys early (in a pike:
+pelvis height, A-P, somersault and thighs together; mid-twist: pelvis height with both
+arms' abduction). The outline-motion metric
 (:func:`mitrack.score.fieldview.motion_metric`) names the variable combinations that move the
 outline least; :func:`valley_search` searches along them, or fits the score's quadratic
 model in their span (:func:`mitrack.optimise.subspace.subspace_newton`).
@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..optimise import descent as opt
-from ..score.fieldview import motion_metric
+from .. import optimise as opt
 from ..optimise.subspace import subspace_newton
+from ..score.fieldview import motion_metric
 
 __all__ = ["valley_search"]
 
@@ -26,10 +26,10 @@ def valley_search(obj, res, idx, steps, lower, upper, seed, *, directions=2, met
     ----------
     obj : mitrack.score.objective.Objective
         Its ``value(q, seed)`` is the score and its ``scene`` poses the metric's mesh.
-    res : mitrack.optimise.descent.OptimResult
+    res : mitrack.optimise.OptimResult
         Start point (``q``, ``score`` at ``seed``, ``evaluations``, ``history``).
     idx, steps, lower, upper, seed
-        As in :mod:`mitrack.optimise.descent` (``steps``: the pass's increments).
+        As in :mod:`mitrack.optimise.common` (``steps``: the pass's increments).
     directions : int
         How many of the metric's softest directions (per squared increment) are used.
     method : {"newton", "lines"}
@@ -43,7 +43,7 @@ def valley_search(obj, res, idx, steps, lower, upper, seed, *, directions=2, met
 
     Returns
     -------
-    mitrack.optimise.descent.OptimResult
+    mitrack.optimise.OptimResult
         Never worse than ``res``. Its history gains a ``phase="valley"`` record per move
         (``step``: the accepted move, signed, in increments for ``lines``, in model steps
         for ``newton``; 0: nothing improved), and for ``newton`` the ``phase="subspace"``
