@@ -108,6 +108,40 @@ def test_killed_run_resumes_to_the_same_result(data, tmp_path):
     assert (run / "track.csv").read_text() == (ref / "track.csv").read_text()
 
 
+def test_resume_refuses_a_dataset_whose_files_changed(data, tmp_path):
+    """A run records a content hash of every input; ``--resume`` over a dataset replaced at
+    the same path refuses at the first changed file, naming it, and leaves the run alone."""
+    import shutil
+
+    ds_dir = tmp_path / "ds"
+    shutil.copytree(data / "ds", ds_dir)
+    cfg = _config(data)
+    run = tmp_path / "run"
+    track(Dataset.load(ds_dir), run, cfg, progress=False, stop_after=1)
+    before = (run / "track.csv").read_bytes()
+    ds = Dataset.load(ds_dir)
+    image = ds.image_path(int(ds.frames[1]), ds.cameras[0])
+    shutil.copyfile(ds.image_path(int(ds.frames[0]), ds.cameras[0]), image)  # another render, same path
+    with pytest.raises(InputError, match=f"--resume refused: image {image.resolve()} changed"):
+        track(Dataset.load(ds_dir), run, cfg, resume=True, progress=False)
+    assert (run / "track.csv").read_bytes() == before
+    with open(ds_dir / "truth.csv", "a") as f:
+        f.write("\n")
+    with pytest.raises(InputError, match="--resume refused: truth .*truth.csv changed"):
+        track(Dataset.load(ds_dir), run, cfg, resume=True, progress=False)
+
+
+def test_resume_with_nothing_to_resume_says_so_and_starts(data, tmp_path, monkeypatch, capsys):
+    import mitrack.track.run
+
+    calls = []
+    monkeypatch.setattr(mitrack.track.run, "track", lambda *a, **k: calls.append(k["resume"]) or [])
+    out = tmp_path / "new"
+    assert main(["track", str(data / "ds"), "--out", str(out), "--resume", "--no-progress"]) == 0
+    assert calls == [True]
+    assert f"nothing to resume in {out}: starting a new run" in capsys.readouterr().err
+
+
 def test_fd_variables_take_finite_differences_beside_ad(data):
     """Variables named in ``fd_variables`` get central differences of the forward score;
     the others keep the AD gradient; an unknown name is an input error."""

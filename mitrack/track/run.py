@@ -21,6 +21,7 @@ import numpy as np
 from ..io.files import atomic_write_text, write_table_csv
 from ..io.toml import InputError
 from .config import TrackConfig
+from .inputs import first_change, input_fingerprints
 from .tracker import FieldResult, Tracker
 
 __all__ = ["TrackConfig", "FieldResult", "Tracker", "failure_flags", "track", "write_flight_fit"]
@@ -87,9 +88,10 @@ def failure_flags(scores: np.ndarray, factor: float = 1.6, window: int = 2) -> n
     return out
 
 
-def _open_run(out: Path, snapshot: dict, resume: bool) -> list:
+def _open_run(out: Path, snapshot: dict, inputs: list, resume: bool) -> list:
     """Make the run folder ``out`` (it must be writable) and return the fields a ``--resume``
-    continues from (none for a new run); a run with another ``snapshot`` is an error."""
+    continues from (none for a new run); a run with another ``snapshot`` or other input
+    files (:mod:`mitrack.track.inputs`) is an error naming what differs."""
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / ".write-test"
@@ -102,10 +104,20 @@ def _open_run(out: Path, snapshot: dict, resume: bool) -> list:
         return []
     if not resume:
         raise InputError(f"{state_path}: a run exists in this folder; use --resume or another --out")
-    state = json.loads(state_path.read_text())
-    if state["snapshot"] != snapshot:
-        raise InputError(f"{state_path}: --resume with a different dataset, config or stage plan")
-    return [FieldResult(**r) for r in state["fields"]]
+    try:
+        state = json.loads(state_path.read_text())
+        recorded, fields = state["snapshot"], state["fields"]
+    except (ValueError, KeyError, TypeError):
+        raise InputError(f"{state_path}: not a mitrack checkpoint; use another --out") from None
+    for key, what in (("dataset", "dataset folder"), ("config", "config"), ("stages", "stage plan")):
+        if recorded.get(key) != snapshot[key]:
+            raise InputError(f"{state_path}: --resume with a different {what} than the run's")
+    if "inputs" not in state:
+        raise InputError(f"{state_path}: the run records no input fingerprints (an older mitrack); "
+                         "use another --out")  # fmt: skip
+    if (change := first_change(state["inputs"], inputs)) is not None:
+        raise InputError(f"{state_path}: --resume refused: {change} since the run started")
+    return [FieldResult(**r) for r in fields]
 
 
 def track(dataset, out, config: TrackConfig | None = None, plan=None, resume: bool = False,
@@ -123,7 +135,9 @@ def track(dataset, out, config: TrackConfig | None = None, plan=None, resume: bo
     plan : mitrack.data.dataset.StagePlan, optional
         Overrides the dataset's stage plan.
     resume : bool
-        Continue a run whose ``state.json`` exists (its config must match).
+        Continue a run whose ``state.json`` exists: its dataset folder, config, stage plan
+        and the content of every input file must match. Without a ``state.json`` a new run
+        starts.
     stop_after : int, optional
         Stop after this many fields in total (for tests).
 
@@ -140,7 +154,8 @@ def track(dataset, out, config: TrackConfig | None = None, plan=None, resume: bo
     snapshot = {"dataset": str(dataset.root), "config": config.to_dict(),
                 "stages": plan.to_toml() if plan else dataset.stages.to_toml()}  # fmt: skip
     state_path = out / STATE_FILE
-    results = _open_run(out, snapshot, resume)
+    inputs = input_fingerprints(dataset)
+    results = _open_run(out, snapshot, inputs, resume)
     log_path = out / "track.log"
 
     def log(line: str) -> None:  # the per-stage scores, appended as they come
@@ -158,7 +173,7 @@ def track(dataset, out, config: TrackConfig | None = None, plan=None, resume: bo
         log(f"field {frames[k]}")
         res = tracker.track_field(k, frames[k], results)
         results.append(res)
-        state = {"snapshot": snapshot, "fields": [asdict(r) for r in results]}
+        state = {"snapshot": snapshot, "inputs": inputs, "fields": [asdict(r) for r in results]}
         atomic_write_text(state_path, json.dumps(state))
         _csv(tracker, results, out / "track.csv")
         if config.save_images:
