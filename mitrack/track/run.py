@@ -183,8 +183,20 @@ def track(dataset, out, config: TrackConfig | None = None, plan=None, resume: bo
         bar.update(1)
     bar.close()
     flight = write_flight_fit(tracker, results, out, log)
-    run = {
-        "dataset": str(dataset.root),
+    run = _run_record(tracker, snapshot, results, time.perf_counter() - t_run)
+    if flight is not None:
+        run["flight_fit"] = flight
+    atomic_write_text(out / "run.json", json.dumps(run, indent=1))
+    return results
+
+
+def _run_record(tracker: Tracker, snapshot: dict, results: list, wall_s: float) -> dict:
+    """The content of ``run.json``: settings, backend, per-field figures and their means."""
+    from ..render import backend
+
+    config = tracker.config
+    return {
+        "dataset": snapshot["dataset"],
         "config": config.to_dict(),
         "stages": snapshot["stages"],
         "tracked": [tracker.V.variables[i].name for i in tracker.tracked],
@@ -195,9 +207,5 @@ def track(dataset, out, config: TrackConfig | None = None, plan=None, resume: bo
                    for r in results],  # fmt: skip
         "seconds_per_field": float(np.mean([r.seconds for r in results])) if results else None,
         "renders_per_field": float(np.mean([r.renders for r in results])) if results else None,
-        "wall_seconds_this_session": time.perf_counter() - t_run,
+        "wall_seconds_this_session": wall_s,
     }
-    if flight is not None:
-        run["flight_fit"] = flight
-    atomic_write_text(out / "run.json", json.dumps(run, indent=1))
-    return results
