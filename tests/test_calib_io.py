@@ -141,7 +141,7 @@ def test_dlt_file_without_names_and_errors(tmp_path):
     with pytest.raises(InputError, match=r"plain.txt: line 1: expected 11 DLT coefficients"):
         calib_io.read_dlt(path)
     path.write_text("cam1 " + " ".join(map(repr, L[:10])) + " x\n")
-    with pytest.raises(InputError, match=r"plain.txt: line 1: 'x' is not a number"):
+    with pytest.raises(InputError, match=r"plain.txt: line 1: L11: expected a number, got 'x'"):
         calib_io.read_dlt(path)
     with pytest.raises(InputError, match=r"a DLT file has no image size"):
         calib_io.read_cameras(path)
@@ -161,7 +161,7 @@ def test_points_csv_reading(tmp_path):
     with pytest.raises(InputError, match=r"line 2: point 'a' at \(10, 700\) px is outside"):
         calib_io.read_points_csv(path, (768, 576))
     path.write_text("name,u,v\na,10,\n")
-    with pytest.raises(InputError, match=r"line 2: point 'a': v = '' is not a finite number"):
+    with pytest.raises(InputError, match=r"line 2: point 'a': v: expected a number, got ''"):
         calib_io.read_points_csv(path, (768, 576))
     with pytest.raises(InputError, match=r"--size: expected WIDTHxHEIGHT"):
         calib_io.parse_size("768x")

@@ -294,7 +294,7 @@ def _cli_error(capsys, argv):
         ("dup_control", r"control.csv: line 3: point 'm0' appears twice"),
         ("dup_image", r"cam1.csv: line 3: point 'm0' appears twice"),
         ("unmatched", r"cam1.csv: point 'nosuch' is not in the control file"),
-        ("nan", r"cam1.csv: line 2: point 'm0': u = 'nan' is not a finite number"),
+        ("nan", r"cam1.csv: line 2: point 'm0': u: must be a finite number, got 'nan'"),
         ("header", r"cam1.csv: header: expected columns name,u,v, got name,x,v"),
     ],
 )

@@ -95,7 +95,7 @@ def test_target_is_decoded_linear_at_render_scale(tmp_path):
      r"stage\[1\]\.variables: unknown pose variable 'r_arm_elbow'"),
     (("twist = 30.0", "twists = 30.0"), r"initial_pose\.twists: unknown key"),
     (('transfer = "BT.709"', 'transfer = "gamma"'), r"dataset\.transfer: 'gamma' is not one of"),
-    (('"side"]\nimage_size', '"back"]\nimage_size'), r"tiny-test\.toml: no camera named 'back'"),
+    (('"side"]\nimage_size', '"back"]\nimage_size'), r"dataset\.toml: dataset\.cameras: camera 'back' is not in the scene .*tiny-test\.toml"),
     (("image_size = [120, 90]", "image_size = [160, 90]"),
      r"image_size: camera 'front': \[160, 90\] is not a scaled copy of the scene's \[120, 90\]"),
     (('"l_arm_abduction", "r_arm_abduction"]\n\n', '"l_arm_abduction"]\n\n'),
@@ -125,7 +125,7 @@ def test_missing_or_wrong_size_image_is_named(tmp_path):
         Dataset.load(root)
     (root / "camside" / "0011.png").write_bytes(b"\x89PNG\r\n\x1a\n truncated")
     assert png_size(root / "camside" / "0011.png") is None
-    with pytest.raises(InputError, match=r"0011\.png: cannot read image"):
+    with pytest.raises(InputError, match=r"0011\.png: truncated PNG"):
         Dataset.load(root)
 
 

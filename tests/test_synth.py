@@ -146,7 +146,7 @@ def test_bad_options_and_foreign_folder(tmp_path, capsys):
     assert main(args + ["--out", str(tmp_path / "o"), "--frames", "3"]) == 2
     assert "--frames '3': expected FIRST:STOP" in capsys.readouterr().err
     assert main(args + ["--out", str(tmp_path / "o"), "--spp", "0"]) == 2
-    assert "--spp: invalid value 0" in capsys.readouterr().err
+    assert "--spp: must be an integer >= 1, got 0" in capsys.readouterr().err
     (tmp_path / "mine").mkdir()
     (tmp_path / "mine" / "notes.txt").write_text("keep")
     assert main(args + ["--out", str(tmp_path / "mine"), "--allow-out-of-view"] + FAST) == 2

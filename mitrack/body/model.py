@@ -203,8 +203,8 @@ def load_body(path: str | os.PathLike) -> BodyModel:
     Parameters
     ----------
     path : str or Path
-        A body TOML file; ``scenes/bodies/NAME.toml`` and bare names are also found in the
-        shipped scenes folder.
+        A body TOML file; ``scenes/bodies/NAME.toml`` names a body shipped with mitrack
+        (:func:`mitrack.io.toml.resolve_path`).
 
     Raises
     ------

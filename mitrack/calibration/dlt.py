@@ -169,7 +169,14 @@ def estimate_dlt(world, image) -> DLTEstimate | FailedEstimation:
     if n < 6:
         return FailedEstimation(f"only {n} control points; the 11-parameter DLT needs at least 6 non-coplanar points")
     sv = np.linalg.svd(X - X.mean(axis=0), compute_uv=False)
-    if sv[0] == 0 or sv[2] / sv[0] < COPLANAR_TOLERANCE:
+    if sv[0] == 0:
+        return FailedEstimation("control points all coincide; the 11-parameter DLT needs a 3D control object")
+    if sv[1] / sv[0] < COPLANAR_TOLERANCE:
+        return FailedEstimation(
+            f"control points are collinear (width/extent = {sv[1] / sv[0]:.2g} < {COPLANAR_TOLERANCE:g}); "
+            "the 11-parameter DLT needs a 3D control object"
+        )
+    if sv[2] / sv[0] < COPLANAR_TOLERANCE:
         return FailedEstimation(
             f"control points are coplanar (thickness/extent = {sv[2] / max(sv[0], 1e-300):.2g} "
             f"< {COPLANAR_TOLERANCE:g}); the 11-parameter DLT needs a 3D control object"

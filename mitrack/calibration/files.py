@@ -33,6 +33,7 @@ import cv2
 import numpy as np
 
 from ..io.toml import InputError, Table, load_toml
+from ..io.validate import parse_number
 from .camera import Camera, check_rotation
 
 # The point-file readers live in mitrack.calibration.points; importable from here as before.
@@ -41,6 +42,8 @@ from .points import parse_named_paths, parse_size, read_control_csv, read_points
 TOML_SUFFIXES = (".toml",)
 YAML_SUFFIXES = (".yml", ".yaml", ".xml", ".json")
 DLT_SUFFIXES = (".dlt", ".txt")
+#: Keys of a Calib.toml camera table.
+CAMERA_KEYS = ("name", "size", "matrix", "distortions", "rotation", "translation", "fisheye")
 _NODE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
 
 
@@ -85,28 +88,28 @@ def write_cameras(cameras: list[Camera], path: str | os.PathLike) -> None:
 def read_calib(path: str | os.PathLike) -> tuple[list[Camera], dict | None]:
     """Read a Pose2Sim/anipose Calib.toml: cameras (file order kept) and ``[metadata]`` (or None).
 
-    Every table with a ``matrix`` key is a camera (read by :meth:`Camera.from_table`, its
-    table key the default name); the only other table allowed is ``[metadata]``.
+    Every table with a camera key (:data:`CAMERA_KEYS`) is a camera (read by
+    :meth:`Camera.from_table`, its table key the default name), so a camera table without
+    ``matrix`` is an error naming that key; the only other table allowed is ``[metadata]``.
     """
     data = load_toml(path)
-    cameras = [
-        Camera.from_table(Table(value, path, key), default_name=key)
-        for key, value in data.items()
-        if isinstance(value, dict) and "matrix" in value
-    ]
+    for key, value in data.items():
+        if not isinstance(value, dict):
+            raise InputError(f"{path}: {key}: expected a camera table or [metadata], got {value!r}")
+        if key != "metadata" and not set(value) & set(CAMERA_KEYS):
+            raise InputError(f"{path}: {key}: not a camera table (none of the keys "
+                             f"{', '.join(CAMERA_KEYS)}) and not [metadata]")  # fmt: skip
+    # a table with any camera key is a camera: one without `matrix` is reported as such
+    cameras = [Camera.from_table(Table(value, path, key), default_name=key)
+               for key, value in data.items() if key != "metadata"]  # fmt: skip
     if not cameras:
-        raise InputError(f"{path}: no camera tables (with a 'matrix' key) found")
+        raise InputError(f"{path}: no camera tables found")
     seen = set()
     for cam in cameras:
         if cam.name in seen:
             raise InputError(f"{path}: camera name {cam.name!r} appears twice")
         seen.add(cam.name)
-    meta = data.get("metadata")
-    others = [k for k, v in data.items() if not (isinstance(v, dict) and "matrix" in v)]
-    unknown = [k for k in others if k != "metadata"]
-    if unknown or (meta is not None and not isinstance(meta, dict)):
-        raise InputError(f"{path}: {(unknown or ['metadata'])[0]}: not a camera table and not [metadata]")
-    return cameras, meta
+    return cameras, data.get("metadata")
 
 
 def write_calib(cameras: list[Camera], path: str | os.PathLike, metadata=None) -> None:
@@ -251,14 +254,7 @@ def read_dlt(path: str | os.PathLike) -> list[tuple[str, np.ndarray]]:
                 f"{path}: line {lineno}: expected 11 DLT coefficients (optionally after a "
                 f"name), got {len(numbers)}" + (f" after the name {name!r}" if named else "")
             )
-        L = np.full(11, np.nan)
-        for i, text in enumerate(numbers):
-            try:
-                L[i] = float(text)
-            except ValueError:
-                raise InputError(f"{path}: line {lineno}: {text!r} is not a number") from None
-        if not np.isfinite(L).all():
-            raise InputError(f"{path}: line {lineno}: coefficients must be finite")
+        L = np.array([parse_number(text, f"{path}: line {lineno}: L{i + 1}") for i, text in enumerate(numbers)])
         if any(name == n for n, _ in out):
             raise InputError(f"{path}: line {lineno}: camera name {name!r} appears twice")
         out.append((name, L))

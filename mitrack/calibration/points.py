@@ -12,7 +12,6 @@ Image points (``[frame,]name,u,v``)
 
 from __future__ import annotations
 
-import math
 import os
 import re
 from pathlib import Path
@@ -46,9 +45,9 @@ def parse_named_paths(items: list[str], option: str = "--image") -> list[tuple[s
 
 
 def _read_columns(path, columns, optional=()) -> list[tuple[int, dict]]:
-    from ..io.files import read_table_csv
+    from ..io.files import read_csv_rows
 
-    header, rows = read_table_csv(path)
+    header, rows = read_csv_rows(path)
     header = [h.strip() for h in header]
     missing = [c for c in columns if c not in header]
     unknown = [h for h in header if h not in columns and h not in optional]
@@ -56,19 +55,13 @@ def _read_columns(path, columns, optional=()) -> list[tuple[int, dict]]:
         raise InputError(
             f"{path}: header: expected columns {','.join(list(optional) + list(columns))}, got {','.join(header)}"
         )
-    return [(i + 2, {k.strip(): (v or "").strip() for k, v in r.items()}) for i, r in enumerate(rows)]
+    return [(line, {k.strip(): (v or "").strip() for k, v in r.items()}) for line, r in rows]
 
 
 def _number(path, lineno, row, key) -> float:
-    try:
-        v = float(row[key])
-    except (TypeError, ValueError):
-        v = math.nan
-    if not math.isfinite(v):
-        raise InputError(
-            f"{path}: line {lineno}: point {row.get('name')!r}: {key} = {row[key]!r} is not a finite number"
-        )
-    return v
+    from ..io.validate import parse_number
+
+    return parse_number(row[key], f"{path}: line {lineno}: point {row.get('name')!r}: {key}")
 
 
 def read_control_csv(path: str | os.PathLike) -> tuple[list[str], np.ndarray]:
@@ -104,10 +97,9 @@ def read_points_csv(path: str | os.PathLike, size, v_up=False, frames=False):
     for lineno, row in _read_columns(path, ("name", "u", "v"), ("frame",) if frames else ()):
         frame = 0
         if "frame" in row:
-            try:
-                frame = int(row["frame"])
-            except ValueError:
-                raise InputError(f"{path}: line {lineno}: frame {row['frame']!r} is not an integer") from None
+            from ..io.validate import parse_integer
+
+            frame = parse_integer(row["frame"], f"{path}: line {lineno}: frame")
         name = row["name"]
         if not name:
             raise InputError(f"{path}: line {lineno}: empty point name")

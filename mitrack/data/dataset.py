@@ -14,7 +14,6 @@ and :attr:`Dataset.stages` (a :class:`~mitrack.data.stages.StagePlan`).
 from __future__ import annotations
 
 import os
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,17 +35,14 @@ _SYNTH_KEYS = ("motion", "body_truth", "spp", "scale", "noise", "noise_space", "
 
 # ---------------------------------------------------------------------------- dataset
 def png_size(path: Path) -> tuple[int, int] | None:
-    """``(width, height)`` from a PNG header, None when the file is not a whole PNG."""
+    """``(width, height)`` of a whole, undamaged PNG (:func:`mitrack.io.images.check_png`),
+    None otherwise."""
+    from ..io.images import check_png
+
     try:
-        with open(path, "rb") as f:
-            head = f.read(24)
-            f.seek(-12, os.SEEK_END)
-            tail = f.read(12)
-    except OSError:
+        return check_png(path)[:2]
+    except InputError:
         return None
-    if len(head) < 24 or head[:8] != b"\x89PNG\r\n\x1a\n" or tail[4:8] != b"IEND":
-        return None
-    return struct.unpack(">II", head[16:24])
 
 
 def portable_path(path: Path, root: Path) -> str:
@@ -57,9 +53,11 @@ def portable_path(path: Path, root: Path) -> str:
     path = Path(path).resolve()
     for base, prefix in ((Path(root).resolve(), ""), (scenes_dir().resolve(), "scenes/")):
         try:
-            return prefix + path.relative_to(base).as_posix()
+            rel = prefix + path.relative_to(base).as_posix()
         except ValueError:
-            pass
+            continue
+        # a folder called scenes/ inside the dataset must not read as the shipped scenes
+        return "./" + rel if not prefix and rel.split("/", 1)[0] == "scenes" else rel
     return str(path)
 
 
@@ -131,7 +129,7 @@ class Dataset:
         Every key is checked (unknown keys are errors), the scene and tracking body are
         loaded, cameras must exist in the scene with the stated image size, stage and
         initial-pose variables must belong to the body, and with ``check_images`` every
-        image must exist and have the stated size.
+        image must exist, be whole and RGB, and have the stated size (:meth:`check_images`).
 
         Raises
         ------
@@ -160,7 +158,7 @@ class Dataset:
         if isinstance(sizes, list) and sizes and not isinstance(sizes[0], list):
             sizes = [sizes] * len(cams)
         if (not isinstance(sizes, list) or len(sizes) != len(cams) or not all(
-                isinstance(s, list) and len(s) == 2 and all(isinstance(x, int) and x > 0 for x in s)
+                isinstance(s, list) and len(s) == 2 and all(type(x) is int and x > 0 for x in s)
                 for s in sizes)):  # fmt: skip
             raise d.error("image_size", "expected [width, height] or one per camera, "
                                         f"got {d.get('image_size')!r}")  # fmt: skip
@@ -182,8 +180,12 @@ class Dataset:
         spec = load_scene(resolve_path(scene_ref, file))
         body = load_body(resolve_path(body_ref, file))
         camera_sizes = []
+        scene_cams = [cam.name for cam in spec.cameras]
         for i, c in enumerate(cams):
-            (W, H), (w, h) = spec.cameras[spec.camera_index(c)].size, sizes[i]
+            if c not in scene_cams:
+                raise d.error("cameras", f"camera {c!r} is not in the scene {spec.path} "
+                                         f"(its cameras: {', '.join(scene_cams)})")  # fmt: skip
+            (W, H), (w, h) = spec.cameras[scene_cams.index(c)].size, sizes[i]
             if abs(w * H - h * W) > 0.01 * W * H:  # images may only be uniformly scaled
                 raise d.error("image_size", f"camera {c!r}: {sizes[i]} is not a scaled copy of "
                                             f"the scene's {[W, H]} ({spec.path})")  # fmt: skip
@@ -220,18 +222,27 @@ class Dataset:
         return ds
 
     def check_images(self) -> None:
-        """Every image exists, is readable and has its camera's size (InputError otherwise)."""
-        from ..io.files import read_image
+        """Check every image before anything is tracked: it exists, is whole, is RGB and has
+        its camera's size.
+
+        PNGs are checked to the last byte of their image data (chunk CRCs, the inflated
+        stream's length and filter bytes: :func:`mitrack.io.images.check_png`); other formats
+        are decoded. No decoder message reaches the terminal. :meth:`load` calls this (unless
+        ``check_images=False``); the tracker calls it again before it writes a run folder.
+
+        Raises
+        ------
+        InputError
+            Naming the image file (and its frame and camera when it is missing).
+        """
+        from ..io.images import check_image
 
         for f in self.frames:
             for c, name in enumerate(self.cameras):
                 p = self.image_path(f, c)
                 if not p.is_file():
                     raise InputError(f"{p}: image missing (frame {f}, camera {name!r})")
-                size = png_size(p) if p.suffix.lower() == ".png" else None
-                if size is None:
-                    h, w = read_image(p).shape[:2]
-                    size = (w, h)
+                size = check_image(p)
                 if tuple(size) != tuple(self.image_sizes[c]):
                     raise InputError(f"{p}: image is {size[0]}x{size[1]}, dataset.toml says "
                                      f"{self.image_sizes[c][0]}x{self.image_sizes[c][1]}")  # fmt: skip

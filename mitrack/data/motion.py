@@ -222,10 +222,11 @@ def read_motion_csv(path: str | os.PathLike, body, name: str | None = None) -> M
         Naming the file and the column or row: unknown variable, duplicate column, a value
         that is not a finite number, non-increasing frame or time.
     """
-    from ..io.files import read_table_csv
+    from ..io.files import read_csv_rows
+    from ..io.validate import parse_integer, parse_number
 
     path = Path(path)
-    header, rows = read_table_csv(path)
+    header, rows = read_csv_rows(path)
     var = body.variables
     for key in ("frame", "time_s"):
         if key not in header:
@@ -245,25 +246,13 @@ def read_motion_csv(path: str | os.PathLike, body, name: str | None = None) -> M
         raise InputError(f"{path}: no rows")
     frames, times = [], []
     disp = np.zeros((len(rows), len(var)))
-    for i, row in enumerate(rows):
-        where = f"{path}: row {i + 2}"
-        try:
-            frames.append(int(row["frame"]))
-        except (TypeError, ValueError):
-            raise InputError(f"{where}: frame: expected an integer, got {row['frame']!r}") from None
+    for i, (line, row) in enumerate(rows):
+        where = f"{path}: row {line}"
+        frames.append(parse_integer(row["frame"], f"{where}: frame"))
+        times.append(parse_number(row["time_s"], f"{where}: time_s"))
         for col in header:
-            if col == "frame":
-                continue
-            try:
-                value = float(row[col])
-            except (TypeError, ValueError):
-                raise InputError(f"{where}: {col}: expected a number, got {row[col]!r}") from None
-            if not math.isfinite(value):
-                raise InputError(f"{where}: {col}: must be finite, got {row[col]!r}")
-            if col == "time_s":
-                times.append(value)
-            else:
-                disp[i, cols[_column_variable(col, var)]] = value
+            if col not in ("frame", "time_s"):
+                disp[i, cols[_column_variable(col, var)]] = parse_number(row[col], f"{where}: {col}")
         if i and frames[i] <= frames[i - 1]:
             raise InputError(f"{where}: frame {frames[i]} does not follow frame {frames[i - 1]}")
         if i and times[i] <= times[i - 1]:

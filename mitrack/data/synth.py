@@ -75,16 +75,19 @@ class SynthSettings:
 
     def __post_init__(self):
         checks = [
-            ("--spp", self.spp, self.spp >= 1), ("--scale", self.scale, 0 < self.scale <= 4),
-            ("--noise", self.noise, 0 <= self.noise < 1), ("--seed", self.seed, self.seed >= 0),
-            ("--noise-space", self.noise_space, self.noise_space in ("encoded", "linear")),
-            ("--transfer", self.transfer, self.transfer in ("sRGB", "BT.709")),
-            ("max_depth", self.max_depth, self.max_depth >= 0),
-            ("chunk_spp", self.chunk_spp, self.chunk_spp >= 1),
+            ("--spp", self.spp, self.spp >= 1, "an integer >= 1"),
+            ("--scale", self.scale, 0 < self.scale <= 4, "in (0, 4]"),
+            ("--noise", self.noise, 0 <= self.noise < 1, "in [0, 1)"),
+            ("--seed", self.seed, self.seed >= 0, "an integer >= 0"),
+            ("--noise-space", self.noise_space, self.noise_space in ("encoded", "linear"), "encoded or linear"),
+            ("--transfer", self.transfer, self.transfer in ("sRGB", "BT.709"), "sRGB or BT.709"),
+            ("max_depth", self.max_depth, self.max_depth >= 0, "an integer >= 0"),
+            ("chunk_spp", self.chunk_spp, self.chunk_spp >= 1, "an integer >= 1"),
         ]  # fmt: skip
-        for name, value, ok in checks:
+        for name, value, ok, needs in checks:
+            # NaN fails every comparison, so it lands here too
             if not ok:
-                raise InputError(f"SynthSettings(): {name}: invalid value {value!r}")
+                raise InputError(f"{name}: must be {needs}, got {value!r}")
 
 
 @dataclass

@@ -72,17 +72,15 @@ def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
 
 
 def read_image(path: str | os.PathLike) -> np.ndarray:
-    """Read an 8- or 16-bit image as RGB (H, W, 3) uint8/uint16."""
-    import cv2
+    """Read an 8- or 16-bit RGB image as (H, W, 3) uint8/uint16, rows from the top.
 
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise InputError(f"{path}: cannot read image (missing or not an image)")
-    if img.ndim == 2:
-        img = np.repeat(img[..., None], 3, axis=2)
-    elif img.shape[2] == 4:
-        img = img[..., :3]
-    return np.ascontiguousarray(img[..., ::-1])
+    Decoded by :func:`mitrack.io.images.decode_image`: the decoder's own messages are kept
+    off the terminal, and an unreadable, damaged or grey image is an :class:`InputError`
+    naming the file.
+    """
+    from .images import decode_image
+
+    return decode_image(path)
 
 
 def write_table_csv(path: str | os.PathLike, header: list[str], rows: list[list]) -> None:
@@ -95,15 +93,42 @@ def write_table_csv(path: str | os.PathLike, header: list[str], rows: list[list]
     atomic_write_text(path, buf.getvalue())
 
 
-def read_table_csv(path: str | os.PathLike) -> tuple[list[str], list[dict]]:
-    """Read a CSV with a header row into (header, rows as dicts of strings)."""
+def read_csv_rows(path: str | os.PathLike) -> tuple[list[str], list[tuple[int, dict]]]:
+    """Read a CSV with a header row: ``(header, [(line, row), ...])``.
+
+    ``line`` is the row's line number in the file (the header is line 1), for messages;
+    ``row`` maps every column to its text. A missing file, an empty file, a header with a
+    blank or repeated column name, and a row with more or fewer cells than the header are
+    :class:`InputError` naming the file (and the line). Cells stay text: turn them into
+    numbers with :func:`mitrack.io.validate.parse_number` and friends.
+    """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: file does not exist")
-    with open(path, newline="") as f:
-        reader = csv.DictReader(f)
-        header = list(reader.fieldnames or [])
-        rows = list(reader)
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            reader = csv.reader(f)
+            header = next(reader, [])
+            rows = [(reader.line_num, cells) for cells in reader if cells]
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise InputError(f"{path}: not a readable CSV text file ({exc})") from None
     if not header:
         raise InputError(f"{path}: empty CSV (no header)")
-    return header, rows
+    for name in header:
+        if not name.strip():
+            raise InputError(f"{path}: header: blank column name in {','.join(header)}")
+        if header.count(name) > 1:
+            raise InputError(f"{path}: header: column {name!r} appears twice")
+    out = []
+    for line, cells in rows:
+        if len(cells) != len(header):
+            raise InputError(f"{path}: line {line}: {len(cells)} cells, the header has {len(header)} columns")
+        out.append((line, dict(zip(header, cells, strict=True))))
+    return header, out
+
+
+def read_table_csv(path: str | os.PathLike) -> tuple[list[str], list[dict]]:
+    """Read a CSV with a header row into (header, rows as dicts of strings); checked as
+    :func:`read_csv_rows`."""
+    header, rows = read_csv_rows(path)
+    return header, [row for _, row in rows]

@@ -7,15 +7,14 @@ ignored setting, and every message has the form ``FILE: FIELD: what is wrong``.
 
 from __future__ import annotations
 
-import math
 import os
 import tomllib
 from pathlib import Path
 from typing import Any, Iterable
 
 
-class InputError(ValueError):
-    """Bad user input: a file, a field or a value. The CLI prints it and exits with 2."""
+from . import validate
+from .errors import InputError
 
 
 def scenes_dir() -> Path:
@@ -30,33 +29,51 @@ def scenes_dir() -> Path:
 
 
 def resolve_path(path: str | os.PathLike, relative_to: str | os.PathLike | None = None) -> Path:
-    """Resolve a path from a data file: absolute, relative to the file, or to ``scenes/``.
+    """Resolve a path named by a data file or on the command line.
 
-    ``scenes/...`` and bare names that exist under :func:`scenes_dir` are found there, so
-    the shipped files work from any working directory.
+    Parameters
+    ----------
+    path : str or Path
+        Absolute; ``scenes/...`` for the files shipped with mitrack (package data under
+        :func:`scenes_dir`, whatever the working directory holds; ``./scenes/...`` is a
+        folder of one's own); any other relative path is relative to the folder of
+        ``relative_to``.
+    relative_to : str or Path, optional
+        The file that names ``path`` (e.g. a ``dataset.toml``). None: a command-line path,
+        relative to the working directory.
+
+    Returns
+    -------
+    Path
+        The path (not checked to exist: the reader reports a missing file).
     """
     p = Path(path)
     if p.is_absolute():
         return p
-    candidates = []
-    if relative_to is not None:
-        candidates.append(Path(relative_to).parent / p)
-    candidates.append(Path.cwd() / p)
     parts = p.parts
-    if parts and parts[0] == "scenes":
-        candidates.append(scenes_dir().joinpath(*parts[1:]))
-    candidates.append(scenes_dir() / p)
-    for c in candidates:
-        if c.exists():
-            return c
-    return candidates[0] if relative_to is not None else Path.cwd() / p
+    if parts and parts[0] == "scenes" and not str(path).startswith(("./", ".\\")):
+        return scenes_dir().joinpath(*parts[1:])
+    if relative_to is not None:
+        return Path(relative_to).parent / p
+    return p
+
+
+def _is_under(path: Path, folder: Path) -> bool:
+    try:
+        return path.resolve().is_relative_to(folder.resolve())
+    except OSError:
+        return False
 
 
 def load_toml(path: str | os.PathLike) -> dict:
     """Read a TOML file; a missing or malformed file is an :class:`InputError`."""
     path = Path(path)
     if not path.is_file():
-        raise InputError(f"{path}: file does not exist")
+        hint = ""
+        if _is_under(path, scenes_dir()):
+            hint = (" (scenes/... names the files shipped with mitrack; write ./scenes/... "
+                    "for a folder of your own)")  # fmt: skip
+        raise InputError(f"{path}: file does not exist{hint}")
     try:
         with open(path, "rb") as f:
             return tomllib.load(f)
@@ -87,9 +104,12 @@ class Table:
     def field(self, key: str) -> str:
         return f"{self.where}.{key}" if self.where else key
 
+    def loc(self, key: str | None) -> str:
+        """``FILE: FIELD``, the start of every message about ``key``."""
+        return f"{self.file}: {self.field(key) if key else (self.where or 'top level')}"
+
     def error(self, key: str | None, message: str) -> InputError:
-        loc = self.field(key) if key else (self.where or "top level")
-        return InputError(f"{self.file}: {loc}: {message}")
+        return InputError(f"{self.loc(key)}: {message}")
 
     def check_keys(self, allowed: Iterable[str], required: Iterable[str] = ()) -> None:
         allowed = list(allowed)
@@ -140,35 +160,20 @@ class Table:
         maximum: float | None = None,
         positive: bool = False,
     ) -> float:
+        """A finite number (an integer or a float; booleans and strings refused), in range."""
         if key not in self.data:
             if default is None:
                 raise self.error(key, "missing required key")
             return float(default)
-        value = self.data[key]
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(key, f"expected a number, got {value!r}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise self.error(key, f"must be finite, got {value!r}")
-        if positive and value <= 0:
-            raise self.error(key, f"must be positive, got {value!r}")
-        if minimum is not None and value < minimum:
-            raise self.error(key, f"must be >= {minimum}, got {value!r}")
-        if maximum is not None and value > maximum:
-            raise self.error(key, f"must be <= {maximum}, got {value!r}")
-        return value
+        return validate.number(self.data[key], self.loc(key), minimum, maximum, positive)
 
     def int(self, key: str, default: int | None = None, minimum: int | None = None) -> int:
+        """An integer (booleans and floats refused), at least ``minimum``."""
         if key not in self.data:
             if default is None:
                 raise self.error(key, "missing required key")
             return int(default)
-        value = self.data[key]
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.error(key, f"expected an integer, got {value!r}")
-        if minimum is not None and value < minimum:
-            raise self.error(key, f"must be >= {minimum}, got {value!r}")
-        return value
+        return validate.integer(self.data[key], self.loc(key), minimum)
 
     def bool(self, key: str, default: bool | None = None) -> bool:
         if key not in self.data:
@@ -181,37 +186,13 @@ class Table:
         return value
 
     def vec(self, key: str, n: int | None = None, default=None, positive: bool = False):
-        """A flat list of numbers (length n when given) as a tuple of floats."""
+        """A flat list of finite numbers (length n when given) as a tuple of floats."""
         if key not in self.data:
             if default is None:
                 raise self.error(key, "missing required key")
             return tuple(float(v) for v in default)
-        value = self.data[key]
-        if not isinstance(value, list) or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
-        ):
-            raise self.error(key, f"expected a list of numbers, got {value!r}")
-        if n is not None and len(value) != n:
-            raise self.error(key, f"expected {n} numbers, got {len(value)}")
-        out = tuple(float(v) for v in value)
-        if not all(math.isfinite(v) for v in out):
-            raise self.error(key, f"values must be finite, got {value!r}")
-        if positive and any(v <= 0 for v in out):
-            raise self.error(key, f"values must be positive, got {value!r}")
-        return out
+        return validate.numbers(self.data[key], self.loc(key), n, positive)
 
     def matrix(self, key: str, rows: int, cols: int):
-        value = self.data.get(key)
-        if value is None:
-            raise self.error(key, "missing required key")
-        if (
-            not isinstance(value, list)
-            or len(value) != rows
-            or not all(isinstance(r, list) and len(r) == cols for r in value)
-        ):
-            raise self.error(key, f"expected a {rows}x{cols} matrix (list of lists)")
-        try:
-            out = [[float(v) for v in r] for r in value]
-        except (TypeError, ValueError):
-            raise self.error(key, "matrix entries must be numbers") from None
-        return out
+        """A ``rows`` x ``cols`` matrix (list of lists) of finite numbers."""
+        return validate.matrix(self.data.get(key), self.loc(key), rows, cols)
