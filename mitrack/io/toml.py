@@ -12,7 +12,6 @@ import tomllib
 from pathlib import Path
 from typing import Any, Iterable
 
-
 from . import validate
 from .errors import InputError
 
