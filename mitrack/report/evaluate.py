@@ -88,8 +88,8 @@ def _common_frames(track: _Table, truth: _Table, common_frames: bool) -> list[in
     if bad.size:
         k = int(bad[0])
         line = track.rows[track.index[frames[k]]][0]
-        raise InputError(f"{track.path}: row {line}: time_s {t_run[k]!r} of frame {frames[k]} does not match "
-                         f"{truth.path} ({t_true[k]!r}, relative to frame {frames[0]}): "
+        raise InputError(f"{track.path}: row {line}: time_s {t_run[k]:.9g} of frame {frames[k]} does not match "
+                         f"{truth.path} ({t_true[k]:.9g}, relative to frame {frames[0]}): "
                          "a truth of another dataset?")  # fmt: skip
     return frames
 
