@@ -4,8 +4,10 @@ Builds a wheel from a copy of the package, installs it into a fresh virtual envi
 (``--system-site-packages`` for the dependencies, ``--no-deps`` for mitrack itself), and
 from a folder outside the checkout checks that ``mitrack --help`` lists every command and
 that every shipped data file (scenes, bodies, measurements, configs) is found through
-:func:`mitrack.io.toml.scenes_dir` and ``importlib.resources``. Slow (a wheel build and a
-venv): run it with ``python -m pytest -m slow tests/test_install.py``.
+:func:`mitrack.io.toml.scenes_dir` and ``importlib.resources``, then runs a tiny
+``mitrack synth`` (the shipped ``scenes/tiny-test.toml``, two frames), ``mitrack track`` and
+``mitrack evaluate`` there. Slow (a wheel build and a venv): run it with
+``python -m pytest -m slow tests/test_install.py`` (``.ci/run`` does).
 """
 
 from __future__ import annotations
@@ -107,3 +109,59 @@ def test_shipped_data_is_found(installed):
     )
     out = _run([python, "-c", script, *shipped], cwd, env)
     assert str(ROOT) not in out, f"the shipped data was found in the checkout, not the venv: {out}"
+
+
+#: Two frames of a slow rise with a twist, inside the tiny-test cameras (a subset of the
+#: motion of tests/test_track.py).
+TINY_MOTION = """\
+frame,time_s,pelvis_vertical_m,pelvis_ap_m,pelvis_lateral_m,twist_deg,somersault_deg,l_foot_elevation_deg,r_foot_elevation_deg
+0,0.00,1.00,0.00,0.00,0,0,80,80
+1,0.02,1.03,0.03,0.01,6,3,80,80
+"""
+#: A cheap tracking config (kept in step with CONFIG of tests/test_track.py).
+TINY_CONFIG = """\
+[track]
+scale = 1.0
+coarse_scale = 0.5
+spp = 4
+ad_spp = 4
+sign_spp = 16
+passes = 1
+gradient_iterations = 2
+refine_rounds = 1
+save_images = false
+
+[[stage]]
+name = "pelvis"
+variables = ["pelvis_ap", "pelvis_lateral", "pelvis_vertical", "somersault", "tilt", "twist"]
+"""
+
+
+@pytest.fixture(scope="module")
+def synthesised(installed):
+    """A two-frame dataset written by the installed ``mitrack synth`` from the shipped tiny scene."""
+    _, mitrack, cwd, env = installed
+    (cwd / "motion.csv").write_text(TINY_MOTION)
+    _run([mitrack, "synth", "--motion", "motion.csv", "--scene", "scenes/tiny-test.toml", "--out", "ds",
+          "--spp", "4", "--no-progress"], cwd, env)  # fmt: skip
+    return cwd / "ds"
+
+
+def test_installed_wheel_synthesises_from_the_shipped_scene(installed, synthesised):
+    python, _, cwd, env = installed
+    text = (synthesised / "dataset.toml").read_text()
+    assert 'scene = "scenes/tiny-test.toml"' in text and 'body = "scenes/bodies/reference-male.toml"' in text
+    assert sorted(p.name for p in (synthesised / "camfront").glob("*.png")) == ["0000.png", "0001.png"]
+    # the dataset loads (every image decoded and checked) in the installed package
+    script = "from mitrack.data.dataset import Dataset; ds = Dataset.load('ds'); print(ds.scene_path)"
+    assert str(python.parent.parent) in _run([python, "-c", script], cwd, env)
+
+
+def test_installed_wheel_tracks_and_evaluates(installed, synthesised):
+    _, mitrack, cwd, env = installed
+    (cwd / "track.toml").write_text(TINY_CONFIG)
+    _run([mitrack, "track", "ds", "--out", "run", "--config", "track.toml", "--no-progress"], cwd, env)
+    rows = (cwd / "run" / "track.csv").read_text().splitlines()
+    assert len(rows) == 3 and rows[0].startswith("frame,time_s,")
+    out = _run([mitrack, "evaluate", "run", "--truth", "ds/truth.csv", "--json", "eval.json"], cwd, env)
+    assert "pelvis_vertical" in out and (cwd / "eval.json").is_file()
