@@ -50,13 +50,13 @@ def contact_sheet(dataset, run: Path, path: Path, cameras=("front", "side")) -> 
 def run(args) -> int:
     import json
 
-    from ..render import backend
     from ..body.model import default_body_path
-    from ..io.toml import scenes_dir
     from ..data.dataset import Dataset
-    from ..report.evaluate import evaluate, table
-    from ..io.files import atomic_write_text
     from ..data.synth import SynthSettings, synthesise
+    from ..io.files import atomic_write_text
+    from ..io.toml import scenes_dir
+    from ..render import backend
+    from ..report.evaluate import evaluate, table
     from ..track.run import TrackConfig, track
 
     backend.init(args.variant)

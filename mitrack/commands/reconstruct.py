@@ -77,11 +77,12 @@ def run(args) -> int:
         x, y, z = (float(v) for v in result.points[j])
         rows.append([frame, point, x, y, z, float(result.residual_px[j]),
                      int(result.n_views[j])])
+    if not rows:
+        reasons = "; ".join(f"{len(which)} point(s) {reason}" for reason, which in skipped.items())
+        raise InputError(f"--image: no point could be triangulated ({reasons}; point names must match)")
     for reason, which in skipped.items():
         print(f"mitrack reconstruct: skipped {len(which)} point(s), {reason}: "
               f"{', '.join(which[:5])}{' ...' if len(which) > 5 else ''}", file=sys.stderr)
-    if not rows:
-        raise InputError("no point was seen by two or more of the given cameras")
     write_table_csv(args.out, ["frame", "name", "x", "y", "z", "residual_px", "n_views"], rows)
     res = np.array([r[5] for r in rows])
     print(f"wrote {len(rows)} point(s) to {args.out}; residual median {np.median(res):.3f} px, "

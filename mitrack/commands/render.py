@@ -26,14 +26,14 @@ def add_parser(sub):
 def run(args) -> int:
     import numpy as np
 
-    from ..render import backend
     from ..body.model import default_body_path, load_body
-    from ..io.toml import InputError
-    from ..io.files import encode_srgb8, read_image, write_npy, write_png
     from ..data.motion import read_motion_csv
+    from ..io.colour import decode
+    from ..io.files import encode_srgb8, read_image, write_npy, write_png
+    from ..io.toml import InputError
+    from ..render import backend
     from ..render.renderer import Renderer, through_mask
     from ..render.scene import Scene, load_scene
-    from ..io.colour import decode
 
     backend.init(args.variant)
     spec = load_scene(args.scene)

@@ -63,8 +63,8 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from ..render import backend
     from ..data.synth import SynthSettings, synthesise
+    from ..render import backend
 
     frames = _frames(args.frames)
     settings = SynthSettings(spp=args.spp, scale=args.scale, noise=args.noise,

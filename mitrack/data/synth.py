@@ -292,7 +292,10 @@ def synthesise(motion_source, scene, out, body_truth=None, body_track=None,
         motion = load_motion(str(motion_source), truth_body)
     motion = _select_frames(motion, frames)
     if np.any(np.diff(motion.frames) != 1):
-        raise InputError(f"motion {motion.name!r}: frame numbers must be consecutive")
+        gap = int(np.flatnonzero(np.diff(motion.frames) != 1)[0])
+        raise InputError(f"--motion {motion_source if isinstance(motion_source, str) else motion.name}: "
+                         f"frame: frame numbers must be consecutive, {motion.frames[gap]} is followed "
+                         f"by {motion.frames[gap + 1]}")  # fmt: skip
     problems = check_motion(motion, truth_body, spec)
     if problems and not allow_out_of_view:
         raise InputError(f"motion {motion.name!r} in scene {spec.path}: {len(problems)} "

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..body.kinematics import Kinematics
+from ..body.mesh import BodyMesh, body_mesh
 from ..body.model import BodyModel
 from ..calibration.camera import Camera
 from ..io.toml import InputError, Table, load_toml, resolve_path
-from ..body.mesh import BodyMesh, body_mesh
-from ..body.kinematics import Kinematics
 from .lighting import Spotlight, white_balance_gains
 
 INTEGRATORS = ("path", "direct", "prb", "direct_projective", "prb_projective", "studio", "studio_indirect",
@@ -165,6 +165,13 @@ def load_scene(path: str | os.PathLike) -> SceneSpec:
         ct.check_keys(("name", "size", "matrix", "distortions", "rotation", "translation",
                        "fisheye"), ("name", "size", "matrix", "rotation", "translation"))  # fmt: skip
         cam = Camera.from_table(ct)
+        # refused here, not when the Mitsuba sensor is built: nothing is written before
+        K = np.asarray(cam.matrix, float)
+        if abs(K[0, 0] - K[1, 1]) > 1e-6 * K[0, 0] or abs(K[0, 1]) > 1e-9 * K[0, 0]:
+            raise ct.error("matrix", f"Mitsuba needs square pixels without skew (fx={K[0, 0]:g}, "
+                                     f"fy={K[1, 1]:g}, skew={K[0, 1]:g}); resample the images")  # fmt: skip
+        if cam.fisheye:
+            raise ct.error("fisheye", "fisheye cameras cannot be rendered")
         if any(c.name == cam.name for c in cameras):
             raise t.error("name", f"duplicate camera {cam.name!r}")
         cameras.append(cam)
