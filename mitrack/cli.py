@@ -1,8 +1,9 @@
 """The ``mitrack`` command line: one entry point, subcommands, ``main(argv=None)``.
 
 Each subcommand lives in ``mitrack/commands/<name>.py`` and provides ``add_parser(sub)``
-and ``run(args) -> int``. Input errors (:class:`mitrack.io.toml.InputError`) are printed as
-one line and give exit code 2. A command module that cannot be found is an incomplete
+and ``run(args) -> int``. Input errors (:class:`mitrack.io.toml.InputError`), and files
+that cannot be read or written (an ``OSError`` naming its file), are printed as one line
+and give exit code 2. A command module that cannot be found is an incomplete
 installation (:class:`InstallError`): one line naming the module, exit code 1, before any
 command runs, so that ``mitrack --help`` never lists fewer commands without a word.
 """
@@ -60,6 +61,12 @@ def main(argv: list[str] | None = None) -> int:
         return int(args._run(args) or 0)
     except InputError as exc:
         print(f"mitrack {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        if exc.filename is None:
+            raise
+        # a file that cannot be read or written (permissions, a file where a folder must be)
+        print(f"mitrack {args.command}: error: {exc.filename}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except BackendError as exc:
         print(f"mitrack {args.command}: error: {exc}", file=sys.stderr)

@@ -1,5 +1,7 @@
 """The dataset format: a folder assembled by hand (as from real footage) is read strictly."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -8,7 +10,7 @@ from mitrack.data.dataset import Dataset, png_size
 from mitrack.data.stages import StagePlan
 from mitrack.io.colour import decode, encode
 from mitrack.io.files import write_png
-from mitrack.io.toml import InputError
+from mitrack.io.toml import InputError, load_toml
 
 HAND_WRITTEN = """\
 [dataset]
@@ -160,3 +162,41 @@ def test_flight_frames_round_trip(tmp_path):
     ds.save()
     assert Dataset.load(root) == ds
     assert Dataset.load(_make(tmp_path / "ground")).flight is None
+
+
+def test_scenes_prefix_means_the_shipped_scenes_only(tmp_path, monkeypatch):
+    from mitrack.data.dataset import portable_path
+    from mitrack.io.toml import resolve_path, scenes_dir
+
+    (tmp_path / "scenes").mkdir()
+    (tmp_path / "scenes" / "tiny-test.toml").write_text("[scene]\n")  # a look-alike in the cwd
+    monkeypatch.chdir(tmp_path)
+    assert resolve_path("scenes/tiny-test.toml") == scenes_dir() / "tiny-test.toml"
+    assert resolve_path("scenes/tiny-test.toml", tmp_path / "ds" / "dataset.toml") == scenes_dir() / "tiny-test.toml"
+    assert resolve_path("./scenes/tiny-test.toml") == Path("scenes/tiny-test.toml")  # one's own folder
+    assert resolve_path("studio.toml", tmp_path / "ds" / "dataset.toml") == tmp_path / "ds" / "studio.toml"
+    assert resolve_path("studio.toml") == Path("studio.toml")  # command line: the working directory
+    # a dataset that keeps its scene in its own scenes/ folder writes ./scenes/..., not scenes/...
+    own = tmp_path / "ds" / "scenes" / "studio.toml"
+    assert portable_path(own, tmp_path / "ds") == "./scenes/studio.toml"
+    assert portable_path(scenes_dir() / "tiny-test.toml", tmp_path / "ds") == "scenes/tiny-test.toml"
+    with pytest.raises(InputError, match=r"no-such\.toml: file does not exist \(scenes/\.\.\. names the files"):
+        load_toml(resolve_path("scenes/no-such.toml"))
+
+
+def test_damaged_png_data_is_found_before_tracking(tmp_path):
+    import struct
+    import zlib
+
+    root = _make(tmp_path / "ds")
+    p = root / "camfront" / "0010.png"
+    data = bytearray(p.read_bytes())
+    pos = data.index(b"IDAT") - 4
+    length = struct.unpack(">I", data[pos:pos + 4])[0]
+    data[pos + 8 + length - 6] ^= 0xFF  # inside the deflate stream, CRC made right again
+    data[pos + 8 + length:pos + 12 + length] = struct.pack(">I", zlib.crc32(bytes(data[pos + 4:pos + 8 + length])))
+    p.write_bytes(bytes(data))
+    assert png_size(p) is None
+    with pytest.raises(InputError, match=r"camfront/0010\.png: damaged PNG image data"):
+        Dataset.load(root)
+    assert Dataset.load(root, check_images=False).n_frames == 2
