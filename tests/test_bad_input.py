@@ -86,6 +86,9 @@ def template(tmp_path_factory):
         (root / rel).write_text(text)
     shutil.copy(scenes_dir() / "tiny-test.toml", root / "scene.toml")
     shutil.copy(scenes_dir() / "bodies" / "reference-male.toml", root / "body.toml")
+    from mitrack.calibration.files import read_cameras, write_cameras
+
+    write_cameras(read_cameras(root / "Calib.toml"), root / "cams.yml")  # OpenCV FileStorage YAML
     image = np.rint(encode(np.full((90, 120, 3), 0.18), "sRGB") * 255).astype(np.uint8)
     for cam in ("front", "side"):
         for f in (0, 1):
@@ -302,6 +305,12 @@ CASES = [
      r"Calib\.toml: cam1\.matrix: missing required key"),
     ("reconstruct-calib-not-a-table", RECONSTRUCT, edit("Calib.toml", "[cam1]", "version = 2\n[cam1]"), [],
      r"Calib\.toml: version: expected a camera table or \[metadata\], got 2"),
+    ("reconstruct-yaml-nan", RECONSTRUCT, edit("cams.yml", "data: [ 150., 0., 59.5", "data: [ .Nan, 0., 59.5"),
+     ["--cameras", "{w}/cams.yml"], r"cams\.yml: K_cam1: must hold finite numbers, got nan"),
+    ("reconstruct-yaml-text", RECONSTRUCT, edit("cams.yml", "data: [ 150., 0., 59.5", 'data: [ "f", 0., 59.5'),
+     ["--cameras", "{w}/cams.yml"], r"cams\.yml: K_cam1: expected an opencv-matrix of numbers"),
+    ("reconstruct-yaml-width", RECONSTRUCT, edit("cams.yml", "W_cam1: 120", "W_cam1: wide"),
+     ["--cameras", "{w}/cams.yml"], r"cams\.yml: W_cam1: expected a number of pixels, got 'wide'"),
     ("reconstruct-dlt-text", RECONSTRUCT, write("cams.dlt", DLT.replace("1.5\n", "x\n")),
      ["--cameras", "{w}/cams.dlt", "--size", "120x90"], r"cams\.dlt: line 1: L11: expected a number, got 'x'"),
     ("reconstruct-points-frame", RECONSTRUCT, write("cam2.csv", "frame," + POINTS.replace("\np", "\n0.5,p")), [],

@@ -198,10 +198,18 @@ def read_opencv_yaml(path: str | os.PathLike, size=None) -> list[Camera]:
             if required:
                 raise InputError(f"{path}: {key}: missing node")
             return None
-        m = n.mat()
-        if m is None or m.shape not in shapes or not np.isfinite(m).all():
-            got = None if m is None else m.shape
-            raise InputError(f"{path}: {key}: expected a finite {shapes} matrix, got {got}")
+        try:
+            m = n.mat()
+        except cv2.error:
+            m = None
+        if m is None:
+            raise InputError(f"{path}: {key}: expected an opencv-matrix of numbers")
+        if m.shape not in shapes:
+            raise InputError(f"{path}: {key}: expected a matrix of shape {' or '.join(map(str, shapes))}, "
+                             f"got {m.shape}")  # fmt: skip
+        if not np.isfinite(m).all():
+            bad = np.asarray(m, np.float64).ravel()[~np.isfinite(np.asarray(m, np.float64).ravel())][0]
+            raise InputError(f"{path}: {key}: must hold finite numbers, got {float(bad)!r}")
         return np.asarray(m, np.float64)
 
     cams = []
@@ -218,6 +226,8 @@ def read_opencv_yaml(path: str | os.PathLike, size=None) -> list[Camera]:
         wh = []
         for key in (f"W_{n}", f"H_{n}"):
             v = fs.getNode(key)
+            if not v.empty() and not (v.isInt() or v.isReal()):
+                raise InputError(f"{path}: {key}: expected a number of pixels, got {v.string()!r}")
             wh.append(None if v.empty() else v.real())
         if None in wh:
             if size is None:
