@@ -282,6 +282,13 @@ CASES = [
      r"motion\.csv: --row 5 out of range \(0\.\.1\)"),
     ("render-body-nan", RENDER, edit("body.toml", "mass = 8.3415", "mass = nan"), ["--body", "{w}/body.toml"],
      r"body\.toml: segment\[0\]\.mass: must be a finite number, got nan"),
+    ("render-target-pattern", RENDER, nothing, ["--target", "{w}/ds/cam{cam}/0000.png"],
+     r"--target '.*cam\{cam\}/0000\.png': only \{camera\} may appear"),
+    ("render-target-grey", RENDER, damage_png("grey"), ["--target", "{w}/ds/cam{camera}/0001.png"],
+     r"camside/0001\.png: one-channel \(grey\) image"),
+    ("render-target-missing", RENDER, nothing, ["--target", "{w}/ds/cam{camera}/0009.png"],
+     r"camfront/0009\.png: image file does not exist"),
+    ("render-scale-zero", RENDER, nothing, ["--scale", "0"], r"--scale: must be in \(0, 4\], got 0\.0"),
     # --- calibrate: control and image points
     ("calibrate-control-nan", CALIBRATE, write("control.csv", CONTROL.replace("p1,0,0,1", "p1,0,0,nan")), [],
      r"control\.csv: line 3: point 'p1': z: must be a finite number, got 'nan'"),

@@ -44,6 +44,23 @@ def run(args) -> int:
         if not 0 <= args.row < len(poses):
             raise InputError(f"{args.pose}: --row {args.row} out of range (0..{len(poses) - 1})")
         q = poses[args.row]
+    if args.scale is not None and not 0 < args.scale <= 4:
+        raise InputError(f"--scale: must be in (0, 4], got {args.scale!r}")
+    if args.spp is not None and args.spp < 1:
+        raise InputError(f"--spp: must be an integer >= 1, got {args.spp}")
+    if args.seed is not None and args.seed < 0:
+        raise InputError(f"--seed: must be an integer >= 0, got {args.seed}")
+    targets = {}
+    if args.target:  # every target image read before anything is rendered or written
+        from ..io.images import check_image
+
+        for cam in spec.cameras:
+            try:
+                path = args.target.format(camera=cam.name)
+            except (KeyError, IndexError, ValueError) as exc:
+                raise InputError(f"--target {args.target!r}: only {{camera}} may appear ({exc!r})") from None
+            check_image(path)
+            targets[cam.name] = path
     scene = Scene(spec, body, scale=args.scale)
     scene.set_pose(q)
     renderer = Renderer(scene)
@@ -58,10 +75,9 @@ def run(args) -> int:
         write_png(out / f"mask_{cam.name}.png", (mask * 255).astype(np.uint8))
         write_npy(out / f"labels_{cam.name}.npy", labels)
         if args.target:
-            path = args.target.format(camera=cam.name)
             import cv2
 
-            tgt = decode(read_image(path), args.transfer)
+            tgt = decode(read_image(targets[cam.name]), args.transfer)
             if tgt.shape[:2] != img.shape[:2]:
                 tgt = cv2.resize(tgt, img.shape[1::-1], interpolation=cv2.INTER_AREA)
             write_png(out / f"through_mask_{cam.name}.png", encode_srgb8(through_mask(tgt, mask)))
