@@ -195,6 +195,19 @@ class Camera:
             "principal_point_offset_y": 0.5 - (K[1, 2] - cy + 0.5) / ch,
         }
 
+    def render_problem(self) -> tuple[str, str] | None:
+        """Why Mitsuba cannot render this camera, as ``(key, reason)``, or None.
+
+        Its perspective sensor needs square pixels without skew and no fisheye lens.
+        """
+        K = np.asarray(self.matrix, float)
+        if abs(K[0, 0] - K[1, 1]) > 1e-6 * K[0, 0] or abs(K[0, 1]) > 1e-9 * K[0, 0]:
+            return ("matrix", f"Mitsuba needs square pixels without skew (fx={K[0, 0]:g}, fy={K[1, 1]:g}, "
+                              f"skew={K[0, 1]:g}); resample the images")  # fmt: skip
+        if self.fisheye:
+            return ("fisheye", "fisheye cameras cannot be rendered")
+        return None
+
     def mitsuba_sensor(
         self,
         spp: int = 4,
@@ -224,14 +237,9 @@ class Camera:
         """
         import mitsuba as mi
 
-        K = np.asarray(self.matrix, float)
-        if abs(K[0, 0] - K[1, 1]) > 1e-6 * K[0, 0] or abs(K[0, 1]) > 1e-9 * K[0, 0]:
-            raise InputError(
-                f"camera {self.name!r}: matrix: Mitsuba needs square pixels without skew "
-                f"(fx={K[0, 0]}, fy={K[1, 1]}, skew={K[0, 1]}); resample the images"
-            )
-        if self.fisheye:
-            raise InputError(f"camera {self.name!r}: fisheye: cannot be rendered")
+        problem = self.render_problem()
+        if problem:
+            raise InputError(f"camera {self.name!r}: {problem[0]}: {problem[1]}")
         w, h = self.size
         world_to_cam = np.eye(4)
         world_to_cam[:3, :3] = self.R

@@ -159,23 +159,16 @@ def load_scene(path: str | os.PathLike) -> SceneSpec:
     )
     cameras, exposures = [], []
     for t in top.subs("camera"):
-        data = dict(t.data)
-        exposure = data.pop("exposure", 1.0)
-        ct = Table(data, t.file, t.where)
+        ct = Table({k: v for k, v in t.data.items() if k != "exposure"}, t.file, t.where)
         ct.check_keys(("name", "size", "matrix", "distortions", "rotation", "translation",
                        "fisheye"), ("name", "size", "matrix", "rotation", "translation"))  # fmt: skip
         cam = Camera.from_table(ct)
-        # refused here, not when the Mitsuba sensor is built: nothing is written before
-        K = np.asarray(cam.matrix, float)
-        if abs(K[0, 0] - K[1, 1]) > 1e-6 * K[0, 0] or abs(K[0, 1]) > 1e-9 * K[0, 0]:
-            raise ct.error("matrix", f"Mitsuba needs square pixels without skew (fx={K[0, 0]:g}, "
-                                     f"fy={K[1, 1]:g}, skew={K[0, 1]:g}); resample the images")  # fmt: skip
-        if cam.fisheye:
-            raise ct.error("fisheye", "fisheye cameras cannot be rendered")
+        if cam.render_problem():  # refused now, not when the sensor is built after writing began
+            raise ct.error(*cam.render_problem())
         if any(c.name == cam.name for c in cameras):
             raise t.error("name", f"duplicate camera {cam.name!r}")
         cameras.append(cam)
-        exposures.append(Table({"exposure": exposure}, t.file, t.where).num("exposure", positive=True))
+        exposures.append(t.num("exposure", 1.0, positive=True))
     if not cameras:
         raise top.error("camera", "a scene needs at least one [[camera]]")
     lamps = []
