@@ -173,7 +173,10 @@ def test_scenes_prefix_means_the_shipped_scenes_only(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert resolve_path("scenes/tiny-test.toml") == scenes_dir() / "tiny-test.toml"
     assert resolve_path("scenes/tiny-test.toml", tmp_path / "ds" / "dataset.toml") == scenes_dir() / "tiny-test.toml"
-    assert resolve_path("./scenes/tiny-test.toml") == Path("scenes/tiny-test.toml")  # one's own folder
+    own_scene = tmp_path.resolve() / "scenes" / "tiny-test.toml"
+    assert resolve_path("./scenes/tiny-test.toml").resolve() == own_scene  # one's own folder
+    assert resolve_path(resolve_path("./scenes/tiny-test.toml")).resolve() == own_scene  # read twice
+    assert resolve_path("studio.toml", "scenes/ds/dataset.toml").resolve() == own_scene.parent / "ds" / "studio.toml"
     assert resolve_path("studio.toml", tmp_path / "ds" / "dataset.toml") == tmp_path / "ds" / "studio.toml"
     assert resolve_path("studio.toml") == Path("studio.toml")  # command line: the working directory
     # a dataset that keeps its scene in its own scenes/ folder writes ./scenes/..., not scenes/...

@@ -280,9 +280,9 @@ def synthesise(motion_source, scene, out, body_truth=None, body_track=None,
 
     # --- check every input before anything is written
     spec = load_scene(scene)
-    truth_path = Path(body_truth) if body_truth else default_body_path(smooth=True)
-    track_path = Path(body_track) if body_track else default_body_path()
-    truth_body, track_body = load_body(truth_path), load_body(track_path)
+    # paths as given (str keeps a leading ./, which tells ./scenes/... from the shipped scenes/...)
+    truth_body = load_body(body_truth or default_body_path(smooth=True))
+    track_body = load_body(body_track or default_body_path())
     if truth_body.variables.names != track_body.variables.names:
         raise InputError(f"--body-track {track_body.path}: its pose variables differ from "
                          f"the truth body's ({truth_body.path})")  # fmt: skip

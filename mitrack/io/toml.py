@@ -52,9 +52,12 @@ def resolve_path(path: str | os.PathLike, relative_to: str | os.PathLike | None 
     parts = p.parts
     if parts and parts[0] == "scenes" and not str(path).startswith(("./", ".\\")):
         return scenes_dir().joinpath(*parts[1:])
-    if relative_to is not None:
-        return Path(relative_to).parent / p
-    return p
+    out = Path(relative_to).parent / p if relative_to is not None else p
+    if not out.is_absolute() and out.parts and out.parts[0] == "scenes":
+        # a folder of one's own called scenes/: made absolute, so that no later reading of
+        # this path takes it for the shipped scenes
+        out = Path.cwd() / out
+    return out
 
 
 def _is_under(path: Path, folder: Path) -> bool:
