@@ -123,10 +123,20 @@ def check_png(path: str | os.PathLike) -> tuple[int, int, int]:
 @contextlib.contextmanager
 def captured_stderr():
     """Redirect file descriptor 2 (C libraries' stderr) for a block; yields a list that
-    receives what was written, as text, when the block ends."""
+    receives what was written, as text, when the block ends.
+
+    Meant for short decoder calls: whatever another thread writes to stderr meanwhile is
+    captured too (mitrack reads images from one thread).
+    """
     out: list[str] = []
-    sys.stderr.flush()
-    saved = os.dup(2)
+    if sys.stderr is not None:
+        sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:  # no file descriptor 2: nothing to keep quiet
+        yield out
+        out.append("")
+        return
     with tempfile.TemporaryFile() as tmp:
         os.dup2(tmp.fileno(), 2)
         try:
