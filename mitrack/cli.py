@@ -66,7 +66,8 @@ def main(argv: list[str] | None = None) -> int:
         if exc.filename is None:
             raise
         # a file that cannot be read or written (permissions, a file where a folder must be)
-        print(f"mitrack {args.command}: error: {exc.filename}: {exc.strerror or exc}", file=sys.stderr)
+        print(f"mitrack {args.command}: error: {exc.filename}: cannot read or write it "
+              f"({exc.strerror or exc})", file=sys.stderr)  # fmt: skip
         return 2
     except BackendError as exc:
         print(f"mitrack {args.command}: error: {exc}", file=sys.stderr)
