@@ -270,7 +270,7 @@ CASES = [
     ("evaluate-variable-missing", EVAL, write("truth.csv", TRUTH.replace("twist_deg", "tilt_deg")), [],
      r"track\.csv: variable 'twist' missing here or in .*truth\.csv"),
     ("evaluate-json-in-a-file", EVAL, nothing, ["--json", "{w}/truth.csv/out.json"],
-     r"mitrack evaluate: error: .*truth\.csv: File exists"),
+     r"mitrack evaluate: error: .*truth\.csv: cannot read or write it \(File exists\)"),
     # --- render: scene, body, pose
     ("render-scene-nan-focal", RENDER, edit(*NAN_FOCAL), [],
      r"scene\.toml: camera\[0\]\.matrix\[0\]\[0\]: must be a finite number, got nan"),
