@@ -75,16 +75,19 @@ class SynthSettings:
 
     def __post_init__(self):
         checks = [
-            ("--spp", self.spp, self.spp >= 1), ("--scale", self.scale, 0 < self.scale <= 4),
-            ("--noise", self.noise, 0 <= self.noise < 1), ("--seed", self.seed, self.seed >= 0),
-            ("--noise-space", self.noise_space, self.noise_space in ("encoded", "linear")),
-            ("--transfer", self.transfer, self.transfer in ("sRGB", "BT.709")),
-            ("max_depth", self.max_depth, self.max_depth >= 0),
-            ("chunk_spp", self.chunk_spp, self.chunk_spp >= 1),
+            ("--spp", self.spp, self.spp >= 1, "an integer >= 1"),
+            ("--scale", self.scale, 0 < self.scale <= 4, "in (0, 4]"),
+            ("--noise", self.noise, 0 <= self.noise < 1, "in [0, 1)"),
+            ("--seed", self.seed, self.seed >= 0, "an integer >= 0"),
+            ("--noise-space", self.noise_space, self.noise_space in ("encoded", "linear"), "encoded or linear"),
+            ("--transfer", self.transfer, self.transfer in ("sRGB", "BT.709"), "sRGB or BT.709"),
+            ("max_depth", self.max_depth, self.max_depth >= 0, "an integer >= 0"),
+            ("chunk_spp", self.chunk_spp, self.chunk_spp >= 1, "an integer >= 1"),
         ]  # fmt: skip
-        for name, value, ok in checks:
+        for name, value, ok, needs in checks:
+            # NaN fails every comparison, so it lands here too
             if not ok:
-                raise InputError(f"SynthSettings(): {name}: invalid value {value!r}")
+                raise InputError(f"{name}: must be {needs}, got {value!r}")
 
 
 @dataclass
@@ -277,9 +280,9 @@ def synthesise(motion_source, scene, out, body_truth=None, body_track=None,
 
     # --- check every input before anything is written
     spec = load_scene(scene)
-    truth_path = Path(body_truth) if body_truth else default_body_path(smooth=True)
-    track_path = Path(body_track) if body_track else default_body_path()
-    truth_body, track_body = load_body(truth_path), load_body(track_path)
+    # paths as given (str keeps a leading ./, which tells ./scenes/... from the shipped scenes/...)
+    truth_body = load_body(body_truth or default_body_path(smooth=True))
+    track_body = load_body(body_track or default_body_path())
     if truth_body.variables.names != track_body.variables.names:
         raise InputError(f"--body-track {track_body.path}: its pose variables differ from "
                          f"the truth body's ({truth_body.path})")  # fmt: skip
@@ -289,7 +292,10 @@ def synthesise(motion_source, scene, out, body_truth=None, body_track=None,
         motion = load_motion(str(motion_source), truth_body)
     motion = _select_frames(motion, frames)
     if np.any(np.diff(motion.frames) != 1):
-        raise InputError(f"motion {motion.name!r}: frame numbers must be consecutive")
+        gap = int(np.flatnonzero(np.diff(motion.frames) != 1)[0])
+        raise InputError(f"--motion {motion_source if isinstance(motion_source, str) else motion.name}: "
+                         f"frame: frame numbers must be consecutive, {motion.frames[gap]} is followed "
+                         f"by {motion.frames[gap + 1]}")  # fmt: skip
     problems = check_motion(motion, truth_body, spec)
     if problems and not allow_out_of_view:
         raise InputError(f"motion {motion.name!r} in scene {spec.path}: {len(problems)} "

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..body.kinematics import Kinematics
+from ..body.mesh import BodyMesh, body_mesh
 from ..body.model import BodyModel
 from ..calibration.camera import Camera
 from ..io.toml import InputError, Table, load_toml, resolve_path
-from ..body.mesh import BodyMesh, body_mesh
-from ..body.kinematics import Kinematics
 from .lighting import Spotlight, white_balance_gains
 
 INTEGRATORS = ("path", "direct", "prb", "direct_projective", "prb_projective", "studio", "studio_indirect",
@@ -159,16 +159,16 @@ def load_scene(path: str | os.PathLike) -> SceneSpec:
     )
     cameras, exposures = [], []
     for t in top.subs("camera"):
-        data = dict(t.data)
-        exposure = data.pop("exposure", 1.0)
-        ct = Table(data, t.file, t.where)
+        ct = Table({k: v for k, v in t.data.items() if k != "exposure"}, t.file, t.where)
         ct.check_keys(("name", "size", "matrix", "distortions", "rotation", "translation",
                        "fisheye"), ("name", "size", "matrix", "rotation", "translation"))  # fmt: skip
         cam = Camera.from_table(ct)
+        if cam.render_problem():  # refused now, not when the sensor is built after writing began
+            raise ct.error(*cam.render_problem())
         if any(c.name == cam.name for c in cameras):
             raise t.error("name", f"duplicate camera {cam.name!r}")
         cameras.append(cam)
-        exposures.append(Table({"exposure": exposure}, t.file, t.where).num("exposure", positive=True))
+        exposures.append(t.num("exposure", 1.0, positive=True))
     if not cameras:
         raise top.error("camera", "a scene needs at least one [[camera]]")
     lamps = []
