@@ -121,15 +121,18 @@ frame,time_s,pelvis_vertical_m,pelvis_ap_m,pelvis_lateral_m,twist_deg,somersault
 #: A cheap tracking config (kept in step with CONFIG of tests/test_track.py).
 TINY_CONFIG = """\
 [track]
+save_images = false
+
+[track.render]
 scale = 1.0
-coarse_scale = 0.5
 spp = 4
 ad_spp = 4
-sign_spp = 16
-passes = 1
-gradient_iterations = 2
-refine_rounds = 1
-save_images = false
+
+[track.coarse]
+scale = 0.5
+
+[track.fine]
+passes = 0
 
 [[stage]]
 name = "pelvis"
