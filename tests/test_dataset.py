@@ -40,7 +40,7 @@ variables = ["pelvis_ap", "pelvis_lateral", "pelvis_vertical", "somersault", "ti
 [[stage]]
 name = "arms"
 variables = ["l_arm_abduction", "r_arm_abduction"]
-passes = 2
+passes = 1
 """
 
 LEVEL = 0.18  # linear value of the hand-made images
@@ -67,7 +67,6 @@ def test_hand_made_dataset_loads(tmp_path, body):
     assert list(ds.frames) == [10, 11] and ds.time(11) == pytest.approx(0.02)
     assert ds.image_path(11, "side") == tmp_path / "ds" / "camside" / "0011.png"
     assert [s.name for s in ds.stages.stages] == ["pelvis", "arms"]
-    assert ds.stages.stages[1].passes == 2 and ds.stages.stages[0].passes == 1
     assert ds.stages.variables[-2:] == ("l_arm_abduction", "r_arm_abduction")
     q = ds.initial_q(body)
     assert q[body.variables.index["pelvis_vertical"]] == pytest.approx(1.05)
@@ -92,7 +91,8 @@ def test_target_is_decoded_linear_at_render_scale(tmp_path):
 
 @pytest.mark.parametrize("edit,match", [
     (("fps = 50.0", "fps = 50.0\nfpss = 1"), r"dataset\.toml: dataset\.fpss: unknown key"),
-    (("passes = 2", "passes = 2\nrepeat = 1"), r"stage\[1\]\.repeat: unknown key"),
+    (("passes = 1", "passes = 1\nrepeat = 1"), r"stage\[1\]\.repeat: unknown key"),
+    (("passes = 1", "passes = 2"), r"stage\[1\]\.passes: is no longer supported: every stage runs once"),
     (('"r_arm_abduction"]\npasses', '"r_arm_elbow"]\npasses'),
      r"stage\[1\]\.variables: unknown pose variable 'r_arm_elbow'"),
     (("twist = 30.0", "twists = 30.0"), r"initial_pose\.twists: unknown key"),

@@ -27,13 +27,10 @@ class Stage:
     variables : tuple of str
         Pose variables adjusted in this stage. The model images of the stage show the
         segments these and all earlier stages' variables move, with their ancestors.
-    passes : int
-        How many times the tracker repeats the stage (with smaller increments).
     """
 
     name: str
     variables: tuple
-    passes: int = 1
 
 
 @dataclass(frozen=True)
@@ -69,7 +66,8 @@ class StagePlan:
         ------
         InputError
             Naming the file and ``stage[i].field``: unknown keys or variables, a variable
-            in two stages, an empty stage, no stages.
+            in two stages, an empty stage, no stages. ``passes = 1``, which older datasets
+            hold, is accepted; any other value is refused (a stage runs once).
         """
         if not tables:
             if where is not None:
@@ -87,11 +85,13 @@ class StagePlan:
                 if n in seen:
                     raise t.error("variables", f"{n!r} is already in stage {seen[n]!r}")
                 seen[n] = t.str("name")
-            stages.append(Stage(t.str("name"), tuple(names), t.int("passes", 1, minimum=1)))
+            if t.has("passes") and t.int("passes") != 1:
+                raise t.error("passes", "is no longer supported: every stage runs once (remove the key)")
+            stages.append(Stage(t.str("name"), tuple(names)))
         return cls(tuple(stages))
 
     @classmethod
-    def default(cls, names, body, passes: int = 1) -> "StagePlan":
+    def default(cls, names, body) -> "StagePlan":
         """Stages by body region (pelvis 6 -> trunk -> head -> arms -> legs) for ``names``.
 
         The pelvis stage always holds all translation and orientation variables.
@@ -103,9 +103,8 @@ class StagePlan:
                   if (v.name in names and v.group == group)
                   or (group == "pelvis" and v.kind != "joint")]  # fmt: skip
             if vs:
-                stages.append(Stage(group, tuple(vs), passes))
+                stages.append(Stage(group, tuple(vs)))
         return cls(tuple(stages))
 
     def to_toml(self) -> list[dict]:
-        return [{"name": s.name, "variables": list(s.variables), "passes": s.passes}
-                for s in self.stages]  # fmt: skip
+        return [{"name": s.name, "variables": list(s.variables)} for s in self.stages]
