@@ -246,6 +246,12 @@ CASES = [
      ["--config", "{w}/track.toml"], r"track\.toml: stage\[0\]\.variables: unknown pose variable 'twirl'"),
     ("track-config-unknown-key", TRACK_CMD, write("track.toml", "[track]\nspeed = 1\n"),
      ["--config", "{w}/track.toml"], r"track\.toml: track\.speed"),
+    ("track-config-old-flat-key", TRACK_CMD, write("track.toml", "[track]\nspp = 8\n"),
+     ["--config", "{w}/track.toml"], r"track\.toml: track\.spp: moved to \[track\.render\] spp"),
+    ("track-config-fd-variable", TRACK_CMD, write("track.toml", '[track.fd]\nvariables = ["pelvis_heigth"]\n'),
+     ["--config", "{w}/track.toml"], r"track\.toml: track\.fd\.variables: unknown pose variable 'pelvis_heigth'"),
+    ("track-config-out-of-range", TRACK_CMD, write("track.toml", "[track.fine]\niterations = -1\n"),
+     ["--config", "{w}/track.toml"], r"track\.toml: track\.fine\.iterations: must be >= 0, got -1"),
     ("track-config-malformed", TRACK_CMD, write("track.toml", "[track\n"), ["--config", "{w}/track.toml"],
      r"track\.toml: malformed TOML"),
     # --- evaluate: truth and track tables
@@ -357,11 +363,6 @@ def _argv(w: Path, command, extra) -> list[str]:
 def test_bad_input_is_one_line_exit_2(template, tmp_path, capfd, mi, case_id, command, change, extra, match):
     import re
 
-    if command[0] == "track":
-        try:
-            import mitrack.track.run  # noqa: F401
-        except ImportError as exc:  # the tracker is being rewritten on another branch
-            pytest.skip(f"mitrack.track.run does not import: {exc}")
     w = tmp_path / "w"
     shutil.copytree(template, w)
     change(w)

@@ -33,6 +33,7 @@ def run(args) -> int:
     cfg, plan = TrackConfig(), None
     if args.config:
         cfg = TrackConfig.from_file(args.config)
+        cfg.check_body(ds.load_body(), f"{args.config}: track")
         top = Table(load_toml(args.config), args.config)
         if top.has("stage"):
             plan = StagePlan.from_tables(top.subs("stage"), ds.load_body(), top)

@@ -250,6 +250,11 @@ class TrackConfig:
         """Check every setting against its field's type and bounds (:func:`check_settings`)."""
         check_settings(self, where)
 
+    def check_body(self, body, where: str = "track") -> None:
+        """Check the settings that name pose variables against ``body`` (``fd.variables``);
+        an unknown name is an :class:`InputError` at ``{where}.fd.variables``."""
+        body.variables.indices(list(self.fd.variables), f"{where}.fd.variables")
+
     def to_dict(self) -> dict:
         """The settings as nested plain dicts and lists (JSON-serialisable)."""
         return to_plain(self)
