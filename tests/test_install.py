@@ -118,26 +118,8 @@ frame,time_s,pelvis_vertical_m,pelvis_ap_m,pelvis_lateral_m,twist_deg,somersault
 0,0.00,1.00,0.00,0.00,0,0,80,80
 1,0.02,1.03,0.03,0.01,6,3,80,80
 """
-#: A cheap tracking config (kept in step with CONFIG of tests/test_track.py).
-TINY_CONFIG = """\
-[track]
-save_images = false
-
-[track.render]
-scale = 1.0
-spp = 4
-ad_spp = 4
-
-[track.coarse]
-scale = 0.5
-
-[track.fine]
-passes = 0
-
-[[stage]]
-name = "pelvis"
-variables = ["pelvis_ap", "pelvis_lateral", "pelvis_vertical", "somersault", "tilt", "twist"]
-"""
+#: The cheap tracking config of tests/test_track.py.
+TINY_CONFIG = (Path(__file__).parent / "data" / "tiny-track.toml").read_text()
 
 
 @pytest.fixture(scope="module")

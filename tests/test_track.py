@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,25 +26,8 @@ frame,time_s,pelvis_vertical_m,pelvis_ap_m,pelvis_lateral_m,twist_deg,somersault
 2,0.04,1.06,0.06,0.02,12,6,80,80
 """
 PELVIS = ["pelvis_ap", "pelvis_lateral", "pelvis_vertical", "somersault", "tilt", "twist"]
-CONFIG = """\
-[track]
-save_images = false
-
-[track.render]
-scale = 1.0
-spp = 4
-ad_spp = 4
-
-[track.coarse]
-scale = 0.5
-
-[track.refine]
-rounds = 2
-
-[[stage]]
-name = "pelvis"
-variables = ["pelvis_ap", "pelvis_lateral", "pelvis_vertical", "somersault", "tilt", "twist"]
-"""
+#: A cheap tracking config for the tiny scene (shared with tests/test_install.py).
+CONFIG = (Path(__file__).parent / "data" / "tiny-track.toml").read_text()
 
 
 @pytest.fixture(scope="module")
