@@ -197,27 +197,11 @@ def _unit_axis(t: Table, key: str) -> np.ndarray:
     return a / n
 
 
-def load_body(path: str | os.PathLike) -> BodyModel:
-    """Read and validate a body file.
+def _read_segments(top: Table) -> tuple[list[Segment], dict[str, int]]:
+    """The ``[[segment]]`` tables: parents must come first, exactly one root.
 
-    Parameters
-    ----------
-    path : str or Path
-        A body TOML file; ``scenes/bodies/NAME.toml`` names a body shipped with mitrack
-        (:func:`mitrack.io.toml.resolve_path`).
-
-    Raises
-    ------
-    InputError
-        Naming the file and the field for any invalid content.
+    Returns the segments in file order and a map from segment name to index.
     """
-    path = resolve_path(path)
-    top = Table(load_toml(path), path)
-    top.check_keys(("body", "segment", "ellipsoid", "loft", "variable"), ("body", "segment"))
-    head = top.sub("body")
-    head.check_keys(_BODY_KEYS, ("name",))
-
-    # --- segments: parents must come first, exactly one root
     segments: list[Segment] = []
     names: dict[str, int] = {}
     for t in top.subs("segment"):
@@ -239,14 +223,19 @@ def load_body(path: str | os.PathLike) -> BodyModel:
         names[name] = len(segments) - 1
     if not segments or segments[0].parent != -1:
         raise top.error("segment", "the first segment must be the root (no parent)")
+    return segments, names
 
-    def seg_ref(t: Table) -> int:
-        s = t.str("segment")
-        if s not in names:
-            raise t.error("segment", f"unknown segment {s!r}")
-        return names[s]
 
-    # --- geometry
+def _segment_ref(t: Table, names: dict[str, int]) -> int:
+    """The index of the segment a table's ``segment`` key names; unknown names are an error."""
+    s = t.str("segment")
+    if s not in names:
+        raise t.error("segment", f"unknown segment {s!r}")
+    return names[s]
+
+
+def _read_ellipsoids(top: Table, names: dict[str, int]) -> list[Ellipsoid]:
+    """The ``[[ellipsoid]]`` tables (semi-axes in m, rotation as a rotation vector in rad)."""
     ellipsoids = []
     for t in top.subs("ellipsoid"):
         t.check_keys(_ELLIPSOID_KEYS, ("segment", "centre", "semi_axes", "colour"))
@@ -257,13 +246,18 @@ def load_body(path: str | os.PathLike) -> BodyModel:
         ellipsoids.append(
             Ellipsoid(
                 t.str("name", default=f"ellipsoid{len(ellipsoids)}"),
-                seg_ref(t),
+                _segment_ref(t, names),
                 np.array(t.vec("centre", 3)),
                 axes,
                 rot,
                 _colour(t),
             )
         )
+    return ellipsoids
+
+
+def _read_lofts(top: Table, names: dict[str, int]) -> list[Loft]:
+    """The ``[[loft]]`` tables: stations are ``[s, half_depth, half_width]`` rows (m), s increasing."""
     lofts = []
     for t in top.subs("loft"):
         t.check_keys(_LOFT_KEYS, ("segment", "stations", "colour"))
@@ -279,17 +273,18 @@ def load_body(path: str | os.PathLike) -> BodyModel:
         lofts.append(
             Loft(
                 t.str("name", default=f"loft{len(lofts)}"),
-                seg_ref(t),
+                _segment_ref(t, names),
                 np.array(t.vec("start", 3, (0, 0, 0))),
                 _unit_axis(t, "direction") if t.has("direction") else np.array([0, 0, -1.0]),
                 stations,
                 _colour(t),
             )
         )
-    if not ellipsoids and not lofts:
-        raise top.error("ellipsoid", "a body needs ellipsoids or lofts")
+    return lofts
 
-    # --- pose variables
+
+def _read_variables(top: Table, segments: list[Segment], names: dict[str, int]) -> list[PoseVariable]:
+    """The ``[[variable]]`` tables; bounds in the file are m (translation) or deg, returned in m or rad."""
     variables = []
     seen = set()
     for t in top.subs("variable"):
@@ -299,7 +294,7 @@ def load_body(path: str | os.PathLike) -> BodyModel:
             raise t.error("name", f"duplicate variable {name!r}")
         seen.add(name)
         kind = t.str("kind", choices=KINDS)
-        seg = seg_ref(t)
+        seg = _segment_ref(t, names)
         if kind in ("translation", "orientation") and segments[seg].parent != -1:
             raise t.error("kind", f"{kind} variables belong to the root segment only")
         if kind == "joint" and segments[seg].parent == -1:
@@ -317,6 +312,35 @@ def load_body(path: str | os.PathLike) -> BodyModel:
                 group, t.str("description", default=""),
             )
         )  # fmt: skip
+    return variables
+
+
+def load_body(path: str | os.PathLike) -> BodyModel:
+    """Read and validate a body file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A body TOML file; ``scenes/bodies/NAME.toml`` names a body shipped with mitrack
+        (:func:`mitrack.io.toml.resolve_path`).
+
+    Raises
+    ------
+    InputError
+        Naming the file and the field for any invalid content.
+    """
+    path = resolve_path(path)
+    top = Table(load_toml(path), path)
+    top.check_keys(("body", "segment", "ellipsoid", "loft", "variable"), ("body", "segment"))
+    head = top.sub("body")
+    head.check_keys(_BODY_KEYS, ("name",))
+
+    segments, names = _read_segments(top)
+    ellipsoids = _read_ellipsoids(top, names)
+    lofts = _read_lofts(top, names)
+    if not ellipsoids and not lofts:
+        raise top.error("ellipsoid", "a body needs ellipsoids or lofts")
+    variables = _read_variables(top, segments, names)
     if not variables:
         raise top.error("variable", "a body needs pose variables")
     return BodyModel(

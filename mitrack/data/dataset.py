@@ -20,11 +20,17 @@ from pathlib import Path
 import numpy as np
 
 from ..io.toml import InputError, Table, load_toml, resolve_path
+from .dataset_fields import (
+    DEFAULT_PATTERN,  # noqa: F401  (also importable from here)
+    check_tracking_variables,
+    read_cameras,
+    read_flight,
+    scene_camera_sizes,
+)
 from .stages import STAGE_GROUPS, Stage, StagePlan  # noqa: F401  (also importable from here)
 
 DATASET_FILE = "dataset.toml"
 FORMAT_VERSION = 1
-DEFAULT_PATTERN = "cam{camera}/{frame:04d}.png"
 TRANSFERS = ("sRGB", "BT.709", "linear")
 _DATASET_KEYS = ("name", "description", "format_version", "fps", "frames", "first_frame",
                  "image_pattern", "cameras", "image_size", "transfer", "scene", "body", "truth", "flight")  # fmt: skip
@@ -146,28 +152,7 @@ class Dataset:
                        ("dataset", "stage"))  # fmt: skip
         d = top.sub("dataset")
         d.check_keys(_DATASET_KEYS, ("name", "fps", "frames", "cameras", "image_size", "scene", "body"))
-        version = d.int("format_version", FORMAT_VERSION, minimum=1)
-        if version > FORMAT_VERSION:
-            raise d.error("format_version", f"{version} is newer than this mitrack reads ({FORMAT_VERSION})")
-        cams = d.get("cameras")
-        if not isinstance(cams, list) or not cams or not all(isinstance(c, str) for c in cams):
-            raise d.error("cameras", f"expected a non-empty list of camera names, got {cams!r}")
-        if len(set(cams)) != len(cams):
-            raise d.error("cameras", f"duplicate camera names in {cams!r}")
-        sizes = d.get("image_size")
-        if isinstance(sizes, list) and sizes and not isinstance(sizes[0], list):
-            sizes = [sizes] * len(cams)
-        if (not isinstance(sizes, list) or len(sizes) != len(cams) or not all(
-                isinstance(s, list) and len(s) == 2 and all(type(x) is int and x > 0 for x in s)
-                for s in sizes)):  # fmt: skip
-            raise d.error("image_size", "expected [width, height] or one per camera, "
-                                        f"got {d.get('image_size')!r}")  # fmt: skip
-        pattern = d.str("image_pattern", DEFAULT_PATTERN)
-        try:
-            pattern.format(camera=cams[0], frame=0)
-        except (KeyError, IndexError, ValueError) as exc:
-            raise d.error("image_pattern", f"{pattern!r}: only {{camera}} and {{frame}} "
-                                           f"may appear ({exc})") from None  # fmt: skip
+        cams, sizes, pattern = read_cameras(d, FORMAT_VERSION)
         root = file.parent
         scene_ref, body_ref = d.str("scene"), d.str("body")
         truth = d.str("truth", "") or None
@@ -179,39 +164,18 @@ class Dataset:
 
         spec = load_scene(resolve_path(scene_ref, file))
         body = load_body(resolve_path(body_ref, file))
-        camera_sizes = []
-        scene_cams = [cam.name for cam in spec.cameras]
-        for i, c in enumerate(cams):
-            if c not in scene_cams:
-                raise d.error("cameras", f"camera {c!r} is not in the scene {spec.path} "
-                                         f"(its cameras: {', '.join(scene_cams)})")  # fmt: skip
-            (W, H), (w, h) = spec.cameras[scene_cams.index(c)].size, sizes[i]
-            if abs(w * H - h * W) > 0.01 * W * H:  # images may only be uniformly scaled
-                raise d.error("image_size", f"camera {c!r}: {sizes[i]} is not a scaled copy of "
-                                            f"the scene's {[W, H]} ({spec.path})")  # fmt: skip
-            camera_sizes.append((W, H))
+        camera_sizes = scene_camera_sizes(d, spec, cams, sizes)
         init = top.sub("initial_pose", required=False)
         init.check_keys(body.variables.names)
         initial = {k: init.num(k) for k in init.data}
         tracking = top.sub("tracking", required=False)
         tracking.check_keys(("variables",))
         stages = StagePlan.from_tables(top.subs("stage"), body, top)
-        if tracking.has("variables"):
-            tv = tracking.get("variables")
-            if not isinstance(tv, list) or set(tv) != set(stages.variables):
-                raise tracking.error("variables", f"must list exactly the stages' variables "
-                                                  f"{list(stages.variables)}, got {tv!r}")  # fmt: skip
+        check_tracking_variables(tracking, stages.variables)
         synth = top.sub("synthesis", required=False)
         synth.check_keys(_SYNTH_KEYS)
         n_frames, first = d.int("frames", minimum=1), d.int("first_frame", 0)
-        flight = None
-        if d.has("flight"):
-            fl = d.get("flight")
-            last = first + n_frames - 1
-            ints = isinstance(fl, list) and all(isinstance(x, int) and not isinstance(x, bool) for x in fl)
-            if not ints or len(fl) != 2 or not first <= fl[0] <= fl[1] <= last:
-                raise d.error("flight", f"expected [first, last] frame numbers within {first}..{last}, got {fl!r}")
-            flight = (fl[0], fl[1])
+        flight = read_flight(d, first, n_frames)
         ds = cls(root, d.str("name"), d.num("fps", positive=True), n_frames,
                  first, tuple(cams), tuple(tuple(s) for s in sizes), pattern,
                  d.str("transfer", "sRGB", choices=TRANSFERS), scene_ref, body_ref, truth,

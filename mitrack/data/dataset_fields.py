@@ -1,0 +1,101 @@
+"""Field checks of ``dataset.toml`` that :meth:`mitrack.data.dataset.Dataset.load` runs.
+
+Each function validates one group of fields of the ``[dataset]`` (or ``[tracking]``) table
+and raises :class:`~mitrack.io.toml.InputError` naming the file and the field; the order of
+the checks is the order of the errors a user sees, so each function keeps its fields' order.
+"""
+
+from __future__ import annotations
+
+from ..io.toml import Table
+
+DEFAULT_PATTERN = "cam{camera}/{frame:04d}.png"
+
+
+def read_cameras(d: Table, format_version: int) -> tuple[list[str], list[list[int]], str]:
+    """The format version, camera names, image sizes and image pattern of ``[dataset]``.
+
+    Parameters
+    ----------
+    d : Table
+        The ``[dataset]`` table.
+    format_version : int
+        The newest format this mitrack reads; a newer ``format_version`` is an error.
+
+    Returns
+    -------
+    cams : list of str
+        Camera names, unique, in file order.
+    sizes : list of [int, int]
+        ``[width, height]`` (pixels) per camera; one size in the file applies to every camera.
+    pattern : str
+        The image path pattern with ``{camera}`` and ``{frame}`` fields.
+    """
+    version = d.int("format_version", format_version, minimum=1)
+    if version > format_version:
+        raise d.error("format_version", f"{version} is newer than this mitrack reads ({format_version})")
+    cams = d.get("cameras")
+    if not isinstance(cams, list) or not cams or not all(isinstance(c, str) for c in cams):
+        raise d.error("cameras", f"expected a non-empty list of camera names, got {cams!r}")
+    if len(set(cams)) != len(cams):
+        raise d.error("cameras", f"duplicate camera names in {cams!r}")
+    sizes = d.get("image_size")
+    if isinstance(sizes, list) and sizes and not isinstance(sizes[0], list):
+        sizes = [sizes] * len(cams)
+    if (not isinstance(sizes, list) or len(sizes) != len(cams) or not all(
+            isinstance(s, list) and len(s) == 2 and all(type(x) is int and x > 0 for x in s)
+            for s in sizes)):  # fmt: skip
+        raise d.error("image_size", "expected [width, height] or one per camera, "
+                                    f"got {d.get('image_size')!r}")  # fmt: skip
+    pattern = d.str("image_pattern", DEFAULT_PATTERN)
+    try:
+        pattern.format(camera=cams[0], frame=0)
+    except (KeyError, IndexError, ValueError) as exc:
+        raise d.error("image_pattern", f"{pattern!r}: only {{camera}} and {{frame}} "
+                                       f"may appear ({exc})") from None  # fmt: skip
+    return cams, sizes, pattern
+
+
+def scene_camera_sizes(d: Table, spec, cams: list[str], sizes: list[list[int]]) -> list[tuple[int, int]]:
+    """The scene cameras' ``(width, height)`` (pixels) for the dataset's cameras, in its order.
+
+    Every camera must be in the scene ``spec`` (a :class:`~mitrack.render.scene.SceneSpec`),
+    and its images a uniformly scaled copy of the scene camera's size (within 1 %).
+    """
+    camera_sizes = []
+    scene_cams = [cam.name for cam in spec.cameras]
+    for i, c in enumerate(cams):
+        if c not in scene_cams:
+            raise d.error("cameras", f"camera {c!r} is not in the scene {spec.path} "
+                                     f"(its cameras: {', '.join(scene_cams)})")  # fmt: skip
+        (W, H), (w, h) = spec.cameras[scene_cams.index(c)].size, sizes[i]
+        if abs(w * H - h * W) > 0.01 * W * H:  # images may only be uniformly scaled
+            raise d.error("image_size", f"camera {c!r}: {sizes[i]} is not a scaled copy of "
+                                        f"the scene's {[W, H]} ({spec.path})")  # fmt: skip
+        camera_sizes.append((W, H))
+    return camera_sizes
+
+
+def check_tracking_variables(tracking: Table, stage_variables) -> None:
+    """``[tracking] variables``, when given, must list exactly the stages' variables (any order)."""
+    if tracking.has("variables"):
+        tv = tracking.get("variables")
+        if not isinstance(tv, list) or set(tv) != set(stage_variables):
+            raise tracking.error("variables", f"must list exactly the stages' variables "
+                                              f"{list(stage_variables)}, got {tv!r}")  # fmt: skip
+
+
+def read_flight(d: Table, first: int, n_frames: int) -> tuple[int, int] | None:
+    """``[dataset] flight``: first and last airborne frame (inclusive) within the dataset's frames.
+
+    None when the key is absent.
+    """
+    flight = None
+    if d.has("flight"):
+        fl = d.get("flight")
+        last = first + n_frames - 1
+        ints = isinstance(fl, list) and all(isinstance(x, int) and not isinstance(x, bool) for x in fl)
+        if not ints or len(fl) != 2 or not first <= fl[0] <= fl[1] <= last:
+            raise d.error("flight", f"expected [first, last] frame numbers within {first}..{last}, got {fl!r}")
+        flight = (fl[0], fl[1])
+    return flight
