@@ -34,8 +34,7 @@ def main(argv=None) -> int:
     from mitrack.render import backend
 
     backend.init()
-    from mitrack.commands.synth import _frames
-    from mitrack.data.synth import SynthSettings, synthesise
+    from mitrack.data.synth import SynthSettings, parse_frames, synthesise
     from mitrack.io.files import atomic_write_text
 
     settings = SynthSettings(spp=args.spp, scale=args.scale)
@@ -43,7 +42,7 @@ def main(argv=None) -> int:
         out = args.keep or os.path.join(tmp, "ds")
         t0 = time.perf_counter()
         rep = synthesise(args.motion, args.scene, out, settings=settings,
-                         frames=_frames(args.frames), progress=True)  # fmt: skip
+                         frames=parse_frames(args.frames), progress=True)  # fmt: skip
         wall = time.perf_counter() - t0
     ds = rep.dataset
     record = {

@@ -14,22 +14,6 @@ resumes when repeated with the same arguments.
 
 from __future__ import annotations
 
-from ..io.toml import InputError
-
-
-def _frames(text: str | None):
-    if text is None:
-        return None
-    parts = text.split(":")
-    try:
-        if len(parts) != 2:
-            raise ValueError
-        a, b = (int(p) if p.strip() else None for p in parts)
-    except ValueError:
-        raise InputError(f"--frames {text!r}: expected FIRST:STOP (frame numbers, STOP "
-                         "excluded; either may be empty)") from None  # fmt: skip
-    return a, b
-
 
 def add_parser(sub):
     from ..data.presets import PRESETS
@@ -63,10 +47,10 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from ..data.synth import SynthSettings, synthesise
+    from ..data.synth import SynthSettings, parse_frames, synthesise
     from ..render import backend
 
-    frames = _frames(args.frames)
+    frames = parse_frames(args.frames)
     settings = SynthSettings(spp=args.spp, scale=args.scale, noise=args.noise,
                              noise_space=args.noise_space, seed=args.seed,
                              transfer=args.transfer)  # fmt: skip

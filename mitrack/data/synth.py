@@ -32,6 +32,7 @@ import numpy as np
 from ..io.toml import InputError, load_toml
 from .dataset import DATASET_FILE, DEFAULT_PATTERN, Dataset, png_size, portable_path
 from .stages import StagePlan
+from .synth_checks import check_motion, contact_sheet, silhouette_iou
 
 MARKER = ".synth.json"
 CONTACT_SHEET = "contact_sheet.png"
@@ -116,73 +117,6 @@ class SynthReport:
     warnings: list = field(default_factory=list)
 
 
-# ---------------------------------------------------------------------------- checks
-def check_motion(motion, body, scene_spec=None, floor: float = 0.0,
-                 margin_px: float = 0.0) -> list[str]:  # fmt: skip
-    """Problems of a motion: body below the floor or out of a camera's view.
-
-    Every frame is posed with ``body``; its joint centres and the vertices of a coarse body
-    mesh must lie above ``floor`` (lab z, metres), and project inside every camera's image
-    (``margin_px`` from the border, in front of the camera).
-
-    Returns
-    -------
-    list of str
-        One line per (frame, check) that fails; empty when the motion is fine.
-    """
-    from ..body.kinematics import Kinematics
-    from ..body.mesh import body_mesh
-
-    kin = Kinematics(body)
-    mesh = body_mesh(body, "coarse")
-    problems = []
-    for f, q in zip(motion.frames, motion.q, strict=True):
-        pts = np.vstack([kin.joint_centres(q),
-                         kin.transform_points(q, mesh.vertices, mesh.segment)])  # fmt: skip
-        low = pts[:, 2].min()
-        if low <= floor:
-            problems.append(f"frame {f}: body {-(low - floor) * 1000:.0f} mm below the floor")
-        for cam in scene_spec.cameras if scene_spec is not None else []:
-            zc = (pts @ cam.R.T + cam.translation)[:, 2]
-            uv = cam.project(pts)
-            w, h = cam.size
-            m = margin_px
-            out = (zc <= 0) | (uv[:, 0] < m - 0.5) | (uv[:, 0] > w - 0.5 - m) | \
-                  (uv[:, 1] < m - 0.5) | (uv[:, 1] > h - 0.5 - m)  # fmt: skip
-            if out.any():
-                problems.append(f"frame {f}: {int(out.sum())} body points outside camera "
-                                f"{cam.name!r} ({w}x{h})")  # fmt: skip
-    return problems
-
-
-def silhouette_iou(scene_a, scene_b, q: np.ndarray) -> np.ndarray:
-    """Silhouette IoU of two bodies at the same pose in every camera.
-
-    Parameters
-    ----------
-    scene_a, scene_b : Scene
-        Same scene spec and render scale, different bodies with the same variables.
-    q : ndarray, shape (n_variables,)
-        Pose, metres and radians.
-
-    Returns
-    -------
-    ndarray, shape (n_cameras,)
-        ``|A & B| / |A | B|`` of the masks (pixel-centre ray casts); NaN where both are empty.
-    """
-    from ..render.renderer import Renderer
-
-    scene_a.set_pose(q)
-    scene_b.set_pose(q)
-    ra, rb = Renderer(scene_a), Renderer(scene_b)
-    out = []
-    for c in range(len(scene_a.cameras)):
-        a, b = ra.mask(c), rb.mask(c)
-        union = np.count_nonzero(a | b)
-        out.append(np.count_nonzero(a & b) / union if union else math.nan)
-    return np.array(out)
-
-
 # ---------------------------------------------------------------------------- images
 def encode_camera(linear: np.ndarray, settings: SynthSettings, rng) -> np.ndarray:
     """Linear RGB (H, W, 3) -> 8-bit camera image (H, W, 3) uint8 with optional noise."""
@@ -202,32 +136,39 @@ def _seed(base: int, frame: int, cam: int, chunk: int) -> int:
     return (base * 1_000_003 + frame * 1009 + cam * 101 + chunk) % (2**31)
 
 
-def contact_sheet(ds: Dataset, path: Path, max_height: int = 2400) -> Path:
-    """Frames (rows) x cameras (columns) grid of downscaled images with labels (PNG)."""
-    import cv2
-
-    from ..io.files import read_image, write_png
-
-    n = ds.n_frames
-    w0, h0 = ds.image_sizes[0]
-    th = int(max(24, min(h0, 192, (max_height - 4) // n - 4)))
-    tw = int(round(w0 * th / h0))
-    gap = 4
-    sheet = np.full((n * (th + gap) + gap, len(ds.cameras) * (tw + gap) + gap, 3), 40, np.uint8)
-    for i, f in enumerate(ds.frames):
-        for c, name in enumerate(ds.cameras):
-            img = cv2.resize(read_image(ds.image_path(f, c))[..., :3].astype(np.uint8), (tw, th),
-                             interpolation=cv2.INTER_AREA)  # fmt: skip
-            if th >= 48:
-                cv2.putText(img, f"{f} {name}", (3, 12), cv2.FONT_HERSHEY_SIMPLEX, 0.35,
-                            (255, 255, 160), 1, cv2.LINE_AA)  # fmt: skip
-            y, x = gap + i * (th + gap), gap + c * (tw + gap)
-            sheet[y : y + th, x : x + tw] = img
-    write_png(path, sheet)
-    return path
-
-
 # ---------------------------------------------------------------------------- synthesis
+def parse_frames(text: str | None) -> tuple[int | None, int | None] | None:
+    """A frame range ``FIRST:STOP`` (as ``mitrack synth --frames`` takes it) for :func:`synthesise`.
+
+    Parameters
+    ----------
+    text : str or None
+        ``"a:b"``: frame numbers ``a`` to ``b``, ``b`` excluded; either side may be empty
+        (no bound). None: every frame.
+
+    Returns
+    -------
+    (int or None, int or None) or None
+        The half-open range ``(a, b)``, None for a side left empty; None when ``text`` is None.
+
+    Raises
+    ------
+    InputError
+        ``text`` is not two integers (or empty sides) separated by one colon.
+    """
+    if text is None:
+        return None
+    parts = text.split(":")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        a, b = (int(p) if p.strip() else None for p in parts)
+    except ValueError:
+        raise InputError(f"--frames {text!r}: expected FIRST:STOP (frame numbers, STOP "
+                         "excluded; either may be empty)") from None  # fmt: skip
+    return a, b
+
+
 def _select_frames(motion, frames: tuple[int | None, int | None] | None):
     if frames is None:
         return motion
@@ -240,45 +181,17 @@ def _select_frames(motion, frames: tuple[int | None, int | None] | None):
     return motion.select(keep)
 
 
-def synthesise(motion_source, scene, out, body_truth=None, body_track=None,
-               settings: SynthSettings = SynthSettings(), frames=None, progress: bool = True,
-               allow_out_of_view: bool = False) -> SynthReport:  # fmt: skip
-    """Render a motion into a dataset folder (resumable).
+def _check_inputs(motion_source, scene, body_truth, body_track, frames, allow_out_of_view):
+    """Load and check scene, bodies and motion before anything is written.
 
-    Parameters
-    ----------
-    motion_source : str or Motion
-        A preset name, a motion CSV path, or a :class:`~mitrack.data.motion.Motion` of the truth
-        body's variables.
-    scene : str or Path
-        Scene file.
-    out : str or Path
-        Dataset folder (created; an unfinished synth there with the same settings resumes).
-    body_truth, body_track : str or Path, optional
-        Bodies that render the images / that the tracker should use (defaults: the shipped
-        smooth body / ellipsoid body). They must have the same pose variables.
-    settings : SynthSettings
-    frames : (int or None, int or None), optional
-        Half-open range ``[a, b)`` of frame numbers to keep.
-    progress : bool
-        Show a tqdm progress bar.
-    allow_out_of_view : bool
-        Warn instead of failing when the body leaves a view or goes below the floor.
-
-    Raises
-    ------
-    InputError
-        Bad scene/body/motion files, bad settings, a motion out of view, or an ``out``
-        folder holding something else. Nothing is written before all inputs are checked.
+    Returns ``(spec, truth_body, track_body, motion, problems)``; ``problems`` (lines of
+    :func:`check_motion`) are printed as warnings, and are an error unless
+    ``allow_out_of_view``.
     """
-    from tqdm import tqdm
-
-    from .. import __version__
     from ..body.model import default_body_path, load_body
-    from ..render.scene import Scene, load_scene
+    from ..render.scene import load_scene
     from .motion import Motion, load_motion
 
-    # --- check every input before anything is written
     spec = load_scene(scene)
     # paths as given (str keeps a leading ./, which tells ./scenes/... from the shipped scenes/...)
     truth_body = load_body(body_truth or default_body_path(smooth=True))
@@ -303,9 +216,15 @@ def synthesise(motion_source, scene, out, body_truth=None, body_track=None,
                          "(--allow-out-of-view to go on)")  # fmt: skip
     for p in problems:
         print(f"mitrack synth: warning: {p}", file=sys.stderr)
+    return spec, truth_body, track_body, motion, problems
 
-    # --- the folder: new, or a resumable synth with identical settings
-    out = Path(out)
+
+def _claim_folder(out: Path, motion, spec, truth_body, track_body, settings: SynthSettings) -> None:
+    """Make ``out`` a synth folder: new, or a resumable synth with identical settings.
+
+    Writes the :data:`MARKER` record and the truth CSV; refuses a folder that holds
+    anything else, or a synth with other settings.
+    """
     truth_text = motion.csv_text()
     record = {
         "motion": motion.name, "scene": str(spec.path.resolve()),
@@ -325,36 +244,35 @@ def synthesise(motion_source, scene, out, body_truth=None, body_track=None,
             diff = sorted(k for k in record if old.get(k) != record[k])
             raise InputError(f"--out {out}: holds a synth with other settings "
                              f"({', '.join(diff)}); choose a new folder or delete it")  # fmt: skip
-    from ..io.files import atomic_write_text, write_png
+    from ..io.files import atomic_write_text
 
     atomic_write_text(marker, json.dumps(record, indent=1))
     atomic_write_text(out / TRUTH_FILE, truth_text)
 
-    # --- render what is missing
-    sspec = spec.with_render(max_depth=settings.max_depth or spec.render.max_depth)
-    rscene = Scene(sspec, truth_body, scale=settings.scale)
-    tscene = Scene(sspec, track_body, scale=settings.scale)
-    sizes = tuple(tuple(int(x) for x in c.size) for c in rscene.cameras)
-    ds = Dataset(out, motion.name, motion.fps or 50.0, len(motion.frames), int(motion.frames[0]),
-                 tuple(c.name for c in spec.cameras), sizes, DEFAULT_PATTERN, settings.transfer,
-                 portable_path(spec.path, out), portable_path(track_body.path, out), TRUTH_FILE,
-                 track_body.variables.unpack(motion.q[0], display=True),
-                 StagePlan.default(motion.moving() or ["pelvis_ap"], track_body),
-                 camera_sizes=tuple(tuple(c.size) for c in spec.cameras),
-                 # a generated motion is airborne throughout: its mass centre is on a parabola
-                 flight=None if motion.com is None else (int(motion.frames[0]), int(motion.frames[-1])))  # fmt: skip
+
+def _render_missing(ds: Dataset, rscene, tscene, motion, settings: SynthSettings, sizes, progress: bool):
+    """Render and write every image not already complete on disk, frame by frame.
+
+    Returns ``(rendered, skipped, render_time, frames_rendered, iou)``: images written and
+    kept, wall seconds spent on frames that rendered anything, their number, and the
+    silhouette IoU (n_frames, n_cameras) of ``rscene``'s against ``tscene``'s body.
+    """
+    from tqdm import tqdm
+
+    from ..io.files import write_png
     from ..render.renderer import Renderer
 
+    n_cams = len(ds.cameras)
     rend = Renderer(rscene)
     rendered = skipped = 0
     render_time, frames_rendered = 0.0, 0
-    iou = np.zeros((len(motion.frames), len(spec.cameras)))
-    bar = tqdm(total=len(motion.frames) * len(spec.cameras), desc=f"synth {motion.name}",
+    iou = np.zeros((len(motion.frames), n_cams))
+    bar = tqdm(total=len(motion.frames) * n_cams, desc=f"synth {motion.name}",
                unit="img", disable=not progress)  # fmt: skip
     for i, (f, q) in enumerate(zip(motion.frames, motion.q, strict=True)):
         iou[i] = silhouette_iou(rscene, tscene, q)
         t0, did = time.perf_counter(), False
-        for c in range(len(spec.cameras)):
+        for c in range(n_cams):
             path = ds.image_path(f, c)
             if png_size(path) == sizes[c]:
                 skipped += 1
@@ -375,6 +293,66 @@ def synthesise(motion_source, scene, out, body_truth=None, body_track=None,
             render_time += time.perf_counter() - t0
             frames_rendered += 1
     bar.close()
+    return rendered, skipped, render_time, frames_rendered, iou
+
+
+def synthesise(motion_source, scene, out, body_truth=None, body_track=None,
+               settings: SynthSettings = SynthSettings(), frames=None, progress: bool = True,
+               allow_out_of_view: bool = False) -> SynthReport:  # fmt: skip
+    """Render a motion into a dataset folder (resumable).
+
+    Parameters
+    ----------
+    motion_source : str or Motion
+        A preset name, a motion CSV path, or a :class:`~mitrack.data.motion.Motion` of the truth
+        body's variables.
+    scene : str or Path
+        Scene file.
+    out : str or Path
+        Dataset folder (created; an unfinished synth there with the same settings resumes).
+    body_truth, body_track : str or Path, optional
+        Bodies that render the images / that the tracker should use (defaults: the shipped
+        smooth body / ellipsoid body). They must have the same pose variables.
+    settings : SynthSettings
+    frames : (int or None, int or None), optional
+        Half-open range ``[a, b)`` of frame numbers to keep (:func:`parse_frames`).
+    progress : bool
+        Show a tqdm progress bar.
+    allow_out_of_view : bool
+        Warn instead of failing when the body leaves a view or goes below the floor.
+
+    Raises
+    ------
+    InputError
+        Bad scene/body/motion files, bad settings, a motion out of view, or an ``out``
+        folder holding something else. Nothing is written before all inputs are checked.
+    """
+    from .. import __version__
+    from ..render.scene import Scene
+
+    # --- check every input before anything is written
+    spec, truth_body, track_body, motion, problems = _check_inputs(
+        motion_source, scene, body_truth, body_track, frames, allow_out_of_view)  # fmt: skip
+
+    # --- the folder: new, or a resumable synth with identical settings
+    out = Path(out)
+    _claim_folder(out, motion, spec, truth_body, track_body, settings)
+
+    # --- render what is missing
+    sspec = spec.with_render(max_depth=settings.max_depth or spec.render.max_depth)
+    rscene = Scene(sspec, truth_body, scale=settings.scale)
+    tscene = Scene(sspec, track_body, scale=settings.scale)
+    sizes = tuple(tuple(int(x) for x in c.size) for c in rscene.cameras)
+    ds = Dataset(out, motion.name, motion.fps or 50.0, len(motion.frames), int(motion.frames[0]),
+                 tuple(c.name for c in spec.cameras), sizes, DEFAULT_PATTERN, settings.transfer,
+                 portable_path(spec.path, out), portable_path(track_body.path, out), TRUTH_FILE,
+                 track_body.variables.unpack(motion.q[0], display=True),
+                 StagePlan.default(motion.moving() or ["pelvis_ap"], track_body),
+                 camera_sizes=tuple(tuple(c.size) for c in spec.cameras),
+                 # a generated motion is airborne throughout: its mass centre is on a parabola
+                 flight=None if motion.com is None else (int(motion.frames[0]), int(motion.frames[-1])))  # fmt: skip
+    rendered, skipped, render_time, frames_rendered, iou = _render_missing(
+        ds, rscene, tscene, motion, settings, sizes, progress)  # fmt: skip
 
     # --- pictures, then the dataset file (the mark of completeness)
     sheet = contact_sheet(ds, out / CONTACT_SHEET)
