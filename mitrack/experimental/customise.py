@@ -40,10 +40,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import optimise as opt
 from ..body.mesh import BodyMesh
 from ..body.model import BodyModel
 from ..io.files import atomic_write_text
-from .. import optimise as opt
 
 
 class ShapeModel:
@@ -209,6 +209,92 @@ class _Joint:
 FREE_KINDS = ("widths", "lengths", "offsets")
 
 
+class _Coordinates:
+    """The joint fit's coordinates ``x``: shape and poses in prior deviations and tracker increments.
+
+    ``x`` holds the shape ``theta / sig_theta`` (E * 4: three log semi-axes and a centre
+    offset per ellipsoid), each field's tracked variables ``(Q - poses0)[:, idx] / sig_q``
+    (n_fields * n_idx) and, for airborne fields (``times`` given), the translations' common
+    offset ``c`` and velocity ``v`` (2 * n_translations, in increments and increments per s).
+    ``keep`` (bool, like ``x``) marks the coordinates that move. See :func:`fit_shape`.
+    """
+
+    def __init__(self, tracker, J: _Joint, free, fit_poses: bool, times, prior_scale: float, prior_offset_m: float):
+        cfg = tracker.config
+        E = len(J.shape.semi)
+        sig_theta = np.tile([prior_scale] * 3 + [prior_offset_m], (E, 1))
+        V = tracker.V
+        sig_q = np.array([math.radians(cfg.step_deg) if V.variables[i].is_angle else cfg.step_m for i in J.idx])
+        nF = len(J.frames)
+        mask = np.zeros((E, 4), bool)
+        short = np.ones((E, 3), bool)
+        short[np.arange(E), J.shape.long] = False
+        if "widths" in free:
+            mask[:, :3] |= short
+        if "lengths" in free:
+            mask[:, :3] |= ~short
+        if "offsets" in free:
+            mask[:, 3] = True
+        trans = np.array([V.variables[i].kind == "translation" for i in J.idx])
+        tied = times is not None and fit_poses
+        dt = np.asarray(times, float) - np.mean(times) if tied else np.zeros(nF)
+        if tied and len(dt) != nF:
+            raise ValueError(f"fit_shape(): {len(dt)} times for {nF} fields")
+        pose_mask = np.tile(~trans if tied else np.ones(len(J.idx), bool), nF) & bool(fit_poses)
+        self.J, self.E, self.nF, self.trans, self.dt = J, E, nF, trans, dt
+        self.sig_theta, self.sig_q, self.n_theta, self.nP = sig_theta, sig_q, sig_theta.size, nF * len(J.idx)
+        self.keep = np.concatenate([mask.ravel(), pose_mask, np.full(2 * int(trans.sum()), tied)])
+
+    def unpack(self, x):
+        """``(theta (E, 4), Q (n_fields, n_variables))`` of coordinates ``x``."""
+        J, n_theta, nP, trans = self.J, self.n_theta, self.nP, self.trans
+        theta = x[:n_theta].reshape(self.E, 4) * self.sig_theta
+        Q = J.poses0.copy()
+        Q[:, J.idx] += x[n_theta : n_theta + nP].reshape(self.nF, -1) * self.sig_q
+        c, v = np.split(x[n_theta + nP :], 2)
+        cols = J.idx[trans]
+        Q[:, cols] += (c[None] + v[None] * self.dt[:, None]) * self.sig_q[trans]
+        return theta, Q
+
+    def chain(self, gt, gq):
+        """The gradient in ``x`` of one in ``theta`` (E, 4) and in ``Q[:, idx]`` (n_fields, n_idx)."""
+        sig_q, trans = self.sig_q, self.trans
+        gt_ = gq[:, trans] * sig_q[trans]
+        return np.concatenate([(gt * self.sig_theta).ravel(), (gq * sig_q).ravel(), gt_.sum(0),
+                               (gt_ * self.dt[:, None]).sum(0)])  # fmt: skip
+
+
+def _descend(objective, gradient, keep, bound: float, seed: int, iterations: int, free, fit_poses):
+    """Gradient descent over the coordinates that ``keep`` frees, from 0 within ``+-bound``.
+
+    ``objective(x)`` gives ``(penalised score, score)``. Returns the descent's result and the
+    (unpenalised) scores at the start and at the end.
+    """
+    n = keep.size
+    idx = np.flatnonzero(keep)
+    if idx.size == 0:
+        raise ValueError(f"fit_shape(): nothing to fit (free={free!r}, fit_poses={fit_poses})")
+    last = {}
+
+    def f(x, seed=0):
+        s, score = objective(x)
+        last[x.tobytes()] = score
+        return s
+
+    def grad(x, sub, seed=0):
+        return float("nan"), gradient(x)[sub]
+
+    x0 = np.zeros(n)
+    res = opt.gradient_descent(f, grad, x0, idx, np.ones(idx.size), np.full(n, -bound), np.full(n, bound),
+                               seed, iterations=iterations)  # fmt: skip
+
+    def score_at(x):  # gradient_descent has evaluated the start and its answer already
+        return last[x.tobytes()] if x.tobytes() in last else objective(x)[1]
+
+    score_start, score_end = score_at(x0), score_at(res.q)
+    return res, score_start, score_end
+
+
 def fit_shape(tracker, frames, poses, iterations: int = 30, prior_scale: float = 0.1,
               prior_offset_m: float = 0.01, prior_weight: float = 1e-3, spp: int | None = None,
               ad_spp: int | None = None, seed: int = 0, free=("widths", "lengths", "offsets"),
@@ -256,75 +342,23 @@ def fit_shape(tracker, frames, poses, iterations: int = 30, prior_scale: float =
     cfg = tracker.config
     t0 = time.perf_counter()
     J = _Joint(tracker, frames, poses, spp or cfg.render.spp, ad_spp or cfg.render.ad_spp, seed)
-    E = len(J.shape.semi)
-    sig_theta = np.tile([prior_scale] * 3 + [prior_offset_m], (E, 1))
-    V = tracker.V
-    sig_q = np.array([math.radians(cfg.step_deg) if V.variables[i].is_angle else cfg.step_m for i in J.idx])
-    nF = len(J.frames)
-    n_theta = sig_theta.size
-    mask = np.zeros((E, 4), bool)
-    short = np.ones((E, 3), bool)
-    short[np.arange(E), J.shape.long] = False
-    if "widths" in free:
-        mask[:, :3] |= short
-    if "lengths" in free:
-        mask[:, :3] |= ~short
-    if "offsets" in free:
-        mask[:, 3] = True
-    trans = np.array([V.variables[i].kind == "translation" for i in J.idx])
-    tied = times is not None and fit_poses
-    dt = np.asarray(times, float) - np.mean(times) if tied else np.zeros(nF)
-    if tied and len(dt) != nF:
-        raise ValueError(f"fit_shape(): {len(dt)} times for {nF} fields")
-    pose_mask = np.tile(~trans if tied else np.ones(len(J.idx), bool), nF) & bool(fit_poses)
-    nP = nF * len(J.idx)
-    keep = np.concatenate([mask.ravel(), pose_mask, np.full(2 * int(trans.sum()), tied)])
-
-    def unpack(x):
-        theta = x[:n_theta].reshape(E, 4) * sig_theta
-        Q = J.poses0.copy()
-        Q[:, J.idx] += x[n_theta : n_theta + nP].reshape(nF, -1) * sig_q
-        c, v = np.split(x[n_theta + nP :], 2)
-        cols = J.idx[trans]
-        Q[:, cols] += (c[None] + v[None] * dt[:, None]) * sig_q[trans]
-        return theta, Q
+    X = _Coordinates(tracker, J, free, fit_poses, times, prior_scale, prior_offset_m)
+    n_theta = X.n_theta
 
     def objective(x):
-        theta, Q = unpack(x)
+        theta, Q = X.unpack(x)
         s = J.value(theta, Q)
         return s + 0.5 * prior_weight * float(np.sum(x[:n_theta] ** 2)), s
 
     def gradient(x):
-        theta, Q = unpack(x)
+        theta, Q = X.unpack(x)
         gt, gq = J.gradient(theta, Q)
-        gt_ = gq[:, trans] * sig_q[trans]
-        g = np.concatenate([(gt * sig_theta).ravel(), (gq * sig_q).ravel(), gt_.sum(0), (gt_ * dt[:, None]).sum(0)])
+        g = X.chain(gt, gq)
         g[:n_theta] += prior_weight * x[:n_theta]
-        return np.where(keep, g, 0.0)
+        return np.where(X.keep, g, 0.0)
 
-    n = keep.size
-    idx = np.flatnonzero(keep)
-    if idx.size == 0:
-        raise ValueError(f"fit_shape(): nothing to fit (free={free!r}, fit_poses={fit_poses})")
-    last = {}
-
-    def f(x, seed=0):
-        s, score = objective(x)
-        last[x.tobytes()] = score
-        return s
-
-    def grad(x, sub, seed=0):
-        return float("nan"), gradient(x)[sub]
-
-    x0 = np.zeros(n)
-    res = opt.gradient_descent(f, grad, x0, idx, np.ones(idx.size), np.full(n, -bound), np.full(n, bound),
-                               seed, iterations=iterations)  # fmt: skip
-
-    def score_at(x):  # gradient_descent has evaluated the start and its answer already
-        return last[x.tobytes()] if x.tobytes() in last else objective(x)[1]
-
-    score_start, score_end = score_at(x0), score_at(res.q)
-    theta, Q = unpack(res.q)
+    res, score_start, score_end = _descend(objective, gradient, X.keep, bound, seed, iterations, free, fit_poses)
+    theta, Q = X.unpack(res.q)
     J.set_shape(theta)  # the scene is left with the fitted shape
     log(f"customise: {len(J.frames)} fields, score {score_start:.6f} -> {score_end:.6f} "
         f"({res.gradient_evaluations} gradients, {res.evaluations} evaluations)")  # fmt: skip
