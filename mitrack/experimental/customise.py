@@ -220,11 +220,11 @@ class _Coordinates:
     """
 
     def __init__(self, tracker, J: _Joint, free, fit_poses: bool, times, prior_scale: float, prior_offset_m: float):
-        cfg = tracker.config
+        start = tracker.config.start
         E = len(J.shape.semi)
         sig_theta = np.tile([prior_scale] * 3 + [prior_offset_m], (E, 1))
         V = tracker.V
-        sig_q = np.array([math.radians(cfg.step_deg) if V.variables[i].is_angle else cfg.step_m for i in J.idx])
+        sig_q = np.array([math.radians(start.step_deg) if V.variables[i].is_angle else start.step_m for i in J.idx])
         nF = len(J.frames)
         mask = np.zeros((E, 4), bool)
         short = np.ones((E, 3), bool)
