@@ -143,6 +143,31 @@ def _pooled_noise(rss, dof):
     return (float(np.sqrt(rss.sum() / dof.sum())) if dof.sum() else np.nan), int(dof.sum())
 
 
+def _refine_rounds(fc, q, fq, idx, steps, lo, hi, rounds, shrink, max_step, settle):
+    """The rounds of :func:`quadratic_refine`: each active variable in turn moves to its vertex.
+
+    Returns ``(q, fq, history, curvature, se / sigma_f, vertex, rss, dof)``, the last five
+    shape (m,) and from each variable's last refined line (:func:`_line_statistics`).
+    """
+    hist = []
+    curv, se, vert = (np.full(idx.size, np.nan) for _ in range(3))
+    rss, dof = np.zeros(idx.size), np.zeros(idx.size, int)  # residuals of each variable's last line
+    active = hi > lo  # fixed variables are never refined
+    for r in range(int(rounds)):
+        for k, j in enumerate(idx):
+            if not active[k]:
+                continue
+            x = q[j]
+            pts, h, known = _stencil(x, steps[k] * shrink**r, lo[k], hi[k])
+            q, fq, vals, line, vert[k] = _vertex_move(fc, q, fq, j, x, pts, h, known, lo[k], hi[k], max_step)
+            hist.append(dict(phase="quadratic", evaluations=fc.n, score=fq,
+                             step=h / steps[k], var=int(j)))  # fmt: skip
+            active[k] = abs(q[j] - x) >= settle * h
+            # the local statistics of this line (a later round's replace them)
+            curv[k], se[k], rss[k], dof[k] = _line_statistics(vals, line, pts[1], h)
+    return q, fq, hist, curv, se, vert, rss, dof
+
+
 def quadratic_refine(f, q, idx, steps, lower, upper, seed, *, f0=None, rounds=3, shrink=0.5,
                      max_step=2.0, sigma_f=None, settle=0.0):  # fmt: skip
     """Per-variable 3-point quadratic refinement, with curvatures and standard errors.
@@ -201,22 +226,8 @@ def quadratic_refine(f, q, idx, steps, lower, upper, seed, *, f0=None, rounds=3,
     fc = CountedScore(f, seed)
     q, fq = start_point(fc, q, idx, lo, hi, f0)
     start = fq
-    hist = []
-    curv, se, vert = (np.full(idx.size, np.nan) for _ in range(3))
-    rss, dof = np.zeros(idx.size), np.zeros(idx.size, int)  # residuals of each variable's last line
-    active = hi > lo  # fixed variables are never refined
-    for r in range(int(rounds)):
-        for k, j in enumerate(idx):
-            if not active[k]:
-                continue
-            x = q[j]
-            pts, h, known = _stencil(x, steps[k] * shrink**r, lo[k], hi[k])
-            q, fq, vals, line, vert[k] = _vertex_move(fc, q, fq, j, x, pts, h, known, lo[k], hi[k], max_step)
-            hist.append(dict(phase="quadratic", evaluations=fc.n, score=fq,
-                             step=h / steps[k], var=int(j)))  # fmt: skip
-            active[k] = abs(q[j] - x) >= settle * h
-            # the local statistics of this line (a later round's replace them)
-            curv[k], se[k], rss[k], dof[k] = _line_statistics(vals, line, pts[1], h)
+    q, fq, hist, curv, se, vert, rss, dof = _refine_rounds(fc, q, fq, idx, steps, lo, hi, rounds, shrink,
+                                                           max_step, settle)  # fmt: skip
     sig, dof = (float(sigma_f), 0) if sigma_f is not None else _pooled_noise(rss, dof)
     se = np.where(np.isinf(se), np.inf, se * sig)
     return RefineResult(
