@@ -1,0 +1,216 @@
+"""Scene files (``scenes/*.toml``): the recording environment as a :class:`SceneSpec`.
+
+:func:`load_scene` reads and validates a scene file (format: ``docs/formats.md``): floor and
+walls, the ambient level, the render settings, the calibrated cameras and the spotlights.
+:mod:`mitrack.render.scene` builds the Mitsuba scene from the result (and re-exports these
+names).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..calibration.camera import Camera
+from ..io.toml import InputError, Table, load_toml, resolve_path
+from .lighting import Spotlight
+
+INTEGRATORS = ("path", "direct", "prb", "direct_projective", "prb_projective", "studio", "studio_indirect",
+               "studio_projective")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Surface:
+    """A diffuse rectangle (floor or wall). Lab frame, metres."""
+
+    name: str
+    centre: np.ndarray
+    normal: np.ndarray
+    size: tuple[float, float]
+    colour: np.ndarray
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """How images are rendered (defaults for every render call)."""
+
+    scale: float = 0.25
+    spp: int = 16
+    max_depth: int = 3
+    seed: int = 0
+    integrator: str = "path"
+    ad_integrator: str = "direct_projective"
+    mesh: str = "normal"
+    edge_spp: int = 0  # outline samples per pixel of studio_projective (0: the render's spp)
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """Everything a scene file says.
+
+    Attributes
+    ----------
+    name : str
+    cameras : list of Camera
+        In file order (the order of every per-camera list in mitrack).
+    exposures : ndarray, shape (n_cameras,)
+        Linear gain per camera applied to rendered radiance.
+    lamps : list of Spotlight
+    surfaces : list of Surface
+    ambient : float
+        Radiance of a uniform, white environment (image units before exposure).
+    white_balance_k : float or None
+        Colour temperature the cameras are balanced for (None: no balance).
+    render : RenderSettings
+    path : Path or None
+    """
+
+    name: str
+    cameras: list[Camera]
+    exposures: np.ndarray
+    lamps: list[Spotlight]
+    surfaces: list[Surface]
+    ambient: float = 0.0
+    white_balance_k: float | None = None
+    render: RenderSettings = field(default_factory=RenderSettings)
+    path: Path | None = None
+    description: str = ""
+
+    def camera_index(self, name: str) -> int:
+        for i, c in enumerate(self.cameras):
+            if c.name == name:
+                return i
+        raise InputError(f"{self.path}: no camera named {name!r}")
+
+    def with_render(self, **kw) -> "SceneSpec":
+        """A copy with some render settings changed."""
+        return replace(self, render=replace(self.render, **kw))
+
+    def with_lamps(self, lamps: list[Spotlight]) -> "SceneSpec":
+        return replace(self, lamps=list(lamps))
+
+    def without_lamps(self) -> "SceneSpec":
+        return replace(self, lamps=[])
+
+
+def _surface(t: Table, default_name: str) -> Surface:
+    t.check_keys(("name", "centre", "normal", "size", "colour"), ("centre", "normal", "size"))
+    n = np.array(t.vec("normal", 3))
+    if np.linalg.norm(n) < 1e-9:
+        raise t.error("normal", "must not be zero")
+    colour = np.array(t.vec("colour", 3, (0.5, 0.5, 0.5)))
+    if np.any(colour < 0) or np.any(colour > 1):
+        raise t.error("colour", f"reflectance must lie in [0, 1], got {colour.tolist()}")
+    size = t.vec("size", 2, positive=True)
+    return Surface(t.str("name", default=default_name), np.array(t.vec("centre", 3)),
+                   n / np.linalg.norm(n), (size[0], size[1]), colour)  # fmt: skip
+
+
+def _read_surfaces(env: Table) -> list[Surface]:
+    """The floor (``[environment.floor]``, a horizontal rectangle) and the ``[[environment.wall]]`` tables."""
+    surfaces = []
+    if env.has("floor"):
+        f = env.sub("floor")
+        f.check_keys(("height", "size", "centre", "colour"))
+        cx, cy = f.vec("centre", 2, (0.0, 0.0))
+        floor = Table(
+            {"name": "floor", "centre": [cx, cy, f.num("height", 0.0)], "normal": [0, 0, 1],
+             "size": list(f.vec("size", 2, (20.0, 20.0))),
+             "colour": list(f.vec("colour", 3, (0.4, 0.4, 0.4)))},
+            f.file, f.where,
+        )  # fmt: skip
+        surfaces.append(_surface(floor, "floor"))
+    for i, w in enumerate(env.subs("wall")):
+        surfaces.append(_surface(w, f"wall{i}"))
+    return surfaces
+
+
+def _read_render(top: Table) -> RenderSettings:
+    """The ``[render]`` table; a missing key keeps the :class:`RenderSettings` default."""
+    r = top.sub("render", required=False)
+    r.check_keys(("scale", "spp", "max_depth", "seed", "integrator", "ad_integrator", "mesh", "edge_spp"))
+    d = RenderSettings()
+    return RenderSettings(
+        scale=r.num("scale", d.scale, positive=True, maximum=4.0),
+        spp=r.int("spp", d.spp, minimum=1),
+        max_depth=r.int("max_depth", d.max_depth, minimum=1),
+        seed=r.int("seed", d.seed, minimum=0),
+        integrator=r.str("integrator", d.integrator, choices=INTEGRATORS),
+        ad_integrator=r.str("ad_integrator", d.ad_integrator, choices=INTEGRATORS),
+        mesh=r.str("mesh", d.mesh, choices=("coarse", "normal", "fine")),
+        edge_spp=r.int("edge_spp", d.edge_spp, minimum=0),
+    )
+
+
+def _read_cameras(top: Table) -> tuple[list[Camera], list[float]]:
+    """The ``[[camera]]`` tables: cameras (unique names, renderable) and their exposures (linear gains)."""
+    cameras, exposures = [], []
+    for t in top.subs("camera"):
+        ct = Table({k: v for k, v in t.data.items() if k != "exposure"}, t.file, t.where)
+        ct.check_keys(("name", "size", "matrix", "distortions", "rotation", "translation",
+                       "fisheye"), ("name", "size", "matrix", "rotation", "translation"))  # fmt: skip
+        cam = Camera.from_table(ct)
+        if cam.render_problem():  # refused now, not when the sensor is built after writing began
+            raise ct.error(*cam.render_problem())
+        if any(c.name == cam.name for c in cameras):
+            raise t.error("name", f"duplicate camera {cam.name!r}")
+        cameras.append(cam)
+        exposures.append(t.num("exposure", 1.0, positive=True))
+    if not cameras:
+        raise top.error("camera", "a scene needs at least one [[camera]]")
+    return cameras, exposures
+
+
+def _read_lamps(top: Table) -> list[Spotlight]:
+    """The ``[[lamp]]`` tables (positions in m, lab frame; power W; angles deg)."""
+    lamps = []
+    for t in top.subs("lamp"):
+        t.check_keys(("name", "position", "target", "power_w", "colour_temperature_k",
+                      "cutoff_deg", "beam_deg", "efficacy_lm_per_w"), ("position", "target"))  # fmt: skip
+        lamp = Spotlight(
+            t.str("name", default=f"lamp{len(lamps)}"),
+            np.array(t.vec("position", 3)),
+            np.array(t.vec("target", 3)),
+            t.num("power_w", 2000.0, minimum=0.0),
+            t.num("colour_temperature_k", 3200.0, minimum=1000.0, maximum=25000.0),
+            t.num("cutoff_deg", 35.0, positive=True, maximum=89.0),
+            t.num("beam_deg", 25.0, positive=True, maximum=89.0),
+            t.num("efficacy_lm_per_w", 27.0, positive=True),
+        )
+        if lamp.beam_deg > lamp.cutoff_deg:
+            raise t.error("beam_deg", f"must not exceed cutoff_deg ({lamp.beam_deg} > {lamp.cutoff_deg})")
+        if np.linalg.norm(lamp.target - lamp.position) < 1e-6:
+            raise t.error("target", "lamp target equals its position")
+        lamps.append(lamp)
+    return lamps
+
+
+def load_scene(path: str | os.PathLike) -> SceneSpec:
+    """Read and validate a scene file (see ``docs/formats.md``).
+
+    Raises
+    ------
+    InputError
+        Naming the file and field, e.g. an unknown key or a camera rotation that is not a
+        rotation matrix.
+    """
+    path = resolve_path(path)
+    top = Table(load_toml(path), path)
+    top.check_keys(("scene", "environment", "render", "camera", "lamp"), ("scene", "camera"))
+    head = top.sub("scene")
+    head.check_keys(("name", "description", "white_balance_k"), ("name",))
+    env = top.sub("environment", required=False)
+    env.check_keys(("ambient", "floor", "wall"))
+    surfaces = _read_surfaces(env)
+    settings = _read_render(top)
+    cameras, exposures = _read_cameras(top)
+    lamps = _read_lamps(top)
+    wb = head.num("white_balance_k", minimum=1000.0) if head.has("white_balance_k") else None
+    return SceneSpec(
+        head.str("name"), cameras, np.array(exposures), lamps, surfaces,
+        env.num("ambient", 0.0, minimum=0.0), wb, settings, Path(path),
+        head.str("description", default=""),
+    )  # fmt: skip
