@@ -8,12 +8,12 @@ from mitrack.render import backend
 def test_find_llvm_is_new_enough():
     path = backend.find_llvm()
     assert path is not None and os.path.isfile(path)
-    assert backend._llvm_major(path) >= backend.MIN_LLVM_MAJOR
+    assert backend.llvm_major(path) >= backend.MIN_LLVM_MAJOR
 
 
 def test_llvm_major_parsing():
-    assert backend._llvm_major("/usr/lib/x86_64-linux-gnu/libLLVM-19.so") == 19
-    assert backend._llvm_major("/usr/lib/llvm-17/lib/libLLVM.so.1") == 17
+    assert backend.llvm_major("/usr/lib/x86_64-linux-gnu/libLLVM-19.so") == 19
+    assert backend.llvm_major("/usr/lib/llvm-17/lib/libLLVM.so.1") == 17
 
 
 def test_init_sets_variant_and_loaded_llvm(mi):

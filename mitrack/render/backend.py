@@ -1,7 +1,7 @@
 """The one place that chooses the LLVM library and the Mitsuba variant.
 
 Dr.Jit's LLVM backend loads ``libLLVM`` at run time. Dr.Jit 1.5 aborts with the stock
-LLVM 15 on AVX-512 CPUs ("LLVM ERROR: Cannot select ... fminimum") and refuses LLVM 14, so
+LLVM 15 on some CPUs ("LLVM ERROR: Cannot select ... fminimum") and refuses LLVM 14, so
 the library must be chosen *before* ``drjit`` is first imported, through the
 ``DRJIT_LIBLLVM_PATH`` environment variable. Nothing else in mitrack imports ``mitsuba`` or
 ``drjit`` at module level; every entry point (CLI, tests, tools) calls :func:`init` first.
@@ -38,8 +38,24 @@ class BackendError(RuntimeError):
     """No usable Dr.Jit/Mitsuba backend could be set up."""
 
 
-def _llvm_major(path: str) -> int | None:
-    """Major version from a libLLVM file name, e.g. ``libLLVM-19.so`` -> 19."""
+def llvm_major(path: str) -> int | None:
+    """The major version of a ``libLLVM`` shared library, read from its path.
+
+    :func:`find_llvm` ranks the libraries it finds by it and drops those older than
+    :data:`MIN_LLVM_MAJOR`. The patterns ``llvm-N/`` (Debian's ``/usr/lib/llvm-N/lib``),
+    ``libLLVM-N`` and ``libLLVM.so.N`` are tried in turn, each on the path and then on the
+    path with its links resolved; the first match gives ``N``.
+
+    Parameters
+    ----------
+    path : str
+        A library file, e.g. ``/usr/lib/x86_64-linux-gnu/libLLVM-19.so`` (-> 19).
+
+    Returns
+    -------
+    int or None
+        The major version; None when the name tells none.
+    """
     for pattern in (r"llvm-(\d+)/", r"libLLVM-(\d+)", r"libLLVM\.so\.(\d+)"):
         for text in (path, os.path.realpath(path)):
             m = re.search(pattern, text)
@@ -73,7 +89,7 @@ def find_llvm() -> str | None:
     found: list[tuple[int, str]] = []
     for pattern in patterns:
         for path in glob.glob(pattern):
-            major = _llvm_major(path)
+            major = llvm_major(path)
             if major is not None and major >= MIN_LLVM_MAJOR and os.path.isfile(path):
                 found.append((major, path))
     if not found:
