@@ -7,10 +7,10 @@ import pytest
 
 from mitrack.body.model import default_body_path, load_body
 from mitrack.io.toml import scenes_dir
-from mitrack.score.fieldview import CROP_SIZES, FieldView, crop_box, motion_metric
 from mitrack.render.raster import EllipsoidRaster
 from mitrack.render.renderer import Renderer
 from mitrack.render.scene import Scene, load_scene
+from mitrack.score.fieldview import CROP_SIZES, FieldView, crop_box, motion_metric
 
 POSE = {"pelvis_vertical": 1.1, "pelvis_ap": 0.05, "somersault": 20, "twist": 30,
         "l_arm_abduction": 100, "r_arm_abduction": 60, "l_thigh_elevation": 30}  # fmt: skip
@@ -171,21 +171,21 @@ def test_ad_box_keeps_the_body_and_leaves_a_far_cast_shadow_out():
     fg = foreground(target, plate)
     window = region_of_interest(target, plate, 4, model, shadows=True, fg=fg)
     assert window[75, 130]  # the window holds the shadow...
-    x, y, w, h = FieldView._ad_box(window, target, plate, model, 4, fg)
+    x, y, w, h = FieldView.ad_box(window, target, plate, model, 4, fg)
     assert x <= 20 - 4 and y <= 30 - 4 and x + w >= 40 + 4 and y + h >= 60 + 4  # ...the box the body
     assert x + w < 110 and w * h < 0.25 * window.size  # and not the shadow
     no_shadow = region_of_interest(target, plate, 4, model, shadows=False, fg=fg)
     bx, by, bw, bh = crop_box(no_shadow)  # a view's crop of a window without far shadows
     sl = (slice(by, by + bh), slice(bx, bx + bw))
-    assert FieldView._ad_box(no_shadow[sl], target[sl], plate[sl], model[sl], 4, fg[sl]) is None
+    assert FieldView.ad_box(no_shadow[sl], target[sl], plate[sl], model[sl], 4, fg[sl]) is None
 
 
 def test_gradient_in_ad_boxes_is_the_whole_windows_gradient(setup):
     """Rendering the AD gradient only where the body can be leaves the window score's
     gradient as it was: exactly so for boxes of the whole view, within the sampling noise
     for boxes around the body (pixels away from it have no derivative)."""
-    from mitrack.score.objective import Objective
     from mitrack.score.difference import ScoreSettings
+    from mitrack.score.objective import Objective
 
     body, spec, scene = setup
     V = body.variables
@@ -203,7 +203,7 @@ def test_gradient_in_ad_boxes_is_the_whole_windows_gradient(setup):
     def grads(ad_boxes, seeds):  # films of the boxes (the renders of window_pixels = False)
         obj = Objective(scene, targets, settings, spp=4, windows=windows, integrator="studio", ad_boxes=ad_boxes,
                         window_pixels=False)  # fmt: skip
-        assert not obj._filmless()
+        assert not obj.filmless()
         return np.array([obj.gradient_ad(q, idx, seed=s, spp=8)[1] for s in seeds])
 
     plain = grads(None, range(4))

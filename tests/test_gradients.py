@@ -1,30 +1,18 @@
 """AD derivatives of the score against central finite differences (tiny scene)."""
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mitrack.score.objective import AD_RATIO_BAND, GRADIENT_QUANTUM_BITS, gradient_table, quantise_gradient
-
-TOOL = Path(__file__).resolve().parent.parent / "tools" / "check_gradients.py"
-
-
-def _tool():
-    spec = importlib.util.spec_from_file_location("check_gradients", TOOL)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from mitrack.score.gradcheck import tiny_gradient_table, tiny_objective
+from mitrack.score.objective import AD_RATIO_BAND, GRADIENT_QUANTUM_BITS, quantise_gradient
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("integrator", ["direct_projective", "studio_projective"])
 def test_ad_matches_finite_differences_per_kind(mi, integrator):
-    tool = _tool()
-    obj, q = tool.build("full", integrator)
-    rows = gradient_table(obj, q, ["pelvis_vertical", "somersault", "r_thigh_elevation"], tool.STEPS)
+    rows = tiny_gradient_table("full", integrator, ["pelvis_vertical", "somersault", "r_thigh_elevation"])
     assert {r["kind"] for r in rows} == {"translation", "orientation", "joint"}
     for r in rows:
         assert abs(r["fd"]) > 1e-4, r  # the perturbation is large enough to be seen
@@ -34,8 +22,7 @@ def test_ad_matches_finite_differences_per_kind(mi, integrator):
 
 
 def test_finite_difference_is_symmetric_and_seeded(mi):
-    tool = _tool()
-    obj, q = tool.build("full")
+    obj, q = tiny_objective("full")
     i = obj.scene.body.variables.index["pelvis_vertical"]
     a = obj.gradient_fd(q, [i], 2e-3, seed=3, spp=8)
     b = obj.gradient_fd(q, [i], 2e-3, seed=3, spp=8)
@@ -46,8 +33,7 @@ def test_finite_difference_is_symmetric_and_seeded(mi):
 
 def test_ad_gradients_are_reproducible(mi):
     """Atomic sums make raw AD differ by 1e-8 to 1e-7 between runs; the quantised one does not."""
-    tool = _tool()
-    obj, q = tool.build("full", "studio_projective")
+    obj, q = tiny_objective("full", "studio_projective")
     V = obj.scene.body.variables
     idx = [V.index[n] for n in ("pelvis_vertical", "somersault", "l_arm_abduction")]
     a = [obj.gradient_ad(q, idx, seed=3, spp=4)[1] for _ in range(3)]
@@ -57,9 +43,8 @@ def test_ad_gradients_are_reproducible(mi):
 def test_outline_samples_follow_edge_spp(mi):
     """``edge_spp`` sets the outline term's samples per pixel on its own, and one sample
     per pixel gives the gradient of four (the outline is a curve, not an area)."""
-    tool = _tool()
-    obj4, q = tool.build("full", "studio_projective")
-    obj1, _ = tool.build("full", "studio_projective", edge_spp=1)
+    obj4, q = tiny_objective("full", "studio_projective")
+    obj1, _ = tiny_objective("full", "studio_projective", edge_spp=1)
     integ = obj1.scene.integrator("studio_projective")
     assert integ.override_spp(integ.sppp, 4, 16) == 1  # outline: edge_spp
     assert integ.override_spp(integ.sppc, 4, 16) == 4  # interior: the render's spp
@@ -88,10 +73,10 @@ def test_window_gradient_without_films_is_the_film_gradient(mi):
     sign and scale with central finite differences."""
     from mitrack.body.model import default_body_path, load_body
     from mitrack.io.toml import scenes_dir
-    from mitrack.score.objective import Objective
     from mitrack.render.renderer import Renderer
     from mitrack.render.scene import Scene, load_scene
     from mitrack.score.difference import ScoreSettings
+    from mitrack.score.objective import Objective
 
     body = load_body(default_body_path())
     spec = load_scene(scenes_dir() / "tiny-test.toml").with_render(ad_integrator="studio_projective", edge_spp=1)
@@ -107,7 +92,7 @@ def test_window_gradient_without_films_is_the_film_gradient(mi):
     settings = ScoreSettings(w_rgb=1.0, w_norm=0.0, region="window")
     objs = [Objective(scene, targets, settings, spp=8, windows=windows, integrator="studio", window_pixels=wp)
             for wp in (True, False)]  # fmt: skip
-    assert objs[0]._filmless() and not objs[1]._filmless()
+    assert objs[0].filmless() and not objs[1].filmless()
     pix, film = (np.array([o.gradient_ad(q, idx, seed=s, spp=8)[1] for s in range(6)]) for o in objs)
     assert objs[0].renders == objs[1].renders == 6 * len(spec.cameras)  # one render per camera, counted alike
     se = np.sqrt((pix.var(0) + film.var(0)) / 6)

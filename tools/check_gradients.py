@@ -5,8 +5,8 @@ On the tiny test scene: the target is the tracking body rendered at a reference 
 derivatives are taken at a perturbed pose, with one AD integrator (``--integrator``:
 ``direct_projective`` with ``guiding = none``, ``prb_projective`` or the tracker's
 ``studio_projective``) for the target, the AD pass and the finite differences alike, at a
-common seed. ``ad`` is plain AD; ``ad_sign`` takes the signs of the L1 terms from a
-256-spp forward render. Prints a table and optionally writes JSON.
+common seed (:mod:`mitrack.score.gradcheck`). ``ad`` is plain AD; ``ad_sign`` takes the
+signs of the L1 terms from a 256-spp forward render. Prints a table and optionally writes JSON.
 
 With ``--dataset``, the tracker's own objective instead: a field of a dataset with known
 truth, its windows and crops at ``--scale``, the tracked variables one first-pass increment
@@ -22,52 +22,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
-
-NAMES = ["pelvis_vertical", "pelvis_ap", "somersault", "twist", "l_arm_abduction", "r_thigh_elevation"]
-REFERENCE = {"pelvis_vertical": 1.0, "somersault": 10.0, "l_arm_abduction": 60.0,
-             "r_arm_abduction": 30.0, "r_thigh_elevation": 20.0}  # fmt: skip
-OFFSET = {"pelvis_vertical": 0.02, "pelvis_ap": -0.015, "somersault": 4.0, "twist": 5.0,
-          "l_arm_abduction": 6.0, "r_thigh_elevation": -5.0}  # fmt: skip
-STEPS = {"translation": 2e-3, "orientation": math.radians(1.0), "joint": math.radians(1.0)}
-
-
-def build(region: str = "full", ad_integrator: str = "direct_projective", edge_spp: int = 0):
-    """Objective on the tiny scene and the perturbed pose (shared with tests); ``edge_spp``
-    as in :class:`mitrack.render.scene.RenderSettings`."""
-    from mitrack.render import backend
-    from mitrack.body.model import default_body_path, load_body
-    from mitrack.io.toml import scenes_dir
-    from mitrack.score.objective import Objective
-    from mitrack.render.renderer import Renderer
-    from mitrack.render.scene import Scene, load_scene
-    from mitrack.score.difference import ScoreSettings
-
-    backend.init()
-    spec = load_scene(scenes_dir() / "tiny-test.toml").with_render(ad_integrator=ad_integrator, edge_spp=edge_spp)
-    body = load_body(default_body_path())
-    V = body.variables
-    scene = Scene(spec, body)
-    q_ref = V.pack(REFERENCE, display=True)
-    scene.set_pose(q_ref)
-    r = Renderer(scene)
-    targets = [r.image(c, spp=256, seed=99, integrator=ad_integrator) for c in range(len(scene.cameras))]
-    q = q_ref.copy()
-    for name, d in OFFSET.items():
-        v = V[name]
-        q[V.index[name]] += d if v.kind == "translation" else math.radians(d)
-    obj = Objective(scene, targets, ScoreSettings(region=region), spp=32, renderer=r)
-    return obj, q
 
 
 def tracker_check(dataset: str, frame: int, scale: float, ad_spp) -> dict:
     """AD against finite differences on the tracker's objective (see the module notes)."""
     import numpy as np
 
-    from mitrack.render import backend
     from mitrack import optimise as opt
     from mitrack.data.dataset import Dataset
+    from mitrack.render import backend
     from mitrack.track.run import TrackConfig, Tracker
 
     backend.init()
@@ -104,7 +68,6 @@ def main(argv=None):
     ap.add_argument("--scale", type=float, default=0.25)
     ap.add_argument("--ad-spp", default="4,8")
     args = ap.parse_args(argv)
-    from mitrack.score.objective import gradient_table
 
     if args.dataset:
         res = tracker_check(args.dataset, args.frame, args.scale, [int(x) for x in args.ad_spp.split(",")])
@@ -118,9 +81,13 @@ def main(argv=None):
                 json.dump(res, f, indent=2)
         return
 
+    from mitrack.render import backend
+
+    backend.init()
+    from mitrack.score.gradcheck import tiny_gradient_table
+
     t0 = time.perf_counter()
-    obj, q = build(args.region, args.integrator)
-    rows = gradient_table(obj, q, NAMES, STEPS)
+    rows = tiny_gradient_table(args.region, args.integrator)
     print(f"score region: {args.region}; integrator {args.integrator}; tiny-test scene, 2 views 120x90;"
           " AD spp 32, signs 256 spp, FD 128 spp at a common seed")  # fmt: skip
     print(f"{'variable':20s} {'kind':12s} {'AD':>11s} {'AD(sign)':>11s} {'FD':>11s} {'ratio':>6s}")

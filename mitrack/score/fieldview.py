@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .objective import Objective
 from ..render.raster import EllipsoidRaster
 from ..render.renderer import Renderer
 from ..render.scene import Scene
 from .difference import ScoreSettings, foreground, near_mask, region_of_interest, without_shadows
+from .objective import Objective
 
 #: Crop widths and heights (px): multiples of 8 about 25 % apart. Every new window size
 #: compiles the render kernels (a fraction of a second forward, more for a projective
@@ -137,7 +137,7 @@ class FieldView:
             self.crops.append(box)
             self.targets.append(np.ascontiguousarray(targets[c][sl]))
             self.windows.append(np.ascontiguousarray(window[sl]))
-            self.ad_boxes.append(self._ad_box(window[sl], targets[c][sl], plates[c][sl], model_masks[c][sl],
+            self.ad_boxes.append(self.ad_box(window[sl], targets[c][sl], plates[c][sl], model_masks[c][sl],
                                               margin, fg[sl]) if shadows else None)  # fmt: skip
             close = int(np.ceil(SHADOW_KEEP_M * cam.fx / depth))
             self._fg_args.append((fg, targets[c], plates[c], model_masks[c], close, margin, sl))
@@ -160,9 +160,28 @@ class FieldView:
         return self._fg
 
     @staticmethod
-    def _ad_box(window, target, plate, model_mask, margin: int, fg):
+    def ad_box(window, target, plate, model_mask, margin: int, fg):
         """The part of a window with shadows that can have a derivative, as a box in the
         crop, or None for all of it.
+
+        Parameters
+        ----------
+        window : ndarray, shape (H, W), bool
+            A camera's score window (with the cast shadows), in crop coordinates.
+        target, plate : ndarray, shape (H, W, 3)
+            The linear target image and the empty studio's render, the same crop.
+        model_mask : ndarray, shape (H, W), bool
+            The start pose's mask, the same crop.
+        margin : int
+            Dilation of the body's region, pixels.
+        fg : ndarray, shape (H, W), bool
+            The target's foreground (:func:`mitrack.score.difference.foreground`), the same crop.
+
+        Returns
+        -------
+        (int, int, int, int) or None
+            ``(x, y, w, h)`` in the crop (pixels, :func:`crop_box`), None when that box is
+            the whole crop. :class:`FieldView` keeps one per camera in ``ad_boxes``.
 
         ``studio_projective`` differentiates the body's shading and outline, not the motion
         of cast shadows (:mod:`mitrack.render.integrator`), so the floor's pixels away from the

@@ -224,7 +224,7 @@ class Objective:
         qd = mi.Float64(np.asarray(q, float))
         dr.enable_grad(qd)
         self.scene.set_pose_dr(qd, self.segments)
-        if self._filmless(sign_spp):
+        if self.filmless(sign_spp):
             total = self._window_score_dr(spp, seed)
         else:
             total = self._score_dr(spp, seed, masks, signs)
@@ -244,10 +244,12 @@ class Objective:
             self._targets_dr = [None if t is None else mi.TensorXf(t) for t in self.targets]
         return self._targets_dr
 
-    def _filmless(self, sign_spp=None) -> bool:
-        """Whether AD gradients take :func:`mitrack.score.windowgrad.window_loss_dr` (window score
-        rendered by pixel lists, an integrator that differentiates its samples directly)
-        rather than films of the (AD) boxes."""
+    def filmless(self, sign_spp: int | None = None) -> bool:
+        """Whether :meth:`gradient_ad` (with this ``sign_spp``) renders without films: by
+        :func:`mitrack.score.windowgrad.window_loss_dr` (the window score from pixel lists, an
+        integrator that differentiates its samples directly). That needs the ``window`` region,
+        ``window_pixels``, no ``sign_spp`` and a projective AD integrator without radiative
+        backpropagation (e.g. ``studio_projective``); otherwise films of the (AD) boxes."""
         if not (self.settings.region == "window" and self.window_pixels and not sign_spp):
             return False
         integ = self.scene.integrator(self.scene.spec.render.ad_integrator)
@@ -286,7 +288,7 @@ class Objective:
         if box is None:
             return a
         x, y, w, h = box
-        return a[y:y + h, x:x + w]
+        return a[y : y + h, x : x + w]
 
     def _score_dr(self, spp: int, seed: int, masks: dict, signs: dict | None = None):
         """The differentiable mean score over cameras of the scene as posed (Dr.Jit Float),
