@@ -5,7 +5,8 @@ reflectance, a uniform ambient level, calibrated cameras (Pose2Sim/anipose ``Cal
 keys) and spotlights. :class:`Scene` adds a posable body mesh and keeps the ``mi.traverse``
 keys, so that a pose change is a vertex update (no JIT recompilation).
 
-The file format is documented in ``docs/formats.md``.
+The file format is documented in ``docs/formats.md``; :mod:`mitrack.render.scene_file` reads
+and validates it (:func:`load_scene`, :class:`SceneSpec`, also importable from here).
 """
 
 from __future__ import annotations
@@ -16,7 +17,9 @@ from ..body.kinematics import Kinematics
 from ..body.mesh import BodyMesh, body_mesh
 from ..body.model import BodyModel
 from .lighting import white_balance_gains
-from .scene_file import INTEGRATORS, RenderSettings, SceneSpec, Surface, load_scene  # noqa: F401  (importable from here)
+
+# the scene file's names stay importable from here
+from .scene_file import INTEGRATORS, RenderSettings, SceneSpec, Surface, load_scene  # noqa: F401
 
 
 # ---------------------------------------------------------------------------- Mitsuba
