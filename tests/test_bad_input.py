@@ -66,9 +66,7 @@ distortions = [0.0, 0.0, 0.0, 0.0]
 rotation = [1.57079633, 0, 0]
 translation = [0, 1, 4.5]
 """
-CONTROL = "name,x,y,z\n" + "".join(
-    f"p{i},{x},{y},{z}\n" for i, (x, y, z) in enumerate(np.ndindex(2, 2, 2))
-)
+CONTROL = "name,x,y,z\n" + "".join(f"p{i},{x},{y},{z}\n" for i, (x, y, z) in enumerate(np.ndindex(2, 2, 2)))
 POINTS = "name,u,v\n" + "".join(f"p{i},{20 + 10 * i},{15 + 7 * i}\n" for i in range(8))
 DLT = "cam1 " + " ".join(["1.5"] * 11) + "\n"
 #: Files of the workspace, relative to its root.
@@ -118,8 +116,8 @@ def write(rel, text):
 def _png_chunk(data: bytes, kind: bytes) -> int:
     """Offset of the first chunk ``kind`` in PNG bytes."""
     pos = 8
-    while data[pos + 4:pos + 8] != kind:
-        pos += 12 + struct.unpack(">I", data[pos:pos + 4])[0]
+    while data[pos + 4 : pos + 8] != kind:
+        pos += 12 + struct.unpack(">I", data[pos : pos + 4])[0]
     return pos
 
 
@@ -137,12 +135,12 @@ def damage_png(how):
             write_png(p, np.full((90, 120), 100, np.uint8))
             return
         pos = _png_chunk(bytes(data), b"IDAT")
-        length = struct.unpack(">I", data[pos:pos + 4])[0]
+        length = struct.unpack(">I", data[pos : pos + 4])[0]
         for k in range(pos + 10, pos + 8 + length - 4):  # deflate blocks, not the zlib header
             data[k] ^= 0xA5
         if how == "data":
-            crc = zlib.crc32(bytes(data[pos + 4:pos + 8 + length]))
-            data[pos + 8 + length:pos + 12 + length] = struct.pack(">I", crc)
+            crc = zlib.crc32(bytes(data[pos + 4 : pos + 8 + length]))
+            data[pos + 8 + length : pos + 12 + length] = struct.pack(">I", crc)
         p.write_bytes(bytes(data))
 
     return apply

@@ -16,11 +16,16 @@ def _cameras():
     c = Camera.look_at("camA", (1920, 1080), 1402.5, [0.5, -6.0, 3.0], [0, 0, 1.0])
     K = c.matrix.copy()
     K[:2, 2] += [3.25, -2.5]
-    c = Camera(c.name, c.size, K, np.array([-0.05, 0.01, 0.0, 0.0]), c.rotation,
-               c.translation)
-    a = Camera(a.name, a.size, a.matrix, a.distortions, a.rotation, a.translation,
-               extra={"dlt": list(dlt_from_projection(a.projection_matrix)),
-                      "reprojection_rms_px": 0.4321})
+    c = Camera(c.name, c.size, K, np.array([-0.05, 0.01, 0.0, 0.0]), c.rotation, c.translation)
+    a = Camera(
+        a.name,
+        a.size,
+        a.matrix,
+        a.distortions,
+        a.rotation,
+        a.translation,
+        extra={"dlt": list(dlt_from_projection(a.projection_matrix)), "reprojection_rms_px": 0.4321},
+    )
     return [a, b, c]
 
 
@@ -29,8 +34,7 @@ def _assert_same(got, want, tol=1e-12):
     for g, w in zip(got, want, strict=True):
         assert g.size == w.size
         for attr in ("matrix", "distortions", "rotation", "translation"):
-            np.testing.assert_allclose(np.ravel(getattr(g, attr)), np.ravel(getattr(w, attr)),
-                                       rtol=0, atol=tol)
+            np.testing.assert_allclose(np.ravel(getattr(g, attr)), np.ravel(getattr(w, attr)), rtol=0, atol=tol)
 
 
 # ---------------------------------------------------------------------------- Calib.toml
@@ -50,8 +54,10 @@ def test_calib_toml_errors(tmp_path):
     bad.write_text("[cam1]\nmatrix = [[1, 0, 0], [0, 1, 0]\n")
     with pytest.raises(InputError, match=r"bad.toml: malformed TOML"):
         calib_io.read_cameras(bad)
-    bad.write_text("[cam1]\nname = 'cam1'\nsize = [768, 576]\nmatrix = [[700, 0, 383.5], "
-                   "[0, 700, 287.5], [0, 0, 1]]\nrotation = [0, 0, 0]\n")
+    bad.write_text(
+        "[cam1]\nname = 'cam1'\nsize = [768, 576]\nmatrix = [[700, 0, 383.5], "
+        "[0, 700, 287.5], [0, 0, 1]]\nrotation = [0, 0, 0]\n"
+    )
     with pytest.raises(InputError, match=r"bad.toml: cam1.translation: missing required key"):
         calib_io.read_cameras(bad)
     calib_io.write_calib(_cameras(), bad)
@@ -83,16 +89,17 @@ def test_opencv_yaml_3x3_rotation_and_missing_size(tmp_path):
         return f"!!opencv-matrix\n   rows: {rows}\n   cols: {cols}\n   dt: d\n   data: [{data}]"
 
     path = tmp_path / "intri.yml"
-    path.write_text(f"%YAML:1.0\n---\nK_left: {mat(3, 3, K)}\ndist_left: {mat(1, 5, [0] * 5)}\n"
-                    f"R_left: {mat(3, 3, R)}\nT_left: {mat(3, 1, t)}\n")
+    path.write_text(
+        f"%YAML:1.0\n---\nK_left: {mat(3, 3, K)}\ndist_left: {mat(1, 5, [0] * 5)}\n"
+        f"R_left: {mat(3, 3, R)}\nT_left: {mat(3, 1, t)}\n"
+    )
     with pytest.raises(InputError, match=r"intri.yml: W_left/H_left: missing image size"):
         calib_io.read_opencv_yaml(path)
     (got,) = calib_io.read_opencv_yaml(path, size=(768, 576))
     assert got.name == "left" and got.size == (768, 576)
     np.testing.assert_allclose(got.R, R, atol=1e-12)
     np.testing.assert_allclose(got.center, cam.center, atol=1e-12)
-    path.write_text(path.read_text().replace(f"R_left: {mat(3, 3, R)}",
-                                             f"R_left: {mat(3, 3, 2 * R)}"))
+    path.write_text(path.read_text().replace(f"R_left: {mat(3, 3, R)}", f"R_left: {mat(3, 3, 2 * R)}"))
     with pytest.raises(InputError, match=r"intri.yml: R_left: not a rotation matrix"):
         calib_io.read_opencv_yaml(path, size=(768, 576))
 
@@ -125,15 +132,17 @@ def test_dlt_file_round_trip_and_cameras(tmp_path):
     back = calib_io.read_cameras(first, size=(768, 576))
     _assert_same(back, cams, tol=1e-8)
     for b, c in zip(back, cams, strict=True):
-        np.testing.assert_allclose(b.projection_matrix / b.projection_matrix[2, 3],
-                                   c.projection_matrix / c.projection_matrix[2, 3], rtol=1e-10)
+        np.testing.assert_allclose(
+            b.projection_matrix / b.projection_matrix[2, 3], c.projection_matrix / c.projection_matrix[2, 3], rtol=1e-10
+        )
 
 
 def test_dlt_file_without_names_and_errors(tmp_path):
     L = dlt_from_projection(_cameras()[0].projection_matrix).tolist()
     path = tmp_path / "plain.txt"
-    path.write_text("# from old software\n" + ", ".join(map(repr, L)) + "\n\n"
-                    + " ".join(map(repr, L)) + "  # second camera\n")
+    path.write_text(
+        "# from old software\n" + ", ".join(map(repr, L)) + "\n\n" + " ".join(map(repr, L)) + "  # second camera\n"
+    )
     items = calib_io.read_dlt(path)
     assert [n for n, _ in items] == ["cam1", "cam2"]
     np.testing.assert_array_equal(items[1][1], L)

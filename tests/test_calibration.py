@@ -23,8 +23,7 @@ from mitrack.io.files import write_table_csv
 
 
 def _pose_error(cam: Camera, truth: Camera):
-    return (np.abs(cam.center - truth.center).max(), np.abs(cam.R - truth.R).max(),
-            abs(cam.fx / truth.fx - 1))
+    return (np.abs(cam.center - truth.center).max(), np.abs(cam.R - truth.R).max(), abs(cam.fx / truth.fx - 1))
 
 
 # ---------------------------------------------------------------------------- DLT
@@ -53,8 +52,7 @@ def test_dlt_sign_of_P_and_world_origin_behind_camera():
     # translate the world so that the origin lies behind the camera; -P must be chosen
     X, x, truth = simulate_control(noise_px=0.0, seed=2)
     shift = truth.center + 3.0 * (truth.center - X.mean(axis=0))
-    moved = Camera.look_at("c", truth.size, truth.fx, truth.center - shift,
-                           X.mean(axis=0) - shift)
+    moved = Camera.look_at("c", truth.size, truth.fx, truth.center - shift, X.mean(axis=0) - shift)
     est = cal.estimate_dlt(X - shift, moved.project(X - shift))
     assert est
     back = cal.camera_from_projection(est.P, truth.size, points=X - shift)
@@ -92,8 +90,7 @@ def test_full_model_recovers_principal_point_and_distortion():
     X, _, truth = simulate_control(noise_px=0.0, seed=4)
     K = truth.matrix.copy()
     K[:2, 2] += [6.0, -4.0]
-    bent = Camera("c", truth.size, K, np.array([-0.08, 0.02, 0, 0]), truth.rotation,
-                  truth.translation)
+    bent = Camera("c", truth.size, K, np.array([-0.08, 0.02, 0, 0]), truth.rotation, truth.translation)
     x = bent.project(X)
     fit = cal.calibrate_camera(X, x, truth.size, model="full", anneal_maxiter=20)
     assert fit.rms_px < 1e-6
@@ -143,11 +140,14 @@ def test_calibrated_camera_renders_at_projected_points(mi):
     chosen = np.flatnonzero(dist.min(axis=1) > 20)  # blobs that cannot touch a window
     assert len(chosen) >= 10
     radius = 0.03  # projects to 2-3 px at half size
-    scene = {"type": "scene", "integrator": {"type": "direct"},
-             "sensor": cam.mitsuba_sensor(spp=64)}
+    scene = {"type": "scene", "integrator": {"type": "direct"}, "sensor": cam.mitsuba_sensor(spp=64)}
     for i in chosen:
-        scene[f"marker{i}"] = {"type": "sphere", "center": X[i].tolist(), "radius": radius,
-                               "emitter": {"type": "area", "radiance": 1.0}}
+        scene[f"marker{i}"] = {
+            "type": "sphere",
+            "center": X[i].tolist(),
+            "radius": radius,
+            "emitter": {"type": "area", "radiance": 1.0},
+        }
     img = np.array(mi.render(mi.load_dict(scene)))[..., 0]
     yy, xx = np.mgrid[: img.shape[0], : img.shape[1]]
     worst = 0.0
@@ -169,16 +169,18 @@ def _rig(n_views):
     cams = [c1]
     for az in (-55, 125)[: n_views - 1]:
         cams.append(simulate_control(noise_px=0.0, seed=6, azimuth_deg=az)[2])
-    return [Camera(f"cam{i + 1}", c.size, c.matrix, c.distortions, c.rotation, c.translation)
-            for i, c in enumerate(cams)]
+    return [
+        Camera(f"cam{i + 1}", c.size, c.matrix, c.distortions, c.rotation, c.translation) for i, c in enumerate(cams)
+    ]
 
 
 def _predicted_rms(cams, X, sigma):
     """First-order 3D RMS error: sqrt(mean trace(sigma^2 (J^T J)^-1)), J = d(pixels)/dX."""
     traces = []
     for p in X:
-        J = np.vstack([np.array([(c.project(p + h)[0] - c.project(p - h)[0]) / 2e-6
-                                 for h in np.eye(3) * 1e-6]).T for c in cams])
+        J = np.vstack(
+            [np.array([(c.project(p + h)[0] - c.project(p - h)[0]) / 2e-6 for h in np.eye(3) * 1e-6]).T for c in cams]
+        )
         traces.append(np.trace(np.linalg.inv(J.T @ J)) * sigma**2)
     return float(np.sqrt(np.mean(traces)))
 
@@ -204,8 +206,9 @@ def test_triangulation_error_matches_first_order_prediction(n_views):
 
 def test_triangulation_undistorts_and_reports_unseen_points():
     cams = _rig(2)
-    cams[1] = Camera("cam2", cams[1].size, cams[1].matrix, np.array([-0.1, 0.03, 0.001, 0]),
-                     cams[1].rotation, cams[1].translation)
+    cams[1] = Camera(
+        "cam2", cams[1].size, cams[1].matrix, np.array([-0.1, 0.03, 0.001, 0]), cams[1].rotation, cams[1].translation
+    )
     X = np.array([[0.1, 0.2, 1.0], [0.5, -0.3, 2.0], [0.0, 0.0, 1.5]])
     uv = np.stack([c.project(X) for c in cams])
     uv[1, 2] = np.nan
@@ -221,8 +224,9 @@ def _write_rig_csvs(tmp_path, n_views=2, noise=0.3, frames=False):
     X, _, _ = simulate_control(noise_px=0.0, seed=6)
     names = [f"m{i}" for i in range(len(X))]
     rng = np.random.default_rng(8)
-    write_table_csv(tmp_path / "control.csv", ["name", "x", "y", "z"],
-                    [[n, *map(float, p)] for n, p in zip(names, X, strict=True)])
+    write_table_csv(
+        tmp_path / "control.csv", ["name", "x", "y", "z"], [[n, *map(float, p)] for n, p in zip(names, X, strict=True)]
+    )
     args = []
     for c in cams:
         uv = c.project(X) + rng.normal(0, noise, (len(X), 2))
@@ -239,8 +243,23 @@ def _write_rig_csvs(tmp_path, n_views=2, noise=0.3, frames=False):
 def test_calibrate_and_reconstruct_commands(tmp_path, capsys):
     cams, X, names, images = _write_rig_csvs(tmp_path, n_views=3)
     out = tmp_path / "Calib.toml"
-    assert main(["calibrate", "--control", str(tmp_path / "control.csv"), *images,
-                 "--size", "768x576", "--out", str(out), "--anneal-maxiter", "20"]) == 0
+    assert (
+        main(
+            [
+                "calibrate",
+                "--control",
+                str(tmp_path / "control.csv"),
+                *images,
+                "--size",
+                "768x576",
+                "--out",
+                str(out),
+                "--anneal-maxiter",
+                "20",
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "camera cam2" in text and "worst point" in text and "reprojection RMS" in text
     got = read_cameras(out)
@@ -264,18 +283,16 @@ def test_calibrate_v_up_gives_the_same_camera(tmp_path, capsys):
     _, X, names, images = _write_rig_csvs(tmp_path, n_views=1, noise=0.0)
     path = Path(images[1].split("=", 1)[1])
     lines = path.read_text().splitlines()
-    flipped = [lines[0]] + [
-        f"{n},{u},{575 - float(v)!r}" for n, u, v in (r.split(",") for r in lines[1:])]
+    flipped = [lines[0]] + [f"{n},{u},{575 - float(v)!r}" for n, u, v in (r.split(",") for r in lines[1:])]
     (tmp_path / "up.csv").write_text("\n".join(flipped) + "\n")
-    common = ["calibrate", "--control", str(tmp_path / "control.csv"), "--size", "768x576",
-              "--anneal-maxiter", "0"]
+    common = ["calibrate", "--control", str(tmp_path / "control.csv"), "--size", "768x576", "--anneal-maxiter", "0"]
     assert main([*common, *images, "--out", str(tmp_path / "a.toml")]) == 0
-    assert main([*common, "--image", f"cam1={tmp_path / 'up.csv'}", "--v-up",
-                 "--out", str(tmp_path / "b.toml")]) == 0
+    assert main([*common, "--image", f"cam1={tmp_path / 'up.csv'}", "--v-up", "--out", str(tmp_path / "b.toml")]) == 0
     a, b = read_cameras(tmp_path / "a.toml")[0], read_cameras(tmp_path / "b.toml")[0]
     assert np.abs(a.center - b.center).max() < 1e-6
-    assert main([*common, "--image", f"cam1={tmp_path / 'up.csv'}",
-                 "--out", str(tmp_path / "c.toml")]) == 2  # forgot --v-up: mirrored
+    assert (
+        main([*common, "--image", f"cam1={tmp_path / 'up.csv'}", "--out", str(tmp_path / "c.toml")]) == 2
+    )  # forgot --v-up: mirrored
     assert "--v-up" in capsys.readouterr().err
 
 
@@ -309,11 +326,12 @@ def test_calibrate_bad_input(tmp_path, capsys, edit, pattern):
         flat = X.copy()
         flat[:, 2] = 1.5
         uv = cam.project(flat)
-        c_lines = ["name,x,y,z"] + [f"{n},{float(p[0])},{float(p[1])},1.5"
-                                    for n, p in zip(names, flat, strict=True)]
-        p_lines = ["name,u,v"] + [f"{n},{float(q[0])},{float(q[1])}"
-                                  for n, q in zip(names, uv, strict=True)
-                                  if 0 <= q[0] <= 767 and 0 <= q[1] <= 575]
+        c_lines = ["name,x,y,z"] + [f"{n},{float(p[0])},{float(p[1])},1.5" for n, p in zip(names, flat, strict=True)]
+        p_lines = ["name,u,v"] + [
+            f"{n},{float(q[0])},{float(q[1])}"
+            for n, q in zip(names, uv, strict=True)
+            if 0 <= q[0] <= 767 and 0 <= q[1] <= 575
+        ]
     elif edit == "dup_control":
         c_lines.insert(2, c_lines[1])
     elif edit == "dup_image":
@@ -326,8 +344,10 @@ def test_calibrate_bad_input(tmp_path, capsys, edit, pattern):
         p_lines[0] = "name,x,v"
     control.write_text("\n".join(c_lines) + "\n")
     points.write_text("\n".join(p_lines) + "\n")
-    err = _cli_error(capsys, ["calibrate", "--control", str(control), *images,
-                              "--size", "768x576", "--out", str(tmp_path / "o.toml")])
+    err = _cli_error(
+        capsys,
+        ["calibrate", "--control", str(control), *images, "--size", "768x576", "--out", str(tmp_path / "o.toml")],
+    )
     assert re.search(pattern, err), err
     assert not (tmp_path / "o.toml").exists()
 
@@ -336,16 +356,50 @@ def test_reconstruct_bad_input(tmp_path, capsys):
     _, _, _, images = _write_rig_csvs(tmp_path, n_views=2)
     bad = tmp_path / "bad.toml"
     bad.write_text("[cam1]\nname = 'cam1\n")
-    err = _cli_error(capsys, ["reconstruct", "--cameras", str(bad), *images,
-                              "--out", str(tmp_path / "p.csv")])
+    err = _cli_error(capsys, ["reconstruct", "--cameras", str(bad), *images, "--out", str(tmp_path / "p.csv")])
     assert "bad.toml: malformed TOML" in err
-    _cli_error(capsys, ["calibrate", "--control", str(tmp_path / "control.csv"), *images,
-                        "--size", "768", "--out", str(tmp_path / "o.toml")])
-    assert main(["calibrate", "--control", str(tmp_path / "control.csv"), *images,
-                 "--size", "768x576", "--out", str(tmp_path / "Calib.toml"),
-                 "--anneal-maxiter", "0"]) == 0
+    _cli_error(
+        capsys,
+        [
+            "calibrate",
+            "--control",
+            str(tmp_path / "control.csv"),
+            *images,
+            "--size",
+            "768",
+            "--out",
+            str(tmp_path / "o.toml"),
+        ],
+    )
+    assert (
+        main(
+            [
+                "calibrate",
+                "--control",
+                str(tmp_path / "control.csv"),
+                *images,
+                "--size",
+                "768x576",
+                "--out",
+                str(tmp_path / "Calib.toml"),
+                "--anneal-maxiter",
+                "0",
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
-    err = _cli_error(capsys, ["reconstruct", "--cameras", str(tmp_path / "Calib.toml"),
-                              "--image", f"cam9={tmp_path / 'cam1.csv'}", *images[2:],
-                              "--out", str(tmp_path / "p.csv")])
+    err = _cli_error(
+        capsys,
+        [
+            "reconstruct",
+            "--cameras",
+            str(tmp_path / "Calib.toml"),
+            "--image",
+            f"cam9={tmp_path / 'cam1.csv'}",
+            *images[2:],
+            "--out",
+            str(tmp_path / "p.csv"),
+        ],
+    )
     assert "no camera 'cam9'" in err

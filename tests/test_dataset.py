@@ -195,9 +195,9 @@ def test_damaged_png_data_is_found_before_tracking(tmp_path):
     p = root / "camfront" / "0010.png"
     data = bytearray(p.read_bytes())
     pos = data.index(b"IDAT") - 4
-    length = struct.unpack(">I", data[pos:pos + 4])[0]
+    length = struct.unpack(">I", data[pos : pos + 4])[0]
     data[pos + 8 + length - 6] ^= 0xFF  # inside the deflate stream, CRC made right again
-    data[pos + 8 + length:pos + 12 + length] = struct.pack(">I", zlib.crc32(bytes(data[pos + 4:pos + 8 + length])))
+    data[pos + 8 + length : pos + 12 + length] = struct.pack(">I", zlib.crc32(bytes(data[pos + 4 : pos + 8 + length])))
     p.write_bytes(bytes(data))
     assert png_size(p) is None
     with pytest.raises(InputError, match=r"camfront/0010\.png: damaged PNG image data"):

@@ -52,7 +52,7 @@ def test_outline_fit_follows_a_tapered_limb():
 
 def test_volume_chain_keeps_each_stretchs_volume():
     prof = StadiumProfile([(0.0, 0.05, 0.05), (0.4, 0.05, 0.05)])  # a cylinder of radius 50 mm
-    (mid, a, b, c), = volume_chain([(prof, 0.0, 0.4, 1.0)])
+    ((mid, a, b, c),) = volume_chain([(prof, 0.0, 0.4, 1.0)])
     assert mid == pytest.approx(0.2) and c == pytest.approx(0.2)
     assert 4 / 3 * np.pi * a * b * c == pytest.approx(np.pi * 0.05**2 * 0.4, rel=1e-3)
     assert a == pytest.approx(b)

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from mitrack.body.model import default_body_path, load_body
-from mitrack.track.flight import G, extrapolate_flight, fit_flight
 from mitrack.body.kinematics import Kinematics
+from mitrack.body.model import default_body_path, load_body
 from mitrack.data.motion import generate
 from mitrack.data.presets import preset
+from mitrack.track.flight import G, extrapolate_flight, fit_flight
 
 
 @pytest.fixture(scope="module")

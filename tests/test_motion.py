@@ -60,8 +60,9 @@ def test_mass_centre_path_is_a_parabola(half_twist_csv, truth_body):
     assert com[-1, 2] == pytest.approx(com[0, 2], abs=1e-6)
 
 
-@pytest.mark.parametrize("name,frames,n_vars", [("half-twist", 11, 10), ("star-jump", 37, 15),
-                                                 ("piked", 43, 20), ("twisting", 45, 14)])
+@pytest.mark.parametrize(
+    "name,frames,n_vars", [("half-twist", 11, 10), ("star-jump", 37, 15), ("piked", 43, 20), ("twisting", 45, 14)]
+)
 def test_presets_in_view_and_above_floor(name, frames, n_vars, truth_body):
     m = generate(preset(name), truth_body)
     assert len(m.frames) == frames

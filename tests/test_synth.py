@@ -95,8 +95,22 @@ def test_resume_skips_complete_images_and_refuses_other_settings(tiny, capsys):
     (ds / "dataset.toml").unlink()  # as if killed before the end
     with pytest.raises(InputError, match="not a complete dataset"):
         Dataset.load(ds)
-    args = ["synth", "--motion", str(tiny / "tiny.csv"), "--scene", "scenes/tiny-test.toml",
-            "--out", str(ds), "--spp", "4", "--noise", "0.01", "--seed", "3", "--no-progress"]
+    args = [
+        "synth",
+        "--motion",
+        str(tiny / "tiny.csv"),
+        "--scene",
+        "scenes/tiny-test.toml",
+        "--out",
+        str(ds),
+        "--spp",
+        "4",
+        "--noise",
+        "0.01",
+        "--seed",
+        "3",
+        "--no-progress",
+    ]
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "rendered 1 images, kept 5" in out

@@ -70,8 +70,12 @@ def test_killed_run_resumes_to_the_same_result(data, tmp_path):
     ref = tmp_path / "ref"
     cfg = _config(data)
     ds = Dataset.load(data / "ds")
-    plan = StagePlan.from_tables(__import__("mitrack.io.toml", fromlist=["Table"]).Table(
-        __import__("tomllib").loads(CONFIG), "cfg").subs("stage"), ds.load_body())
+    plan = StagePlan.from_tables(
+        __import__("mitrack.io.toml", fromlist=["Table"])
+        .Table(__import__("tomllib").loads(CONFIG), "cfg")
+        .subs("stage"),
+        ds.load_body(),
+    )
     track(ds, ref, cfg, plan=plan, progress=False)
     run = tmp_path / "killed"
     cmd = [sys.executable, "-m", "mitrack.cli", "track", str(data / "ds"), "--out", str(run),
@@ -499,6 +503,7 @@ def test_limb_scan_skips_the_grid_values_near_the_limb(data):
     for skip, nearest in ((0.5, 10.0), (1.5, 20.0)):
         tr = Tracker(Dataset.load(data / "ds"), TrackConfig(checks=CheckSettings(limb_scan_skip=skip)), plan=plan,
                      log=lambda *a: None)  # fmt: skip
+
         class Flat:
             seen = []
 
@@ -724,8 +729,13 @@ def test_joint_passes_run_at_their_scales_with_their_steps(data):
 
     ds = Dataset.load(data / "ds")
     base = _config(data)
-    cfg = replace(base, coarse=replace(base.coarse, iterations=2), fine=FineSettings(passes=2, iterations=1,
-                  valley_directions=0), refine=RefineSettings(rounds=1), descent=DescentSettings(extra_iterations=0))
+    cfg = replace(
+        base,
+        coarse=replace(base.coarse, iterations=2),
+        fine=FineSettings(passes=2, iterations=1, valley_directions=0),
+        refine=RefineSettings(rounds=1),
+        descent=DescentSettings(extra_iterations=0),
+    )
     res = Tracker(ds, cfg, log=lambda *a: None).track_field(0, int(ds.frames[0]), [])
     joint = [h for h in res.history if h["pass"] > 0 and h["stage"] == "all"]
     assert [(h["pass"], h["scale"]) for h in joint] == [(1, 0.5), (2, 1.0), (3, 1.0)]

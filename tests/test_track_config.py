@@ -63,8 +63,11 @@ def test_keyword_construction_and_overrides():
 
 
 def test_a_file_overrides_the_tables_it_names(tmp_path):
-    cfg = _read(tmp_path, '[track]\nseed = 3\n\n[track.fine]\niterations = 4\n\n[track.fd]\nkinds = ["translation"]\n'
-                '\n[track.render]\nscale = 1\n')
+    cfg = _read(
+        tmp_path,
+        '[track]\nseed = 3\n\n[track.fine]\niterations = 4\n\n[track.fd]\nkinds = ["translation"]\n'
+        "\n[track.render]\nscale = 1\n",
+    )
     assert cfg.seed == 3 and cfg.fine.iterations == 4 and cfg.fine.passes == 1
     assert cfg.fd.kinds == ("translation",) and cfg.fd.variables == ("pelvis_vertical",)
     assert cfg.render.scale == 1.0 and isinstance(cfg.render.scale, float)

@@ -53,8 +53,7 @@ def bench_geometry(geometry: dict, seeds: int, noise_px: float, anneal_maxiter: 
     for seed in range(seeds):
         X, x, truth = simulate_control(**geometry, noise_px=noise_px, seed=seed)
         for model in rows:
-            r = calibrate_camera(X, x, truth.size, model=model, anneal_maxiter=anneal_maxiter,
-                                 seed=seed)
+            r = calibrate_camera(X, x, truth.size, model=model, anneal_maxiter=anneal_maxiter, seed=seed)
             rows[model].append({**camera_errors(r.camera, truth), "rms_px": r.rms_px})
             if model == "restricted":
                 ref, _ = fit_restricted(X, x, truth.size, truth, anneal_maxiter=0)
@@ -82,16 +81,23 @@ def main(argv=None) -> int:
     p.add_argument("--side", type=float, help="extra geometry: control cube edge (m)")
     p.add_argument("--distance", type=float, help="extra geometry: camera distance (m)")
     p.add_argument("--focal", type=float, default=700.0, help="extra geometry: focal (px)")
-    p.add_argument("--layout", choices=("frame", "uniform"), default="frame",
-                   help="extra geometry: control points on the cube edges or inside it")
+    p.add_argument(
+        "--layout",
+        choices=("frame", "uniform"),
+        default="frame",
+        help="extra geometry: control points on the cube edges or inside it",
+    )
     args = p.parse_args(argv)
     geometries = dict(GEOMETRIES)
     if args.side and args.distance:
-        geometries["custom"] = {"side": args.side, "distance": args.distance,
-                                "focal_px": args.focal, "layout": args.layout}
+        geometries["custom"] = {
+            "side": args.side,
+            "distance": args.distance,
+            "focal_px": args.focal,
+            "layout": args.layout,
+        }
     t0 = time.perf_counter()
-    report = {name: bench_geometry(g, args.seeds, args.noise, args.anneal_maxiter)
-              for name, g in geometries.items()}
+    report = {name: bench_geometry(g, args.seeds, args.noise, args.anneal_maxiter) for name, g in geometries.items()}
     report["seconds"] = time.perf_counter() - t0
     from mitrack.io.files import atomic_write_text
 
@@ -100,9 +106,11 @@ def main(argv=None) -> int:
         if name == "seconds":
             continue
         m = r["models"]["restricted"]
-        print(f"{name}: restricted median centre {m['centre_mm']['median']:.2f} mm, focal "
-              f"{m['focal_pct']['median']:.3f} %, orientation "
-              f"{m['orientation_deg']['median']:.4f} deg, RMS {m['rms_px']['median']:.3f} px")
+        print(
+            f"{name}: restricted median centre {m['centre_mm']['median']:.2f} mm, focal "
+            f"{m['focal_pct']['median']:.3f} %, orientation "
+            f"{m['orientation_deg']['median']:.4f} deg, RMS {m['rms_px']['median']:.3f} px"
+        )
     return 0
 
 

@@ -39,9 +39,9 @@ def main(argv=None):
 
     from mitrack.body.model import default_body_path, load_body
     from mitrack.io.toml import scenes_dir
-    from mitrack.score.objective import Objective
     from mitrack.render.renderer import Renderer
     from mitrack.render.scene import Scene, load_scene
+    from mitrack.score.objective import Objective
 
     spec = load_scene(scenes_dir() / "synthetic-3view.toml")
     body = load_body(default_body_path())

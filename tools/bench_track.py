@@ -46,8 +46,15 @@ def main(argv=None):
     work = Path(tempfile.mkdtemp(prefix="mitrack-bench-"))
     data = Path(args.dataset) if args.dataset else work / "dataset"
     if not args.dataset:
-        synthesise("half-twist", scenes_dir() / "synthetic-3view.toml", data, body_track=default_body_path(),
-                   settings=SynthSettings(spp=32, scale=0.5), frames=(0, args.frames), progress=False)
+        synthesise(
+            "half-twist",
+            scenes_dir() / "synthetic-3view.toml",
+            data,
+            body_track=default_body_path(),
+            settings=SynthSettings(spp=32, scale=0.5),
+            frames=(0, args.frames),
+            progress=False,
+        )
     ds = Dataset.load(data)
     out = {"dataset": str(data), "frames": len(ds.frames), "backend": backend.describe(), "runs": {}}
     seeds = [int(x) for x in args.seeds.split(",")]

@@ -19,8 +19,12 @@ from pathlib import Path
 def add_parser(sub):
     p = sub.add_parser("demo", help="synthesise, track and evaluate the half-twist")
     p.add_argument("--out", default="demo-out", help="output folder (default: demo-out)")
-    p.add_argument("--frames", type=int, default=5,
-                   help="frames of the 11-frame half-twist to track (default 5, 3-4 min on 2 cores; 11: 6-8 min)")
+    p.add_argument(
+        "--frames",
+        type=int,
+        default=5,
+        help="frames of the 11-frame half-twist to track (default 5, 3-4 min on 2 cores; 11: 6-8 min)",
+    )
     p.add_argument("--optimizer", choices=("gradient", "stepping"), default="gradient")
     p.add_argument("--no-progress", action="store_true")
     return p

@@ -8,8 +8,11 @@ def add_parser(sub):
     p.add_argument("run", help="run folder (or its track.csv)")
     p.add_argument("--truth", required=True, help="truth.csv of the dataset")
     p.add_argument("--json", default=None, help="also write the table as JSON")
-    p.add_argument("--common-frames", action="store_true",
-                   help="compare on the frames both files hold (default: they must hold the same frames)")
+    p.add_argument(
+        "--common-frames",
+        action="store_true",
+        help="compare on the frames both files hold (default: they must hold the same frames)",
+    )
     return p
 
 

@@ -27,15 +27,24 @@ def add_parser(sub):
         help="triangulate named 2D points seen by two or more calibrated cameras",
         description=__doc__.split("\n\n")[0],
     )
-    p.add_argument("--cameras", required=True, metavar="CAMERAS.toml",
-                   help="cameras: Calib.toml, OpenCV .yml, or .dlt (with --size)")
-    p.add_argument("--image", action="append", required=True, metavar="NAME=POINTS.csv",
-                   help="a camera's 2D points: [frame,]name,u,v in pixels (repeat)")
+    p.add_argument(
+        "--cameras",
+        required=True,
+        metavar="CAMERAS.toml",
+        help="cameras: Calib.toml, OpenCV .yml, or .dlt (with --size)",
+    )
+    p.add_argument(
+        "--image",
+        action="append",
+        required=True,
+        metavar="NAME=POINTS.csv",
+        help="a camera's 2D points: [frame,]name,u,v in pixels (repeat)",
+    )
     p.add_argument("--out", required=True, metavar="POINTS3D.csv")
-    p.add_argument("--v-up", action="store_true",
-                   help="v was measured upward from the bottom row (v_opencv = H - 1 - v)")
-    p.add_argument("--size", default=None, metavar="WxH",
-                   help="image size, for camera files that lack it (DLT files)")
+    p.add_argument(
+        "--v-up", action="store_true", help="v was measured upward from the bottom row (v_opencv = H - 1 - v)"
+    )
+    p.add_argument("--size", default=None, metavar="WxH", help="image size, for camera files that lack it (DLT files)")
     return p
 
 
@@ -52,8 +61,7 @@ def run(args) -> int:
     for name, path in images:
         if name not in cameras:
             raise InputError(
-                f"--image {name}={path}: no camera {name!r} in {args.cameras} "
-                f"(cameras: {', '.join(cameras)})"
+                f"--image {name}={path}: no camera {name!r} in {args.cameras} (cameras: {', '.join(cameras)})"
             )
         obs = points.read_points_csv(path, cameras[name].size, v_up=args.v_up, frames=True)
         views.append((cameras[name], obs))
@@ -75,16 +83,17 @@ def run(args) -> int:
             skipped.setdefault(result.reasons[j], []).append(f"{point}@{frame}")
             continue
         x, y, z = (float(v) for v in result.points[j])
-        rows.append([frame, point, x, y, z, float(result.residual_px[j]),
-                     int(result.n_views[j])])
+        rows.append([frame, point, x, y, z, float(result.residual_px[j]), int(result.n_views[j])])
     if not rows:
         reasons = "; ".join(f"{len(which)} point(s) {reason}" for reason, which in skipped.items())
         raise InputError(f"--image: no point could be triangulated ({reasons}; point names must match)")
     for reason, which in skipped.items():
-        print(f"mitrack reconstruct: skipped {len(which)} point(s), {reason}: "
-              f"{', '.join(which[:5])}{' ...' if len(which) > 5 else ''}", file=sys.stderr)
+        print(
+            f"mitrack reconstruct: skipped {len(which)} point(s), {reason}: "
+            f"{', '.join(which[:5])}{' ...' if len(which) > 5 else ''}",
+            file=sys.stderr,
+        )
     write_table_csv(args.out, ["frame", "name", "x", "y", "z", "residual_px", "n_views"], rows)
     res = np.array([r[5] for r in rows])
-    print(f"wrote {len(rows)} point(s) to {args.out}; residual median {np.median(res):.3f} px, "
-          f"max {res.max():.3f} px")
+    print(f"wrote {len(rows)} point(s) to {args.out}; residual median {np.median(res):.3f} px, max {res.max():.3f} px")
     return 0

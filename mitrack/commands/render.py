@@ -10,8 +10,9 @@ def add_parser(sub):
     p = sub.add_parser("render", help="render a pose in every camera of a scene")
     p.add_argument("scene", help="scene file (TOML)")
     p.add_argument("--body", default=None, help="body file (default: reference-male)")
-    p.add_argument("--pose", default=None,
-                   help="pose CSV: a motion file (frame,time_s,NAME_m|NAME_deg; docs/formats.md)")
+    p.add_argument(
+        "--pose", default=None, help="pose CSV: a motion file (frame,time_s,NAME_m|NAME_deg; docs/formats.md)"
+    )
     p.add_argument("--row", type=int, default=0, help="row of the pose CSV to render")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--scale", type=float, default=None, help="resolution relative to the cameras")

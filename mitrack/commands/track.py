@@ -10,8 +10,12 @@ def add_parser(sub):
     p.add_argument("--config", default=None,
                    help="TOML with [track] tables over the defaults (every key: mitrack/configs/track.toml) "
                         "and/or [[stage]] tables overriding the dataset's plan")  # fmt: skip
-    p.add_argument("--resume", action="store_true", help="continue the run in --out (refused if any input changed; "
-                   "with nothing to resume a new run starts, saying so)")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out (refused if any input changed; "
+        "with nothing to resume a new run starts, saying so)",
+    )
     p.add_argument("--optimizer", choices=("gradient", "stepping"), default=None)
     p.add_argument("--no-progress", action="store_true")
     return p

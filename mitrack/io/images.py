@@ -76,12 +76,12 @@ def check_png(path: str | os.PathLike) -> tuple[int, int, int]:
     while pos < len(data):
         if pos + 8 > len(data):
             raise InputError(f"{path}: truncated PNG (chunk header cut at byte {pos})")
-        length, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        length, kind = struct.unpack(">I4s", data[pos : pos + 8])
         end = pos + 12 + length
         if end > len(data):
             raise InputError(f"{path}: truncated PNG (a chunk at byte {pos} runs past the end, {len(data)} bytes)")
-        body = data[pos + 8:pos + 8 + length]
-        (crc,) = struct.unpack(">I", data[end - 4:end])
+        body = data[pos + 8 : pos + 8 + length]
+        (crc,) = struct.unpack(">I", data[end - 4 : end])
         if zlib.crc32(kind + body) != crc:
             raise InputError(f"{path}: damaged PNG ({kind.decode('latin-1')!r} chunk fails its CRC check)")
         if header is None and kind != b"IHDR":

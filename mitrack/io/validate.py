@@ -77,8 +77,10 @@ def matrix(value: Any, where: str, rows: int, cols: int) -> list[list[float]]:
     """A ``rows`` x ``cols`` list of lists of finite numbers."""
     if value is None:
         raise InputError(f"{where}: missing required key")
-    if not isinstance(value, list) or len(value) != rows or not all(
-        isinstance(r, list) and len(r) == cols for r in value
+    if (
+        not isinstance(value, list)
+        or len(value) != rows
+        or not all(isinstance(r, list) and len(r) == cols for r in value)
     ):
         raise InputError(f"{where}: expected a {rows}x{cols} matrix (list of lists), got {value!r}")
     return [[number(v, f"{where}[{i}][{j}]") for j, v in enumerate(r)] for i, r in enumerate(value)]

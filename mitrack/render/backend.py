@@ -121,9 +121,7 @@ def init(variant: str | None = None):
     """
     variant = variant or os.environ.get("MITRACK_VARIANT") or DEFAULT_VARIANT
     if variant not in SUPPORTED_VARIANTS:
-        raise BackendError(
-            f"backend.init(): unknown variant {variant!r}; choose one of {SUPPORTED_VARIANTS}"
-        )
+        raise BackendError(f"backend.init(): unknown variant {variant!r}; choose one of {SUPPORTED_VARIANTS}")
     if _state["variant"] is None and variant.startswith("llvm"):
         if "drjit" in sys.modules and not os.environ.get("DRJIT_LIBLLVM_PATH"):
             raise BackendError(
@@ -148,8 +146,7 @@ def init(variant: str | None = None):
         major = dr.detail.llvm_version()[0]
         if major < MIN_LLVM_MAJOR:
             raise BackendError(
-                f"backend.init(): Dr.Jit loaded LLVM {major}, which aborts on AVX-512 CPUs; "
-                f"{INSTALL_HINT}"
+                f"backend.init(): Dr.Jit loaded LLVM {major}, which aborts on AVX-512 CPUs; {INSTALL_HINT}"
             )
     elif not dr.has_backend(dr.JitBackend.CUDA):
         raise BackendError("backend.init(): variant cuda_ad_rgb needs an NVIDIA GPU and driver")
@@ -173,4 +170,3 @@ def describe() -> dict:
     if mi.variant().startswith("llvm"):
         info["llvm_version"] = ".".join(str(v) for v in dr.detail.llvm_version())
     return info
-

@@ -59,9 +59,7 @@ class ScoreSettings:
         if self.region not in REGIONS:
             raise ValueError(f"ScoreSettings(): region must be one of {REGIONS}, got {self.region!r}")
         if self.w_rgb < 0 or self.w_norm < 0 or self.w_rgb + self.w_norm <= 0:
-            raise ValueError(
-                f"ScoreSettings(): weights must be >= 0 and not both 0, got {self.w_rgb}, {self.w_norm}"
-            )
+            raise ValueError(f"ScoreSettings(): weights must be >= 0 and not both 0, got {self.w_rgb}, {self.w_norm}")
 
 
 def pixel_difference(model: np.ndarray, target: np.ndarray, s: ScoreSettings = ScoreSettings()):
@@ -130,6 +128,7 @@ def pixel_difference_dr(model, target, s: ScoreSettings, sign_model=None):
     if s.w_rgb:
         d = d + s.w_rgb * dr.mean(absdiff(model, target, sign_model), axis=2)
     if s.w_norm:
+
         def norm(x):
             tot = dr.sum(x, axis=2)
             return x / dr.reshape(type(x), tot + s.eps, (x.shape[0], x.shape[1], 1))
@@ -183,8 +182,14 @@ def score_view_dr(model, target, mask=None, s: ScoreSettings = ScoreSettings(), 
     return dr.sum(d * w, axis=None)
 
 
-def foreground(target: np.ndarray, plate: np.ndarray, min_threshold: float = 0.1,
-               shadows: bool = True, blur_px: float = 0.7, min_area: float = 8e-4) -> np.ndarray:
+def foreground(
+    target: np.ndarray,
+    plate: np.ndarray,
+    min_threshold: float = 0.1,
+    shadows: bool = True,
+    blur_px: float = 0.7,
+    min_area: float = 8e-4,
+) -> np.ndarray:
     """Pixels (H, W) bool where the target differs from the empty-studio ``plate``.
 
     Both images are blurred (Gaussian, ``blur_px`` pixels), and their difference relative

@@ -142,4 +142,3 @@ def edge_samples(n: int) -> int:
     """
     k = max(int(np.ceil(2 * np.log2(max(int(n), 1) / 256))), 0)
     return int(256 * np.ceil(2 ** (k / 2)))
-

@@ -43,8 +43,6 @@ KINDS = ("translation", "orientation", "joint")
 PROJECTIVE = tuple(k for k in INTEGRATORS if k.endswith("_projective"))
 
 
-
-
 @dataclass(frozen=True)
 class StartSettings:
     """``[track.start]``: the start estimate's bound, the search bounds, pass 0's increments."""

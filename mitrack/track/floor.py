@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.toml import InputError
 from .. import optimise as opt
+from ..io.toml import InputError
 from .config import JointPass
 from .phases import FieldState
 

@@ -82,7 +82,7 @@ def failure_flags(scores: np.ndarray, factor: float = 1.6, window: int = 2) -> n
     s = np.asarray(scores, float)
     out = np.zeros(len(s), int)
     for k in range(len(s)):
-        nb = np.r_[s[max(0, k - window):k], s[k + 1:k + 1 + window]]
+        nb = np.r_[s[max(0, k - window) : k], s[k + 1 : k + 1 + window]]
         if len(nb) and s[k] > factor * np.median(nb):
             out[k] = 1
     return out
@@ -120,8 +120,15 @@ def _open_run(out: Path, snapshot: dict, inputs: list, resume: bool) -> list:
     return [FieldResult(**r) for r in fields]
 
 
-def track(dataset, out, config: TrackConfig | None = None, plan=None, resume: bool = False,
-          progress: bool = True, stop_after: int | None = None) -> list:
+def track(
+    dataset,
+    out,
+    config: TrackConfig | None = None,
+    plan=None,
+    resume: bool = False,
+    progress: bool = True,
+    stop_after: int | None = None,
+) -> list:
     """Track every field of ``dataset`` into the folder ``out``.
 
     Parameters
@@ -146,8 +153,6 @@ def track(dataset, out, config: TrackConfig | None = None, plan=None, resume: bo
     list of FieldResult
     """
     from tqdm import tqdm
-
-    from ..render import backend
 
     config = config or TrackConfig()
     out = Path(out)
@@ -202,9 +207,17 @@ def _run_record(tracker: Tracker, snapshot: dict, results: list, wall_s: float) 
         "tracked": [tracker.V.variables[i].name for i in tracker.tracked],
         "backend": backend.describe(),
         "seed": config.seed,
-        "fields": [{"frame": r.frame, "seconds": r.seconds, "renders": r.renders,
-                    "evaluations": r.evaluations, "score": r.score, "history": r.history}
-                   for r in results],  # fmt: skip
+        "fields": [
+            {
+                "frame": r.frame,
+                "seconds": r.seconds,
+                "renders": r.renders,
+                "evaluations": r.evaluations,
+                "score": r.score,
+                "history": r.history,
+            }
+            for r in results
+        ],  # fmt: skip
         "seconds_per_field": float(np.mean([r.seconds for r in results])) if results else None,
         "renders_per_field": float(np.mean([r.renders for r in results])) if results else None,
         "wall_seconds_this_session": wall_s,

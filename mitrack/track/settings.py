@@ -131,8 +131,11 @@ def commented_toml(settings, name: str, header=()) -> str:
             if is_dataclass(f.metadata["type"]):
                 nested.append(f)
                 continue
-            lines.extend(textwrap.wrap(f.metadata["doc"], 118, initial_indent="# ", subsequent_indent="# ",
-                                       break_on_hyphens=False))
+            lines.extend(
+                textwrap.wrap(
+                    f.metadata["doc"], 118, initial_indent="# ", subsequent_indent="# ", break_on_hyphens=False
+                )
+            )
             lines.append(f"{f.name} = {_toml(getattr(settings, f.name))}")
         for f in nested:
             lines.extend(["", f"# {f.metadata['doc']}"])
