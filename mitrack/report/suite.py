@@ -14,6 +14,8 @@ The case lists are TOML (:func:`load_cases`; the shipped one is ``configs/suite.
 a ``full`` and a ``quick`` list). Datasets and runs live in a work folder: a rerun reuses a
 dataset (the synth resumes or finds it complete), resumes a killed run and skips a case
 whose result is written, so a killed suite loses at most the field in progress.
+
+(Over 400 lines: the case list, its motions, one case and the suite are one instrument.)
 """
 
 from __future__ import annotations

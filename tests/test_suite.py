@@ -1,0 +1,192 @@
+"""The movement suite: its measures on hand-made inputs, the case list, resampling, one tiny case."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from mitrack.body.kinematics import Kinematics
+from mitrack.body.model import default_body_path, load_body
+from mitrack.data.motion import generate, read_motion_csv
+from mitrack.data.presets import PRESETS
+from mitrack.io.toml import InputError
+from mitrack.report.joints import LOST_MM, field_summary, joint_centre_errors, joint_summary, judge, variable_class
+from mitrack.report.suite import Case, case_motion, load_cases, resample, run_suite
+from mitrack.track.run import TrackConfig
+
+
+@pytest.fixture(scope="module")
+def bodies():
+    return load_body(default_body_path(smooth=True)), load_body(default_body_path())
+
+
+# ---------------------------------------------------------------------------- measures
+def test_joint_centre_error_of_an_offset_pose_is_the_offset(bodies):
+    truth_body, track_body = bodies
+    V = track_body.variables
+    q = V.pack({"pelvis_vertical": 1.2, "somersault": 40.0, "l_arm_abduction": 90.0}, display=True)
+    moved = q.copy()
+    moved[[V.index["pelvis_ap"], V.index["pelvis_lateral"], V.index["pelvis_vertical"]]] += [0.01, -0.02, 0.02]
+    e = joint_centre_errors(np.stack([q, q]), np.stack([q, moved]), truth_body, track_body)
+    assert e.shape == (2, len(track_body.segments))
+    np.testing.assert_allclose(e[0], 0.0, atol=1e-9)  # the two shipped bodies share their joint centres
+    np.testing.assert_allclose(e[1], 30.0, atol=1e-9)  # |(10, -20, 20)| mm at every joint
+
+
+def test_joint_centre_error_of_a_bent_elbow_moves_only_the_arm_beyond_it(bodies):
+    _, body = bodies
+    V = body.variables
+    q = V.pack({"pelvis_vertical": 1.2}, display=True)
+    bent = q.copy()
+    bent[V.index["l_forearm_elevation"]] = math.radians(30.0)
+    e = joint_centre_errors(q, bent, body, body)[0]
+    names = [s.name for s in body.segments]
+    forearm = Kinematics(body).joint_centres(q)[names.index("l_forearm")]
+    hand = Kinematics(body).joint_centres(q)[names.index("l_hand")]
+    assert e[names.index("l_hand")] == pytest.approx(2000 * np.linalg.norm(hand - forearm) * math.sin(math.radians(15)))
+    assert np.count_nonzero(e > 1e-9) == 1
+
+
+def test_lost_flag_recall_and_false_flags():
+    # five fields: two lost (one joint 60 mm off; every joint 80 mm off), one of them flagged;
+    # of the three good fields (one exactly at the limit) one is flagged
+    e = np.array([[1, 2, 3], [1, 60, 3], [LOST_MM, 0, 0], [80, 80, 80], [5, 5, 5]], float)
+    flags = [False, True, True, False, False]
+    s = field_summary(e, flags, [10, 11, 12, 13, 14])
+    assert s["lost"] == [11, 13] and s["flagged"] == [11, 12]
+    assert s["flag_recall"] == 0.5
+    assert s["false_flag_rate"] == pytest.approx(1 / 3)
+    none_lost = field_summary(e[[0, 4]], [False, False], [0, 1])
+    assert none_lost["flag_recall"] is None and none_lost["false_flag_rate"] == 0.0
+    j = joint_summary(e, ["a", "b", "c"])
+    assert j["max_mm"] == 80 and j["field_max_mm"] == [3, 60, 50, 80, 5]
+    assert j["rms_mm"] == pytest.approx(math.sqrt(np.mean(e**2)))
+    assert j["joint_rms_mm"]["c"] == pytest.approx(math.sqrt((9 + 9 + 6400 + 25) / 5), abs=0.01)
+    with pytest.raises(ValueError, match="field_summary"):
+        field_summary(e, flags[:4], [0, 1, 2, 3, 4])
+
+
+def test_variables_are_classed_by_the_body_table(bodies):
+    V = bodies[1].variables
+    got = {n: variable_class(V[n]) for n in ("somersault", "twist", "pelvis_ap", "l_arm_abduction",
+                                             "r_thigh_elevation", "l_foot_abduction", "r_arm_rotation",
+                                             "l_calf_rotation", "abdomen_flexion", "l_clavicle_elevation")}  # fmt: skip
+    assert got == {"somersault": "orientation", "twist": "orientation", "pelvis_ap": "pelvis",
+                   "l_arm_abduction": "limb_angle", "r_thigh_elevation": "limb_angle",
+                   "l_foot_abduction": "limb_angle", "r_arm_rotation": "long_axis",
+                   "l_calf_rotation": "long_axis", "abdomen_flexion": "other",
+                   "l_clavicle_elevation": "other"}  # fmt: skip
+
+
+def test_judge_applies_the_targets_per_class():
+    variables = {"twist": {"rms_error": 0.9}, "pelvis_ap": {"rms_error": 12.0},
+                 "l_arm_abduction": {"rms_error": 2.0}, "l_arm_rotation": {"rms_error": 40.0}}  # fmt: skip
+    classes = {"twist": "orientation", "pelvis_ap": "pelvis", "l_arm_abduction": "limb_angle",
+               "l_arm_rotation": "long_axis"}  # fmt: skip
+    fields = {"lost": [], "flagged": [3], "flag_recall": None, "false_flag_rate": 0.1}
+    t = judge(variables, classes, {"rms_mm": 15.0}, fields)
+    assert t["orientation"] is True and t["pelvis"] is False and t["limb_angles"] is True
+    assert t["joint_centres"] is True and t["no_field_lost"] is True
+    assert t["flag_recall"] is None and t["false_flags"] is False
+    assert t["worst"]["long_axis"] == 40.0  # reported, not judged
+    assert judge({}, {}, {"rms_mm": 25.0}, fields)["orientation"] is None
+
+
+# ---------------------------------------------------------------------------- motions
+def test_resampling_a_preset_keeps_the_poses_at_shared_times(bodies):
+    body = bodies[0]
+    spec = PRESETS["star-jump"]()
+    native = generate(spec, body)  # 50 Hz
+    half = resample(native, 25.0, body, spec)
+    assert half.fps == pytest.approx(25.0) and len(half.frames) == (len(native.frames) + 1) // 2
+    np.testing.assert_allclose(half.times, native.times[::2], atol=1e-12)
+    np.testing.assert_allclose(half.q, native.q[::2], atol=1e-9)
+    # upsampled, the mass centre stays on the flight parabola
+    double = resample(native, 100.0, body, spec)
+    np.testing.assert_allclose(double.q[::2], native.q, atol=1e-9)
+    kin = Kinematics(body)
+    np.testing.assert_allclose([kin.mass_centre(q) for q in double.q], double.com, atol=1e-9)
+    assert resample(native, 0.0, body) is native and resample(native, 50.0, body) is native
+
+
+def test_resampling_a_motion_file_splines_through_its_frames(tmp_path, bodies):
+    body = bodies[0]
+    csv = tmp_path / "m.csv"
+    csv.write_text("frame,time_s,pelvis_vertical_m,l_arm_abduction_deg\n"
+                   "0,0.0,1.0,10\n1,0.04,1.1,40\n2,0.08,1.15,60\n3,0.12,1.1,50\n")  # fmt: skip
+    m = read_motion_csv(csv, body)
+    up = resample(m, 50.0, body)
+    assert len(up.frames) == 7 and up.com is None
+    np.testing.assert_allclose(up.q[::2], m.q, atol=1e-12)
+    case = Case("m", str(csv), "scenes/tiny-test.toml", rate_hz=50.0, frames=(2, 5))
+    assert case_motion(case, body).frames.tolist() == [2, 3, 4]
+
+
+def test_the_shipped_case_list_and_its_refusals(tmp_path):
+    full, quick = load_cases(), load_cases(which="quick")
+    assert {c.movement for c in full} == set(PRESETS)
+    assert {c.rate_hz for c in full} >= {50.0, 25.0}
+    assert {c.scene.rsplit("/", 1)[-1] for c in full} == {"synthetic-3view.toml", "studio-4view.toml",
+                                                          "synthetic-3view-lamps-left.toml"}  # fmt: skip
+    assert [c for c in full if c.table1] and all(c.frames for c in quick)
+    bad = tmp_path / "cases.toml"
+    bad.write_text('[[full]]\nname = "x"\nmovement = "backflip"\nscene = "scenes/tiny-test.toml"\n')
+    with pytest.raises(InputError, match=r"full\[0\]\.movement: unknown movement 'backflip'"):
+        load_cases(bad)
+    bad.write_text('[[full]]\nname = "x"\nmovement = "piked"\nscene = "scenes/tiny-test.toml"\nfps = 50\n')
+    with pytest.raises(InputError, match=r"full\[0\]\.fps: unknown key"):
+        load_cases(bad)
+    bad.write_text('[[full]]\nname = "x"\nmovement = "piked"\nscene = "scenes/tiny-test.toml"\nframes = [5, 2]\n')
+    with pytest.raises(InputError, match=r"frames: expected \[FIRST, STOP\]"):
+        load_cases(bad)
+    with pytest.raises(InputError, match="no \\[\\[quick\\]\\] case"):
+        load_cases(bad, "quick")
+
+
+# ---------------------------------------------------------------------------- end to end
+#: Two fields of the pelvis drifting with a twist (pointed toes, above the floor), as tests/test_track.py.
+MOTION = """\
+frame,time_s,pelvis_vertical_m,pelvis_ap_m,pelvis_lateral_m,twist_deg,somersault_deg,l_foot_elevation_deg,r_foot_elevation_deg
+0,0.00,1.00,0.00,0.00,0,0,80,80
+1,0.02,1.03,0.03,0.01,6,3,80,80
+"""
+CONFIG = """\
+[track]
+save_images = false
+
+[track.render]
+scale = 1.0
+spp = 4
+ad_spp = 4
+
+[track.coarse]
+scale = 0.5
+
+[track.refine]
+rounds = 2
+"""
+
+
+def test_one_tiny_case_end_to_end_and_its_reuse(tmp_path, mi):
+    (tmp_path / "motion.csv").write_text(MOTION)
+    (tmp_path / "track.toml").write_text(CONFIG)
+    (tmp_path / "cases.toml").write_text('[[full]]\nname = "tiny"\nmovement = "motion.csv"\n'
+                                         'scene = "scenes/tiny-test.toml"\nspp = 8\nscale = 1.0\n')  # fmt: skip
+    cases, cfg = load_cases(tmp_path / "cases.toml"), TrackConfig.from_file(tmp_path / "track.toml")
+    out = tmp_path / "suite.json"
+    doc = run_suite(cases, out, tmp_path / "work", [0], cfg)
+    saved = json.loads(out.read_text())
+    r = saved["cases"]["tiny-seed0"]
+    assert saved["machine"]["cores"] >= 1 and saved["backend"] == doc["backend"]
+    assert r["frames"] == 2 and set(r["tracked"]) == {"pelvis_ap", "pelvis_lateral", "pelvis_vertical",
+                                                     "somersault", "tilt", "twist"}  # fmt: skip
+    assert len(r["joint_centres"]["field_rms_mm"]) == 2 and r["joint_centres"]["rms_mm"] < 40.0
+    assert r["seconds_per_field"] > 0 and r["renders_per_field"] > 0
+    assert set(r["targets"]) >= {"orientation", "pelvis", "joint_centres", "no_field_lost", "false_flags"}
+    assert saved["summary"]["cases"] == 1 and saved["summary"]["fields"] == 2
+    # a rerun reuses the finished case instead of tracking again
+    result = tmp_path / "work" / "runs" / "tiny" / "seed0" / "suite-case.json"
+    stamp = result.stat().st_mtime_ns
+    again = run_suite(cases, out, tmp_path / "work", [0], cfg)
+    assert result.stat().st_mtime_ns == stamp and again["cases"]["tiny-seed0"] == r
