@@ -178,11 +178,12 @@ def test_one_tiny_case_end_to_end_and_its_reuse(tmp_path, mi):
     doc = run_suite(cases, out, tmp_path / "work", [0], cfg)
     saved = json.loads(out.read_text())
     r = saved["cases"]["tiny-seed0"]
-    assert saved["machine"]["cores"] >= 1 and saved["backend"] == doc["backend"]
+    assert saved["machine"]["cores"] >= 1 and saved["backend"] == doc["backend"] == r["backend"]
+    assert r["backend"]["variant"] == mi.variant()
     assert r["frames"] == 2 and set(r["tracked"]) == {"pelvis_ap", "pelvis_lateral", "pelvis_vertical",
                                                      "somersault", "tilt", "twist"}  # fmt: skip
     assert len(r["joint_centres"]["field_rms_mm"]) == 2 and r["joint_centres"]["rms_mm"] < 40.0
-    assert r["seconds_per_field"] > 0 and r["renders_per_field"] > 0
+    assert r["seconds_per_field"] > 0 and r["renders_per_field"] > 0 and r["wall_s"] > 0
     assert set(r["targets"]) >= {"orientation", "pelvis", "joint_centres", "no_field_lost", "false_flags"}
     assert saved["summary"]["cases"] == 1 and saved["summary"]["fields"] == 2
     # a rerun reuses the finished case instead of tracking again

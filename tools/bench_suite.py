@@ -54,7 +54,7 @@ def main(argv=None):
         config = TrackConfig.from_file(args.config) if args.config else None
         seeds = [int(x) for x in args.seeds.split(",")]
         doc = run_suite(cases, args.out, args.work, seeds, config, progress=args.progress,
-                        echo=lambda line: print(line, flush=True))  # fmt: skip
+                        echo=lambda line: print(line, flush=True), backend=backend.describe())  # fmt: skip
     except InputError as exc:
         print(f"bench_suite: error: {exc}", file=sys.stderr)
         return 2

@@ -25,6 +25,7 @@ import math
 import os
 import platform
 import subprocess
+import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -227,7 +228,8 @@ def measure(run_dir: str | os.PathLike, dataset, body_truth, body_track) -> dict
         ``frames``, ``tracked``, ``variables`` (evaluate's figures plus ``class`` and
         ``judged``), ``joint_centres`` (:func:`~mitrack.report.joints.joint_summary`),
         ``fields`` (:func:`~mitrack.report.joints.field_summary`), ``seconds_per_field``,
-        ``renders_per_field`` and ``targets`` (:func:`~mitrack.report.joints.judge`).
+        ``renders_per_field``, ``backend`` (as ``run.json`` records it) and ``targets``
+        (:func:`~mitrack.report.joints.judge`).
     """
     from ..data.motion import read_motion_csv
     from .evaluate import evaluate
@@ -235,6 +237,7 @@ def measure(run_dir: str | os.PathLike, dataset, body_truth, body_track) -> dict
     run_dir = Path(run_dir)
     truth_csv = dataset.root / dataset.truth_file
     ev = evaluate(run_dir, truth_csv)
+    backend = json.loads((run_dir / "run.json").read_text()).get("backend")
     var = body_track.variables
     classes = {n: variable_class(var[n]) for n in ev["variables"]}
     for n, v in ev["variables"].items():
@@ -249,7 +252,7 @@ def measure(run_dir: str | os.PathLike, dataset, body_truth, body_track) -> dict
     fields = field_summary(errors, flags, frames)
     return {"frames": ev["frames"], "tracked": list(ev["variables"]), "variables": ev["variables"],
             "joint_centres": joints, "fields": fields, "seconds_per_field": ev["seconds_per_frame"],
-            "renders_per_field": ev["renders_per_frame"],
+            "renders_per_field": ev["renders_per_frame"], "backend": backend,
             "targets": judge(ev["variables"], classes, joints, fields)}  # fmt: skip
 
 
@@ -279,8 +282,9 @@ def run_case(case: Case, work: str | os.PathLike, seed: int = 0, config=None, pr
     -------
     dict
         :func:`measure`'s figures plus ``case``, ``seed``, ``dataset``, ``synth_seconds_per_frame``
-        (None when nothing was rendered now) and, for a ``table1`` case, ``table1``
-        (:func:`table1_check`).
+        (None when nothing was rendered now), ``wall_s`` (seconds this call took to synthesise,
+        track and measure; a resumed case counts only what it did) and, for a ``table1`` case,
+        ``table1`` (:func:`table1_check`).
     """
     from dataclasses import replace
 
@@ -298,6 +302,7 @@ def run_case(case: Case, work: str | os.PathLike, seed: int = 0, config=None, pr
         old = json.loads(done.read_text())
         if old.get("case") == _case_record(case) and old.get("config") == cfg.to_dict():
             return old
+    t_start = time.perf_counter()
     body_truth = load_body(default_body_path(smooth=True))
     motion = case_motion(case, body_truth)
     motion.write_csv(work / "motions" / f"{case.name}.csv")
@@ -308,6 +313,7 @@ def run_case(case: Case, work: str | os.PathLike, seed: int = 0, config=None, pr
     result = {"case": _case_record(case), "seed": seed, "config": cfg.to_dict(), "dataset": str(ds.root),
               "synth_seconds_per_frame": rep.seconds_per_frame if rep.rendered else None,
               **measure(run_dir, ds, body_truth, ds.load_body())}  # fmt: skip
+    result["wall_s"] = time.perf_counter() - t_start  # synthesis, tracking and measures in this call
     if case.table1:
         result["table1"] = table1_check(result["variables"])
     from ..io.files import atomic_write_text
@@ -359,6 +365,7 @@ def summarise(results: dict) -> dict:
     flagged_lost = sum(len(set(r["fields"]["lost"]) & set(r["fields"]["flagged"])) for r in results.values())
     flagged_good = sum(len(set(r["fields"]["flagged"]) - set(r["fields"]["lost"])) for r in results.values())
     return {"cases": len(results), "fields": fields, "lost_fields": lost,
+            "wall_s": sum(r.get("wall_s") or 0.0 for r in results.values()),
             "flag_recall": flagged_lost / lost if lost else None,
             "false_flag_rate": flagged_good / (fields - lost) if fields > lost else None,
             "failing": failing, "table1_failing": tables,
@@ -366,7 +373,7 @@ def summarise(results: dict) -> dict:
 
 
 def run_suite(cases: list[Case], out: str | os.PathLike, work: str | os.PathLike, seeds=(0,), config=None,
-              progress: bool = False, echo=None) -> dict:  # fmt: skip
+              progress: bool = False, echo=None, backend: dict | None = None) -> dict:  # fmt: skip
     """Run every case with every seed, writing ``out`` (JSON) after each.
 
     Parameters
@@ -381,6 +388,9 @@ def run_suite(cases: list[Case], out: str | os.PathLike, work: str | os.PathLike
     config : TrackConfig, optional
     echo : callable, optional
         Called with one line per finished case.
+    backend : dict, optional
+        ``mitrack.render.backend.describe()`` of the caller, which chose the variant (this
+        layer does not import the renderer); default: the first case's ``run.json`` record.
 
     Returns
     -------
@@ -388,17 +398,17 @@ def run_suite(cases: list[Case], out: str | os.PathLike, work: str | os.PathLike
         What was written to ``out``.
     """
     from ..io.files import atomic_write_text
-    from ..render import backend
     from ..track.run import TrackConfig
 
     out, work = Path(out), Path(work)
-    doc = {"machine": machine(), "backend": backend.describe(), "config": (config or TrackConfig()).to_dict(),
+    doc = {"machine": machine(), "backend": backend, "config": (config or TrackConfig()).to_dict(),
            "seeds": list(seeds), "cases": {}, "summary": None}  # fmt: skip
     for case in cases:
         for seed in seeds:
             key = f"{case.name}-seed{seed}"
             r = run_case(case, work, seed, config, progress)
             doc["cases"][key] = r
+            doc["backend"] = doc["backend"] or r["backend"]
             doc["summary"] = summarise(doc["cases"])
             atomic_write_text(out, json.dumps(doc, indent=1))
             if echo is not None:
