@@ -142,6 +142,22 @@ def test_the_shipped_case_list_and_its_refusals(tmp_path):
         load_cases(bad)
     with pytest.raises(InputError, match="no \\[\\[quick\\]\\] case"):
         load_cases(bad, "quick")
+    two = '[[full]]\nname = "x"\nmovement = "piked"\nscene = "scenes/tiny-test.toml"\n'
+    bad.write_text(two + two)
+    with pytest.raises(InputError, match=r"full\[1\]\.name: 'x' names an earlier case too"):
+        load_cases(bad)
+
+
+def test_every_shipped_case_stays_in_view_of_its_studio(bodies):
+    from mitrack.data.synth import check_motion
+    from mitrack.render.scene import load_scene
+
+    for which in ("full", "quick"):
+        for case in load_cases(which=which):
+            motion = case_motion(case, bodies[0])
+            assert not check_motion(motion, bodies[0], load_scene(case.scene)), case.name
+            if case.rate_hz:
+                assert motion.fps == pytest.approx(case.rate_hz)
 
 
 # ---------------------------------------------------------------------------- end to end

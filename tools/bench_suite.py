@@ -42,6 +42,9 @@ def main(argv=None):
         cases = load_cases(args.cases, "quick" if args.quick else "full")
         if args.movements:
             keep = args.movements.split(",")
+            unknown = sorted(set(keep) - {c.movement for c in cases} - {Path(c.movement).stem for c in cases})
+            if unknown:
+                raise InputError(f"--movements: no case of {', '.join(unknown)} in the list")
             cases = [c for c in cases if c.movement in keep or Path(c.movement).stem in keep]
         if args.only:
             names = args.only.split(",")

@@ -99,8 +99,10 @@ def load_cases(path: str | os.PathLike | None = None, which: str = "full") -> li
     for t in top.subs(which):
         t.check_keys(CASE_KEYS, ("name", "movement", "scene"))
         name, movement = t.str("name"), t.str("movement")
-        if name in seen or not name.replace("-", "").replace("_", "").isalnum():
-            raise t.error("name", f"{name!r} is used twice or is not letters, digits, - and _")
+        if not name.replace("-", "").replace("_", "").isalnum():
+            raise t.error("name", f"{name!r}: use letters, digits, - and _ only (it names folders)")
+        if name in seen:
+            raise t.error("name", f"{name!r} names an earlier case too")
         seen.add(name)
         if movement not in PRESETS:
             csv = resolve_path(movement, path)
