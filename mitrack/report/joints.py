@@ -1,6 +1,6 @@
 """Joint-centre errors, lost and flagged fields, and the movement suite's pass/fail targets.
 
-The measures of issue 24's *Must show* list, on arrays that any run and its truth give:
+The movement suite's measures and pass/fail targets, on arrays that any run and its truth give:
 
 - **joint-centre error**: the distance (mm) of every segment origin of the body
   (:meth:`mitrack.body.kinematics.Kinematics.joint_centres`: pelvis, abdomen, thorax, neck,
@@ -27,7 +27,7 @@ import numpy as np
 #: A field is lost when any joint centre is further than this from the truth (mm).
 LOST_MM = 50.0
 
-#: Pass/fail targets of issue 24 (RMS over the fields; mm or deg; rates as fractions).
+#: Pass/fail targets of the movement suite (RMS over the fields; mm or deg; rates as fractions).
 TARGETS = {"orientation_rms_deg": 1.0, "pelvis_rms_mm": 10.0, "joint_centre_rms_mm": 20.0,
            "limb_angle_rms_deg": 3.0, "lost_fields": 0, "flag_recall": 1.0,
            "false_flag_rate": 0.05}  # fmt: skip

@@ -1,4 +1,4 @@
-"""The movement suite: synthesise, track and measure a list of cases (issue 24, deliverable 1).
+"""The movement suite: synthesise, track and measure a list of cases.
 
 A case is a movement (a preset of :mod:`mitrack.data.presets`, or a motion CSV of the
 body's variables: the place for motions of real performers once converted by inverse
