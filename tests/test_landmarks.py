@@ -3,11 +3,18 @@
 import numpy as np
 import pytest
 
-from mitrack.body.landmark_names import (BUILTIN_MAPS, POINTS, apply_map, builtin_map, detect_map, load_map,
-                                         name_map, pose2sim_names)  # fmt: skip
+from mitrack.body.landmark_names import (
+    BUILTIN_MAPS,
+    POINTS,
+    apply_map,
+    builtin_map,
+    detect_map,
+    load_map,
+    name_map,
+    pose2sim_names,
+)
 from mitrack.io.errors import InputError
-from mitrack.io.landmarks import (Landmarks, read_c3d, read_landmarks, read_trc, write_c3d, write_landmarks,
-                                  write_landmarks_csv, write_trc)  # fmt: skip
+from mitrack.io.landmarks import Landmarks, read_c3d, read_landmarks, read_trc, write_c3d, write_landmarks, write_trc
 
 HALPE = ("Hip", "RHip", "RKnee", "RAnkle", "RBigToe", "RSmallToe", "RHeel", "LHip", "LKnee", "LAnkle", "LBigToe",
          "LSmallToe", "LHeel", "Neck", "Head", "Nose", "RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow",
