@@ -141,6 +141,7 @@ def _trc(tmp_path, units="mm", markers="2", names="A\t\t\tB\t\t", rows=("0\t0\t1
     ({"rows": ("0\t0\t1\t2\tx\t4\t5\t6",)}, r"line 6: A Z: expected a number, got 'x'"),
     ({"rows": ("0\t0\t\t\t\tnan\tnan\tnan",)}, r"no usable frame"),
     ({"rows": ()}, r"no usable frame"),
+    ({"rows": ("0\t0\t1\t2\t3\t4\t5\t6", "0\t0\t1\t2\t3\t4\t5\t6")}, r"frame 0 does not follow frame 0"),
 ])  # fmt: skip
 def test_bad_trc_is_an_input_error_naming_file_and_field(tmp_path, kwargs, match):
     with pytest.raises(InputError, match=match):
@@ -171,6 +172,9 @@ def test_unknown_file_type_and_missing_file(tmp_path):
         read_landmarks(tmp_path / "a.txt")
     with pytest.raises(InputError, match=r"a\.trc: file does not exist"):
         read_landmarks(tmp_path / "a.trc")
+    (tmp_path / "a.c3d").write_text("not a C3D file")
+    with pytest.raises(InputError, match=r"a\.c3d: not a readable C3D file"):
+        read_landmarks(tmp_path / "a.c3d")
 
 
 def test_write_refuses_bad_options(tmp_path, marks):

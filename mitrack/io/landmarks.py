@@ -117,6 +117,9 @@ def _checked(path: Path, names, frames, times, xyz, rate: float) -> Landmarks:
         if name in seen:
             raise InputError(f"{path}: marker {name!r} appears twice")
         seen.add(name)
+    for i in range(1, len(frames)):
+        if frames[i] <= frames[i - 1]:
+            raise InputError(f"{path}: frame {frames[i]} does not follow frame {frames[i - 1]}")
     xyz = np.asarray(xyz, float).reshape(len(frames), len(names), 3)
     if len(frames) == 0 or not np.isfinite(xyz).all(axis=2).any():
         raise InputError(f"{path}: no usable frame (no marker with three finite coordinates)")
