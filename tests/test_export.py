@@ -54,10 +54,9 @@ def run(tmp_path_factory, mi):
 
 
 @pytest.fixture
-def main(monkeypatch):
-    """``mitrack.cli.main`` with ``export`` among its commands (the CLI registers it)."""
-    if "export" not in cli.COMMANDS:
-        monkeypatch.setattr(cli, "COMMANDS", (*cli.COMMANDS, "export"))
+def main():
+    """``mitrack.cli.main``, which lists ``export`` among its commands."""
+    assert "export" in cli.COMMANDS
     return cli.main
 
 
