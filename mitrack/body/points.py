@@ -12,8 +12,15 @@ import math
 
 import numpy as np
 
-__all__ = ["JOINT_CENTRES", "END_POINTS", "END_POINT_RULES", "POINT_NAMES", "body_points", "point_offsets",
-           "support_point"]
+__all__ = [
+    "JOINT_CENTRES",
+    "END_POINTS",
+    "END_POINT_RULES",
+    "POINT_NAMES",
+    "body_points",
+    "point_offsets",
+    "support_point",
+]
 
 #: Joint centre name -> segment whose origin it is.
 JOINT_CENTRES = {
