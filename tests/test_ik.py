@@ -137,3 +137,93 @@ def test_bad_input(truth):
         solve_ik(truth, lm, weights={"l_toe": 2.0})
     with pytest.raises(InputError, match="unknown pose variable 'elbow'"):
         solve_ik(truth, lm, variables=["elbow"])
+
+
+# ---------------------------------------------------------------------------- commands
+def _write_landmark_csv(path, lm):
+    """``frame,time_s,NAME_x_m,NAME_y_m,NAME_z_m,...`` (docs/formats.md), empty cells for NaN."""
+    cols = [f"{n}_{a}_m" for n in lm.names for a in "xyz"]
+    lines = [",".join(["frame", "time_s", *cols])]
+    for f, t, row in zip(lm.frames, lm.times, np.asarray(lm.xyz).reshape(len(lm.frames), -1)):
+        lines.append(",".join([str(int(f)), repr(float(t))] + ["" if np.isnan(v) else repr(float(v)) for v in row]))
+    path.write_text("\n".join(lines) + "\n")
+
+
+@pytest.fixture
+def landmark_reader(monkeypatch):
+    """The landmark file reader; a minimal CSV reader stands in until mitrack.io.landmarks has one."""
+    import mitrack.io.landmarks as mod
+
+    if hasattr(mod, "read_landmarks"):
+        return mod.read_landmarks
+
+    def read_landmarks(path, up=None):
+        import csv
+
+        with open(path) as f:
+            rows = list(csv.reader(f))
+        header, body = rows[0], rows[1:]
+        names = tuple(dict.fromkeys(c[:-4] for c in header[2:]))
+        xyz = np.array([[float(v) if v else np.nan for v in r[2:]] for r in body]).reshape(len(body), -1, 3)
+        return Landmarks(names, np.array([int(r[0]) for r in body]), np.array([float(r[1]) for r in body]),
+                         xyz, 50.0, str(path))  # fmt: skip
+
+    monkeypatch.setattr(mod, "read_landmarks", read_landmarks, raising=False)
+    return read_landmarks
+
+
+def _run(module, argv):
+    import argparse
+
+    ap = argparse.ArgumentParser()
+    module.add_parser(ap.add_subparsers(dest="command"))
+    return module.run(ap.parse_args(argv))
+
+
+def test_ik_and_body_commands(truth, tmp_path, landmark_reader, capsys):
+    from mitrack.commands import body as body_cmd
+    from mitrack.commands import ik as ik_cmd
+    from mitrack.data.motion import read_motion_csv
+
+    frames, times, q = _preset(truth, "star-jump")
+    lm, _ = _landmarks(truth, frames, times, q)
+    xyz = np.array(lm.xyz)
+    xyz[1, 5:] = np.nan  # a frame with too few landmarks
+    src = tmp_path / "star.csv"
+    _write_landmark_csv(src, Landmarks(lm.names, lm.frames, lm.times, xyz, 50.0))
+    assert _run(body_cmd, ["body", "--landmarks", str(src), "--mass", "65", "--out", str(tmp_path / "me.toml")]) == 0
+    me = load_body(tmp_path / "me.toml")
+    assert me.mass == pytest.approx(65.0, abs=1e-3)
+    out = tmp_path / "pose.csv"
+    argv = ["ik", str(src), "--body", str(tmp_path / "me.toml"), "--out", str(out), "--frames", f"0:{frames[4]}"]
+    assert _run(ik_cmd, argv) == 0
+    assert f"frame {frames[1]} not solved: 5 of 25 landmarks" in capsys.readouterr().out
+    motion = read_motion_csv(out, me)
+    assert list(motion.frames) == [frames[0], frames[2], frames[3]]  # FIRST:STOP, the sparse frame left out
+    jc = [POINT_NAMES.index(n) for n in JOINT_CENTRES]
+    err = np.linalg.norm(body_points(me, motion.q)[:, jc] - np.asarray(lm.xyz)[[0, 2, 3]][:, jc], axis=2)
+    assert 1e3 * err.max() < 5.0  # the scaled body's heels are its template's shape: a few mm off
+    res = (tmp_path / "pose-residuals.csv").read_text().splitlines()
+    assert res[0].startswith("frame,time_s,ok,pelvis_residual_mm,lumbar_residual_mm")
+    assert res[2].startswith(f"{frames[1]},") and res[2].split(",")[2] == "0" and len(res) == 5
+    assert max(float(v) for v in res[1].split(",")[3:]) < 15.0
+
+
+def test_commands_bad_input(truth, tmp_path, landmark_reader):
+    from mitrack.commands import ik as ik_cmd
+
+    lm = Landmarks(("LKnee", "RKnee"), np.arange(2), np.arange(2) * 0.02, np.zeros((2, 2, 3)), 50.0)
+    src = tmp_path / "other.csv"
+    _write_landmark_csv(src, lm)
+    body = str(default_body_path())
+    with pytest.raises(InputError):  # unknown marker names (no map fits, or not body points)
+        _run(ik_cmd, ["ik", str(src), "--body", body, "--out", str(tmp_path / "p.csv")])
+    frames, times, q = _preset(truth, "piked")
+    lm, _ = _landmarks(truth, frames[:2], times[:2], q[:2])
+    sparse = np.full_like(np.asarray(lm.xyz), np.nan)
+    sparse[:, :3] = np.asarray(lm.xyz)[:, :3]
+    _write_landmark_csv(src, Landmarks(lm.names, lm.frames, lm.times, sparse, 50.0))
+    with pytest.raises(InputError, match="no usable frame"):
+        _run(ik_cmd, ["ik", str(src), "--body", body, "--out", str(tmp_path / "p.csv")])
+    with pytest.raises(InputError, match="--frames: expected FIRST:STOP"):
+        _run(ik_cmd, ["ik", str(src), "--body", body, "--out", str(tmp_path / "p.csv"), "--frames", "5"])
