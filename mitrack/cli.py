@@ -15,7 +15,7 @@ import importlib
 import sys
 
 #: Subcommand modules, in the order ``mitrack --help`` lists them.
-COMMANDS = ("demo", "synth", "track", "evaluate", "render", "calibrate", "reconstruct", "export")
+COMMANDS = ("demo", "synth", "track", "evaluate", "render", "calibrate", "reconstruct", "export", "ik", "body")
 
 
 class InstallError(RuntimeError):

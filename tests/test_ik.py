@@ -15,7 +15,7 @@ from mitrack.body.points import END_POINTS, JOINT_CENTRES, POINT_NAMES, body_poi
 from mitrack.data.motion import generate
 from mitrack.data.presets import PRESETS
 from mitrack.io.errors import InputError
-from mitrack.io.landmarks import Landmarks
+from mitrack.io.landmarks import Landmarks, write_landmarks_csv
 
 MAX_FRAMES = 8
 JC = [POINT_NAMES.index(n) for n in JOINT_CENTRES]
@@ -140,38 +140,6 @@ def test_bad_input(truth):
 
 
 # ---------------------------------------------------------------------------- commands
-def _write_landmark_csv(path, lm):
-    """``frame,time_s,NAME_x_m,NAME_y_m,NAME_z_m,...`` (docs/formats.md), empty cells for NaN."""
-    cols = [f"{n}_{a}_m" for n in lm.names for a in "xyz"]
-    lines = [",".join(["frame", "time_s", *cols])]
-    for f, t, row in zip(lm.frames, lm.times, np.asarray(lm.xyz).reshape(len(lm.frames), -1)):
-        lines.append(",".join([str(int(f)), repr(float(t))] + ["" if np.isnan(v) else repr(float(v)) for v in row]))
-    path.write_text("\n".join(lines) + "\n")
-
-
-@pytest.fixture
-def landmark_reader(monkeypatch):
-    """The landmark file reader; a minimal CSV reader stands in until mitrack.io.landmarks has one."""
-    import mitrack.io.landmarks as mod
-
-    if hasattr(mod, "read_landmarks"):
-        return mod.read_landmarks
-
-    def read_landmarks(path, up=None):
-        import csv
-
-        with open(path) as f:
-            rows = list(csv.reader(f))
-        header, body = rows[0], rows[1:]
-        names = tuple(dict.fromkeys(c[:-4] for c in header[2:]))
-        xyz = np.array([[float(v) if v else np.nan for v in r[2:]] for r in body]).reshape(len(body), -1, 3)
-        return Landmarks(names, np.array([int(r[0]) for r in body]), np.array([float(r[1]) for r in body]),
-                         xyz, 50.0, str(path))  # fmt: skip
-
-    monkeypatch.setattr(mod, "read_landmarks", read_landmarks, raising=False)
-    return read_landmarks
-
-
 def _run(module, argv):
     import argparse
 
@@ -180,7 +148,7 @@ def _run(module, argv):
     return module.run(ap.parse_args(argv))
 
 
-def test_ik_and_body_commands(truth, tmp_path, landmark_reader, capsys):
+def test_ik_and_body_commands(truth, tmp_path, capsys):
     from mitrack.commands import body as body_cmd
     from mitrack.commands import ik as ik_cmd
     from mitrack.data.motion import read_motion_csv
@@ -190,7 +158,7 @@ def test_ik_and_body_commands(truth, tmp_path, landmark_reader, capsys):
     xyz = np.array(lm.xyz)
     xyz[1, 5:] = np.nan  # a frame with too few landmarks
     src = tmp_path / "star.csv"
-    _write_landmark_csv(src, Landmarks(lm.names, lm.frames, lm.times, xyz, 50.0))
+    write_landmarks_csv(Landmarks(lm.names, lm.frames, lm.times, xyz, 50.0), src)
     assert _run(body_cmd, ["body", "--landmarks", str(src), "--mass", "65", "--out", str(tmp_path / "me.toml")]) == 0
     me = load_body(tmp_path / "me.toml")
     assert me.mass == pytest.approx(65.0, abs=1e-3)
@@ -209,12 +177,24 @@ def test_ik_and_body_commands(truth, tmp_path, landmark_reader, capsys):
     assert max(float(v) for v in res[1].split(",")[3:]) < 15.0
 
 
-def test_commands_bad_input(truth, tmp_path, landmark_reader):
+def test_commands_bad_input_exits_2_through_the_cli(truth, tmp_path, capsys):
+    from mitrack.cli import main
+
+    lm = Landmarks(("LKnee", "RKnee"), np.arange(2), np.arange(2) * 0.02, np.zeros((2, 2, 3)), 50.0)
+    src = tmp_path / "other.csv"
+    write_landmarks_csv(lm, src)
+    assert main(["ik", str(src), "--body", str(default_body_path()), "--out", str(tmp_path / "p.csv")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("mitrack ik: error: ") and "other.csv" in err[0]
+    assert not (tmp_path / "p.csv").exists()
+
+
+def test_commands_bad_input(truth, tmp_path):
     from mitrack.commands import ik as ik_cmd
 
     lm = Landmarks(("LKnee", "RKnee"), np.arange(2), np.arange(2) * 0.02, np.zeros((2, 2, 3)), 50.0)
     src = tmp_path / "other.csv"
-    _write_landmark_csv(src, lm)
+    write_landmarks_csv(lm, src)
     body = str(default_body_path())
     with pytest.raises(InputError):  # unknown marker names (no map fits, or not body points)
         _run(ik_cmd, ["ik", str(src), "--body", body, "--out", str(tmp_path / "p.csv")])
@@ -222,7 +202,7 @@ def test_commands_bad_input(truth, tmp_path, landmark_reader):
     lm, _ = _landmarks(truth, frames[:2], times[:2], q[:2])
     sparse = np.full_like(np.asarray(lm.xyz), np.nan)
     sparse[:, :3] = np.asarray(lm.xyz)[:, :3]
-    _write_landmark_csv(src, Landmarks(lm.names, lm.frames, lm.times, sparse, 50.0))
+    write_landmarks_csv(Landmarks(lm.names, lm.frames, lm.times, sparse, 50.0), src)
     with pytest.raises(InputError, match="no usable frame"):
         _run(ik_cmd, ["ik", str(src), "--body", body, "--out", str(tmp_path / "p.csv")])
     with pytest.raises(InputError, match="--frames: expected FIRST:STOP"):
