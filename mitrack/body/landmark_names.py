@@ -25,7 +25,7 @@ from ..io.errors import InputError
 from .points import END_POINTS, JOINT_CENTRES
 
 __all__ = ["NameMap", "BUILTIN_MAPS", "POINTS", "builtin_map", "load_map", "name_map", "apply_map",
-           "detect_map", "pose2sim_names"]  # fmt: skip
+           "detect_map", "pose2sim_names", "read_body_landmarks"]  # fmt: skip
 
 #: Every body point a map may name, joint centres first.
 POINTS = (*JOINT_CENTRES, *END_POINTS)
@@ -159,3 +159,30 @@ def detect_map(landmarks) -> NameMap:
 def pose2sim_names() -> dict:
     """Body point -> its HALPE_26 keypoint name, where the built-in map has one marker for it."""
     return {p: ms[0] for p, ms in builtin_map("HALPE_26").points.items() if len(ms) == 1}
+
+
+def read_body_landmarks(path: str | os.PathLike, map_spec: str | os.PathLike | None = None, up: str | None = None):
+    """Read a landmark file and name its points as the body's (:data:`mitrack.body.points.POINT_NAMES`).
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.trc``, ``.c3d`` or ``.csv`` (:func:`mitrack.io.landmarks.read_landmarks`).
+    map_spec : str or Path, optional
+        A built-in map's name or a TOML map (:func:`name_map`). None: no map when the file
+        already names body points, else the first built-in map that fits (:func:`detect_map`).
+    up : {'y', 'z'}, optional
+        The file's up axis (TRC and C3D; default as :func:`~mitrack.io.landmarks.read_landmarks`).
+
+    Returns
+    -------
+    Landmarks
+        Lab frame, metres, named as body points.
+    """
+    from ..io.landmarks import read_landmarks
+    from .points import POINT_NAMES
+
+    lm = read_landmarks(path, up=up)
+    if map_spec is None and all(n in POINT_NAMES for n in lm.names):
+        return lm
+    return apply_map(lm, name_map(map_spec) if map_spec else detect_map(lm))
