@@ -23,8 +23,11 @@ from ..io.toml import InputError, Table, load_toml, resolve_path
 from .dataset_fields import (
     DEFAULT_PATTERN,  # noqa: F401  (also importable from here)
     check_tracking_variables,
+    initial_pose_from_landmarks,
+    landmark_file,
     read_cameras,
     read_flight,
+    read_landmark_ref,
     scene_camera_sizes,
 )
 from .stages import STAGE_GROUPS, Stage, StagePlan  # noqa: F401  (also importable from here)
@@ -33,7 +36,9 @@ DATASET_FILE = "dataset.toml"
 FORMAT_VERSION = 1
 TRANSFERS = ("sRGB", "BT.709", "linear")
 _DATASET_KEYS = ("name", "description", "format_version", "fps", "frames", "first_frame",
-                 "image_pattern", "cameras", "image_size", "transfer", "scene", "body", "truth", "flight")  # fmt: skip
+                 "image_pattern", "cameras", "image_size", "transfer", "scene", "body", "truth", "flight",
+                 "initial_pose_from", "initial_pose_from_map", "initial_pose_from_up",
+                 "landmarks", "landmarks_map", "landmarks_up")  # fmt: skip
 _SYNTH_KEYS = ("motion", "body_truth", "spp", "scale", "noise", "noise_space", "seed",
                "integrator", "max_depth", "iou_mean", "iou_min", "seconds_per_frame",
                "mitrack_version")  # fmt: skip
@@ -106,6 +111,13 @@ class Dataset:
         First and last frame (inclusive) in which the performer is airborne (key
         ``flight``): there the mass centre follows a parabola under gravity, which the
         tracker's start estimates use. None: unknown (linear extrapolation throughout).
+    initial_pose_from : (str, str or None, str or None) or None
+        ``initial_pose_from``, ``initial_pose_from_map`` and ``initial_pose_from_up`` as
+        written: the landmark file whose first-frame landmarks gave ``initial_pose`` by
+        inverse kinematics (None: ``initial_pose`` is the ``[initial_pose]`` table).
+    landmarks : (str, str or None, str or None) or None
+        ``landmarks``, ``landmarks_map`` and ``landmarks_up`` as written: 3D landmarks of the
+        dataset's frames (:meth:`load_landmarks`), for start estimates by inverse kinematics.
     """
 
     root: Path
@@ -126,6 +138,8 @@ class Dataset:
     synthesis: dict = field(default_factory=dict)
     camera_sizes: tuple = ()
     flight: tuple | None = None
+    initial_pose_from: tuple | None = None
+    landmarks: tuple | None = None
 
     # ------------------------------------------------------------------ reading
     @classmethod
@@ -168,19 +182,25 @@ class Dataset:
         init = top.sub("initial_pose", required=False)
         init.check_keys(body.variables.names)
         initial = {k: init.num(k) for k in init.data}
+        n_frames, first = d.int("frames", minimum=1), d.int("first_frame", 0)
+        pose_from = read_landmark_ref(d, "initial_pose_from")
+        if pose_from is not None:
+            if top.has("initial_pose"):
+                raise d.error("initial_pose_from", "and an [initial_pose] table: give one of them")
+            initial = initial_pose_from_landmarks(d, pose_from, body, first)
+        landmarks = read_landmark_ref(d, "landmarks")
         tracking = top.sub("tracking", required=False)
         tracking.check_keys(("variables",))
         stages = StagePlan.from_tables(top.subs("stage"), body, top)
         check_tracking_variables(tracking, stages.variables)
         synth = top.sub("synthesis", required=False)
         synth.check_keys(_SYNTH_KEYS)
-        n_frames, first = d.int("frames", minimum=1), d.int("first_frame", 0)
         flight = read_flight(d, first, n_frames)
         ds = cls(root, d.str("name"), d.num("fps", positive=True), n_frames,
                  first, tuple(cams), tuple(tuple(s) for s in sizes), pattern,
                  d.str("transfer", "sRGB", choices=TRANSFERS), scene_ref, body_ref, truth,
                  initial, stages, d.str("description", ""), dict(synth.data),
-                 tuple(camera_sizes), flight)  # fmt: skip
+                 tuple(camera_sizes), flight, pose_from, landmarks)  # fmt: skip
         if check_images:
             ds.check_images()
         return ds
@@ -305,6 +325,18 @@ class Dataset:
         body = body or self.load_body()
         return body.variables.pack(self.initial_pose, display=True)
 
+    def load_landmarks(self):
+        """The dataset's 3D landmarks (key ``landmarks``), named as the body's points; None without.
+
+        Returns
+        -------
+        mitrack.io.landmarks.Landmarks or None
+            Lab frame, metres, NaN where missing (:func:`mitrack.body.landmark_names.read_body_landmarks`).
+        """
+        if self.landmarks is None:
+            return None
+        return landmark_file(self.root / DATASET_FILE, self.landmarks)
+
     @property
     def has_truth(self) -> bool:
         return self.truth_file is not None
@@ -345,9 +377,13 @@ class Dataset:
             d["truth"] = self.truth_file
         if self.flight is not None:
             d["flight"] = [int(f) for f in self.flight]
-        out = {"dataset": d, "initial_pose": {k: float(v) for k, v in self.initial_pose.items()},
-               "tracking": {"variables": list(self.stages.variables)},
-               "stage": self.stages.to_toml()}  # fmt: skip
+        for key, ref in (("initial_pose_from", self.initial_pose_from), ("landmarks", self.landmarks)):
+            if ref is not None:
+                d.update({k: v for k, v in zip((key, f"{key}_map", f"{key}_up"), ref) if v is not None})
+        out = {"dataset": d}
+        if self.initial_pose_from is None:
+            out["initial_pose"] = {k: float(v) for k, v in self.initial_pose.items()}
+        out.update({"tracking": {"variables": list(self.stages.variables)}, "stage": self.stages.to_toml()})
         if self.synthesis:
             out["synthesis"] = dict(self.synthesis)
         return out

@@ -99,3 +99,62 @@ def read_flight(d: Table, first: int, n_frames: int) -> tuple[int, int] | None:
             raise d.error("flight", f"expected [first, last] frame numbers within {first}..{last}, got {fl!r}")
         flight = (fl[0], fl[1])
     return flight
+
+
+def read_landmark_ref(d: Table, key: str) -> tuple[str, str | None, str | None] | None:
+    """``[dataset] KEY``, ``KEY_map``, ``KEY_up``: a landmark file, its name map and up axis.
+
+    Returns ``(file, map, up)`` as written (None when ``KEY`` is absent; a map or up axis
+    without the file is an error).
+    """
+    if not d.has(key):
+        for k in (f"{key}_map", f"{key}_up"):
+            if d.has(k):
+                raise d.error(k, f"needs {d.field(key)} (the landmark file it describes)")
+        return None
+    up = d.str(f"{key}_up", "") or None
+    if up is not None and up not in ("y", "z"):
+        raise d.error(f"{key}_up", f"{up!r} is not one of y, z")
+    return d.str(key), d.str(f"{key}_map", "") or None, up
+
+
+def landmark_file(d_file, ref: tuple[str, str | None, str | None]):
+    """Read the landmark file of :func:`read_landmark_ref`, named as the body's points.
+
+    ``d_file`` is the ``dataset.toml`` path: the file and a TOML map are relative to its folder.
+    """
+    from ..body.landmark_names import BUILTIN_MAPS, read_body_landmarks
+    from ..io.toml import resolve_path
+
+    path, mapping, up = ref
+    if mapping is not None and mapping not in BUILTIN_MAPS:
+        mapping = resolve_path(mapping, d_file)
+    return read_body_landmarks(resolve_path(path, d_file), mapping, up)
+
+
+def initial_pose_from_landmarks(d: Table, ref: tuple, body, frame: int) -> dict:
+    """``[dataset] initial_pose_from``: the pose of ``frame`` by IK of the landmark file.
+
+    Returns ``{variable: value}`` in metres and degrees (every variable of ``body``, the
+    tracking body, :func:`mitrack.body.ik.solve_ik`).
+
+    Raises
+    ------
+    InputError
+        Naming the field and the file: no landmark frame ``frame``, or IK flags it.
+    """
+    from ..body.ik import solve_ik
+    from ..io.toml import InputError, resolve_path
+
+    try:
+        lm = landmark_file(d.file, ref)
+    except InputError as exc:
+        raise d.error("initial_pose_from", str(exc)) from None
+    path = resolve_path(ref[0], d.file)
+    if frame not in [int(f) for f in lm.frames]:
+        raise d.error("initial_pose_from", f"{path}: no frame {frame} (the dataset's first frame; "
+                      f"its frames {int(lm.frames[0])}..{int(lm.frames[-1])})")  # fmt: skip
+    r = solve_ik(body, lm, frames=[frame])
+    if not r.ok[0]:
+        raise d.error("initial_pose_from", f"{path}: frame {frame}: inverse kinematics failed: {r.reason[0]}")
+    return {v.name: float(x) for v, x in zip(body.variables, body.variables.to_display(r.q[0]))}
