@@ -85,3 +85,79 @@ def test_initial_pose_from_errors(synth, tmp_path):
         Dataset.load(edited(ds_dir, data, tmp_path, {"initial_pose_from": "few.csv"}), check_images=False)
     with pytest.raises(InputError, match=r"initial_pose_from_map: needs dataset.initial_pose_from"):
         Dataset.load(edited(ds_dir, data, tmp_path, {"initial_pose_from_map": "HALPE_26"}), check_images=False)
+
+
+# ---------------------------------------------------------------------------- start = "ik"
+def ik_dataset(synth, tmp_path, twist_offset_deg=20.0):
+    """The tiny dataset with ``landmarks``: the truth joint centres of frames 0 and 2 (frame 1 has
+    none), frame 2 twisted ``twist_offset_deg`` beyond the truth."""
+    from mitrack.data.motion import read_motion_csv
+
+    ds_dir, data = synth
+    body = load_body(resolve_path(data["synthesis"]["body_truth"], ds_dir / DATASET_FILE))
+    truth = read_motion_csv(ds_dir / "truth.csv", body)
+    poses = {f: dict(zip(body.variables.names, body.variables.to_display(truth.q[f]))) for f in (0, 2)}
+    poses[2]["twist"] += twist_offset_deg
+    truth_landmarks(ds_dir, data, poses, tmp_path / "lm.csv")
+    edited(ds_dir, data, tmp_path, {"landmarks": "lm.csv"}, initial_pose=True)
+    return Dataset.load(tmp_path, check_images=False), truth
+
+
+def cheap(start: str):
+    from mitrack.track.config import RenderSettings, StartSettings, TrackConfig
+
+    return TrackConfig(start=StartSettings(start=start), render=RenderSettings(indirect_samples=0))
+
+
+def test_ik_start_is_used_where_the_frame_has_landmarks(synth, tmp_path):
+    from mitrack.track.phases import ik_starts, start_estimate
+    from mitrack.track.tracker import FieldResult, Tracker
+
+    ds, truth = ik_dataset(synth, tmp_path)
+    tr = Tracker(ds, cheap("ik"), log=lambda *a: None)
+    ik = ik_starts(ds, tr.body, log=lambda *a: None)
+    assert sorted(ik) == [0, 2] and sorted(tr.ik_starts) == [0, 2]
+    tracked = tr.tracked
+    twist = tr.V.index["twist"]
+    assert twist in tracked
+
+    state, _ = start_estimate(tr, 0, 0, [])
+    rec = state.history[0]
+    assert rec["source"] == "ik"
+    np.testing.assert_allclose(rec["q"], ik[0][tracked], atol=1e-12)
+
+    # frame 1 has no landmarks: the previous field's pose (the extrapolation of one field)
+    prev = [FieldResult(0, list(truth.q[0]), 0.0, {}, 0.0, 0, 0)]
+    state, _ = start_estimate(tr, 1, 1, prev)
+    assert "source" not in state.history[0]
+    np.testing.assert_allclose(state.history[0]["q"], truth.q[0][tracked], atol=1e-12)
+
+    # frame 2: the IK pose, 20 deg of twist beyond the extrapolation: bounded by the search bounds
+    # (90 deg), not by the start bound (8 deg)
+    prev.append(FieldResult(1, list(truth.q[1]), 0.0, {}, 0.0, 0, 0))
+    state, _ = start_estimate(tr, 2, 2, prev)
+    np.testing.assert_allclose(state.history[0]["q"], ik[2][tracked], atol=1e-12)
+    assert np.degrees(state.q_start[twist] - truth.q[1][twist]) > 20.0
+    assert abs(np.degrees(ik[2][twist] - truth.q[2][twist]) - 20.0) < 0.5
+
+
+def test_default_start_extrapolates_and_ik_needs_landmarks(synth, tmp_path):
+    from mitrack.track.phases import start_estimate
+    from mitrack.track.tracker import FieldResult, Tracker
+
+    ds, truth = ik_dataset(synth, tmp_path)
+    tr = Tracker(ds, cheap("extrapolate"), log=lambda *a: None)
+    assert tr.ik_starts == {}
+    state, _ = start_estimate(tr, 0, 0, [])
+    assert "source" not in state.history[0]
+    np.testing.assert_array_equal(state.q_start, ds.initial_q(tr.body))
+    prev = [FieldResult(0, list(truth.q[0]), 0.0, {}, 0.0, 0, 0)]
+    state, _ = start_estimate(tr, 1, 1, prev)
+    np.testing.assert_array_equal(state.q_start, truth.q[0])
+
+    ds_dir, data = synth
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    edited(ds_dir, data, plain, {}, initial_pose=True)
+    with pytest.raises(InputError, match=r"dataset.landmarks: missing"):
+        Tracker(Dataset.load(plain, check_images=False), cheap("ik"), log=lambda *a: None)

@@ -55,6 +55,9 @@ class StartSettings:
     search_position_m: float = setting(0.5, "The same for positions (m).", minimum=0)
     step_deg: float = setting(2.0, "Increment of angles in pass 0 (deg); joint pass p uses 0.5**p of it.", minimum=0)
     step_m: float = setting(0.01, "Increment of positions in pass 0 (m); joint pass p uses 0.5**p of it.", minimum=0)
+    start: str = setting("extrapolate", "extrapolate: the previous fields extrapolated; ik: where the dataset's "
+                         "landmarks hold the field's frame, inverse kinematics of them (bounded by the search "
+                         "bounds only), else the extrapolation.", choices=("extrapolate", "ik"))  # fmt: skip
 
 
 @dataclass(frozen=True)

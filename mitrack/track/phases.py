@@ -3,7 +3,8 @@
 :meth:`mitrack.track.tracker.Tracker.track_field` runs them in order:
 
 1. :func:`start_estimate`: the previous results extrapolated (in flight under gravity), the
-   start estimate bounded near the previous field, the search bounds set.
+   start estimate bounded near the previous field, the search bounds set; or, with
+   ``start.start = "ik"``, the pose of the field's landmarks (:func:`ik_starts`).
 2. Pass 0, the hierarchy (:class:`mitrack.track.hierarchy.Hierarchy`): the stage plan on
    the part-colour silhouettes, and the colour score's pick among its candidates.
 3. :func:`joint_passes`: all tracked variables together, the coarse pass then the fine ones
@@ -24,7 +25,7 @@ import numpy as np
 from .. import optimise as opt
 from .flight import extrapolate_flight
 
-__all__ = ["FieldState", "start_estimate", "joint_passes", "final_score"]
+__all__ = ["FieldState", "start_estimate", "ik_starts", "joint_passes", "final_score"]
 
 
 @dataclass
@@ -76,6 +77,59 @@ class FieldState:
     q_final: np.ndarray | None = None
 
 
+def ik_starts(dataset, body, log=print) -> dict:
+    """Start estimates of ``start.start = "ik"``: the pose of every frame the dataset's landmarks hold.
+
+    The dataset's landmark file (``dataset.toml`` ``landmarks``, :meth:`Dataset.load_landmarks`)
+    is solved by inverse kinematics (:func:`mitrack.body.ik.solve_ik`, the tracking body) on
+    the dataset's frames it holds, in order; a frame IK flags (too few landmarks) has none.
+
+    Returns
+    -------
+    dict
+        Frame number -> pose, shape (n_variables,), internal units (m, rad).
+
+    Raises
+    ------
+    InputError
+        The dataset has no landmark file, or it holds none of the dataset's frames.
+    """
+    from ..body.ik import solve_ik
+    from ..io.toml import InputError
+
+    where = dataset.root / "dataset.toml"
+    lm = dataset.load_landmarks()
+    if lm is None:
+        raise InputError(f"{where}: dataset.landmarks: missing (track.start.start = 'ik' needs a landmark file)")
+    have = {int(f) for f in lm.frames}
+    frames = [int(f) for f in dataset.frames if int(f) in have]
+    if not frames:
+        raise InputError(f"{where}: dataset.landmarks: {lm.source} holds none of the frames "
+                         f"{dataset.first_frame}..{dataset.first_frame + dataset.n_frames - 1}")  # fmt: skip
+    r = solve_ik(body, lm, frames=frames)
+    out = {int(f): np.array(q) for f, q, ok in zip(r.frames, r.q, r.ok) if ok}
+    log(f"track: start estimates from inverse kinematics of {lm.source} in {len(out)} of "
+        f"{dataset.n_frames} frames (the others extrapolate)")  # fmt: skip
+    return out
+
+
+def _extrapolated(tracker, k: int, frame: int, previous: list) -> tuple[np.ndarray, np.ndarray]:
+    """The extrapolated start estimate (unbounded) and the previous field's pose (the first
+    field: the dataset's initial pose for both)."""
+    if k == 0:
+        q = tracker.dataset.initial_q(tracker.body)
+        return q, q
+    ref = np.array(previous[-1].q)
+    if k == 1:
+        return ref, ref
+    prev2 = np.array(previous[-2].q)
+    ds = tracker.dataset
+    if tracker.kin is not None and all(ds.in_flight(f) for f in (frame, previous[-1].frame, previous[-2].frame)):
+        moving = [i for i in tracker.tracked if tracker.kinds[i] == "translation"]
+        return extrapolate_flight(tracker.kin, prev2, ref, (frame - previous[-1].frame) / ds.fps, moving), ref
+    return opt.extrapolate(prev2, ref), ref
+
+
 def start_estimate(tracker, k: int, frame: int, previous: list) -> tuple[FieldState, np.ndarray]:
     """The field's start estimate and its state (the paper's linear extrapolation).
 
@@ -84,7 +138,11 @@ def start_estimate(tracker, k: int, frame: int, previous: list) -> tuple[FieldSt
     parabola under gravity (:func:`mitrack.track.flight.extrapolate_flight`). Every variable is
     bounded to within ``start.max_*_change`` of the previous field's value, unless the
     unbounded extrapolation fits the target's part silhouettes better (limbs move further
-    between frames than the bound). Bakes the indirect light at the start estimate.
+    between frames than the bound). With ``start.start = "ik"`` a field whose frame has an
+    IK pose (:func:`ik_starts`, ``tracker.ik_starts``) takes its tracked variables from it,
+    bounded by the search bounds only: the IK pose is an observation of this frame, not an
+    extrapolation, so the 8-deg bound on a guess's change does not apply. Bakes the indirect
+    light at the start estimate.
 
     Returns
     -------
@@ -94,20 +152,10 @@ def start_estimate(tracker, k: int, frame: int, previous: list) -> tuple[FieldSt
         The current pose (a copy of ``q_start``'s values).
     """
     cfg = tracker.config
-    if k == 0:
-        q = tracker.dataset.initial_q(tracker.body)
-        ref = q
-    elif k == 1:
-        q = ref = np.array(previous[-1].q)
-    else:
-        ref = np.array(previous[-1].q)
-        prev2 = np.array(previous[-2].q)
-        ds = tracker.dataset
-        if tracker.kin is not None and all(ds.in_flight(f) for f in (frame, previous[-1].frame, previous[-2].frame)):
-            moving = [i for i in tracker.tracked if tracker.kinds[i] == "translation"]
-            q = extrapolate_flight(tracker.kin, prev2, ref, (frame - previous[-1].frame) / ds.fps, moving)
-        else:
-            q = opt.extrapolate(prev2, ref)
+    q, ref = _extrapolated(tracker, k, frame, previous)
+    ik = tracker.ik_starts.get(int(frame))
+    if ik is not None:
+        return _start_state(tracker, k, frame, previous, *_ik_start(tracker, q, ref, ik), "ik")
     lo, hi = opt.bound_around(ref, tracker.max_change, tracker.lower, tracker.upper)
     q_raw = q.copy()
     q = np.clip(q, lo, hi)  # the start estimate stays near the previous field...
@@ -121,11 +169,27 @@ def start_estimate(tracker, k: int, frame: int, previous: list) -> tuple[FieldSt
         if sil(q_raw) < sil(q):
             q = q_raw
             tracker.forget_view(frame, first)  # its windows join the start's mask
+    return _start_state(tracker, k, frame, previous, q, lo, hi)
+
+
+def _ik_start(tracker, q: np.ndarray, ref: np.ndarray, ik: np.ndarray):
+    """The extrapolation ``q`` with the tracked variables of the IK pose, within the search bounds
+    around ``ref``; returns it and the bounds."""
+    lo, hi = opt.bound_around(ref, tracker.search, tracker.lower, tracker.upper)
+    q = np.array(q, float)
+    q[tracker.tracked] = ik[tracker.tracked]
+    return np.clip(q, lo, hi), lo, hi
+
+
+def _start_state(tracker, k, frame, previous, q, lo, hi, source: str | None = None):
+    """The field's :class:`FieldState` at start estimate ``q`` (indirect light baked there)."""
     q_start = q.copy()
     tracker.bake(q_start)
-    state = FieldState(k, frame, previous, cfg.seed + 1009 * frame, q_start, lo, hi)
-    state.history.append({"pass": 0, "stage": "start", "phase": "start",
-                          "q": [float(x) for x in q_start[tracker.tracked]]})  # fmt: skip
+    state = FieldState(k, frame, previous, tracker.config.seed + 1009 * frame, q_start, lo, hi)
+    record = {"pass": 0, "stage": "start", "phase": "start", "q": [float(x) for x in q_start[tracker.tracked]]}
+    if source is not None:
+        record["source"] = source
+    state.history.append(record)
     state.candidates = [q_start]
     return state, q
 

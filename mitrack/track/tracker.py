@@ -36,7 +36,7 @@ from .checks import CoarseChecks
 from .config import TrackConfig
 from .hierarchy import Hierarchy
 from .passes import PassRunner
-from .phases import final_score, joint_passes, start_estimate
+from .phases import final_score, ik_starts, joint_passes, start_estimate
 
 __all__ = ["FieldResult", "Tracker"]
 
@@ -117,6 +117,8 @@ class Tracker:
                     "extrapolate the mass centre under gravity")  # fmt: skip
             else:
                 log(f"track: body {self.body.name!r} has no segment masses: linear start estimates in flight")
+        #: frame -> start estimate by IK of the dataset's landmarks (start.start = "ik"; else empty)
+        self.ik_starts = ik_starts(dataset, self.body, log) if st.start == "ik" else {}
         fd = self.passes.fd_kinds
         for where, how in (("coarse", config.coarse.gradient), ("final", config.fine.gradient)):
             names = list(config.fd.variables) if where == "final" else []
