@@ -99,7 +99,8 @@ def ik_dataset(synth, tmp_path, twist_offset_deg=20.0):
     poses = {f: dict(zip(body.variables.names, body.variables.to_display(truth.q[f]))) for f in (0, 2)}
     poses[2]["twist"] += twist_offset_deg
     truth_landmarks(ds_dir, data, poses, tmp_path / "lm.csv")
-    edited(ds_dir, data, tmp_path, {"landmarks": "lm.csv"}, initial_pose=True)
+    images = str(ds_dir / data["dataset"].get("image_pattern", "cam{camera}/{frame:04d}.png"))  # the synth's
+    edited(ds_dir, data, tmp_path, {"landmarks": "lm.csv", "image_pattern": images}, initial_pose=True)
     return Dataset.load(tmp_path, check_images=False), truth
 
 
@@ -161,3 +162,14 @@ def test_default_start_extrapolates_and_ik_needs_landmarks(synth, tmp_path):
     edited(ds_dir, data, plain, {}, initial_pose=True)
     with pytest.raises(InputError, match=r"dataset.landmarks: missing"):
         Tracker(Dataset.load(plain, check_images=False), cheap("ik"), log=lambda *a: None)
+
+
+def test_landmark_files_are_inputs_of_a_run(synth, tmp_path):
+    from mitrack.track.inputs import input_fingerprints
+
+    ds, _ = ik_dataset(synth, tmp_path)
+    roles = {role: path for role, path, _ in input_fingerprints(ds)}
+    assert roles["landmarks"] == str((tmp_path / "lm.csv").resolve())
+    before = input_fingerprints(ds)
+    (tmp_path / "lm.csv").write_text((tmp_path / "lm.csv").read_text().replace("0.02", "0.03", 1))
+    assert input_fingerprints(ds) != before

@@ -33,13 +33,19 @@ def fingerprint(path: str | Path) -> str:
 
 def input_fingerprints(dataset) -> list[list[str]]:
     """``[role, path, hash]`` of every file a run of ``dataset`` reads, in a fixed order:
-    ``dataset.toml``, scene, body, truth (if any), then the images frame by frame, camera by
+    ``dataset.toml``, scene, body, truth (if any), the landmark files of ``initial_pose_from``
+    and ``landmarks`` (if any), then the images frame by frame, camera by
     camera. Paths are as found now (absolute); only the hashes are compared on resume."""
     from ..data.dataset import DATASET_FILE
+    from ..io.toml import resolve_path
 
     files = [("dataset", dataset.root / DATASET_FILE), ("scene", dataset.scene_path), ("body", dataset.body_path)]
     if dataset.truth_file is not None:
         files.append(("truth", dataset.root / dataset.truth_file))
+    for role in ("initial_pose_from", "landmarks"):  # landmark files (docs/formats.md), when named
+        ref = getattr(dataset, role, None)
+        if ref is not None:
+            files.append((role, resolve_path(ref[0], dataset.root / DATASET_FILE)))
     for frame in dataset.frames:
         for cam in dataset.cameras:
             files.append(("image", dataset.image_path(int(frame), cam)))
