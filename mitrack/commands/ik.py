@@ -43,21 +43,11 @@ def parse_frames(spec: str | None, frames) -> list | None:
 
 
 def body_landmarks(path: str, map_spec: str | None, up: str | None):
-    """Read a landmark file and name its points as the body's (through a name map if needed)."""
-    from ..body.points import POINT_NAMES
-    from ..io.landmarks import read_landmarks
-    from ..io.toml import InputError
+    """Read a landmark file and name its points as the body's (through a name map if needed;
+    :func:`mitrack.body.landmark_names.read_body_landmarks`)."""
+    from ..body.landmark_names import read_body_landmarks
 
-    lm = read_landmarks(path, up=up)
-    if map_spec is None and all(n in POINT_NAMES for n in lm.names):
-        return lm
-    try:
-        from ..body.landmark_names import apply_map, detect_map, name_map
-    except ImportError:  # no name maps in this build: the file must name body points
-        unknown = [n for n in lm.names if n not in POINT_NAMES]
-        raise InputError(f"{path}: markers that are not body points: {', '.join(unknown[:6])} "
-                         f"(points: {', '.join(POINT_NAMES)})") from None  # fmt: skip
-    return apply_map(lm, name_map(map_spec) if map_spec else detect_map(lm))
+    return read_body_landmarks(path, map_spec, up)
 
 
 def residual_csv_text(result) -> str:
