@@ -19,8 +19,9 @@ def add_parser(sub):
     p.add_argument("--landmarks", default=None,
                    help="with --joints: the truth joint centres from this landmark file (.trc, .c3d, .csv) "
                    "instead of the truth body at the truth.csv poses")  # fmt: skip
-    p.add_argument("--map", default=None, help="the landmark file's name map: a built-in name (HALPE_26 ...) "
-                   "or a TOML file (default: none if it names body points, else the first built-in that fits)")  # fmt: skip
+    p.add_argument("--map", default=None,
+                   help="the landmark file's name map: a built-in name (HALPE_26 ...) or a TOML file "
+                   "(default: none if it names body points, else the first built-in that fits)")  # fmt: skip
     p.add_argument("--up", choices=("y", "z"), default=None,
                    help="the landmark file's up axis (TRC default y, C3D default z)")  # fmt: skip
     return p
