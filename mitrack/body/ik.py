@@ -258,6 +258,50 @@ def _wrap_root(q, var):
     return q
 
 
+def _selection(body, landmarks, frames, variables):
+    """Check the landmarks' names and pick the variables and the landmark rows to solve:
+    ``(names, free, rows)`` (``free``: sorted variable indices; ``rows``: positions in
+    ``landmarks.frames``)."""
+    names = tuple(landmarks.names)
+    unknown = [n for n in names if n not in POINT_NAMES]
+    if unknown:
+        raise InputError(f"{landmarks.source or 'landmarks'}: not body points: {', '.join(unknown)} "
+                         f"(points: {', '.join(POINT_NAMES)}; use a name map)")  # fmt: skip
+    var = body.variables
+    free = np.arange(len(var)) if variables is None else np.sort(var.indices(variables, "solve_ik(): variables"))
+    rows = np.arange(len(landmarks.frames))
+    if frames is not None:
+        pos = {int(f): i for i, f in enumerate(landmarks.frames)}
+        missing = [f for f in frames if int(f) not in pos]
+        if missing:
+            raise InputError(f"{landmarks.source or 'landmarks'}: no frame(s) {missing[:5]}")
+        rows = np.array([pos[int(f)] for f in frames], int)
+    return names, free, rows
+
+
+def _solve_frame(prob, body, free, lo, hi, history):
+    """One frame's least squares: from several starts for the first solved frame (then each
+    limb flipped in turn, kept where the cost falls), else from the previous solution and
+    its extrapolation. Returns the least-squares result and the solution ``x``."""
+    var = body.variables
+    if not history:
+        screened = [_solve(prob, [x0], lo, hi, max_nfev=_SCREEN_NFEV)
+                    for x0 in _first_starts(prob, var, np.zeros(len(free)))]  # fmt: skip
+        starts = [r.x for r in sorted(screened, key=lambda r: r.cost)[:3]]
+        prev = None
+    else:
+        prev = history[-1]
+        starts = [prev] + ([2 * prev - history[-2]] if len(history) > 1 else [])
+    r = _solve(prob, starts, lo, hi, prev)
+    if not history:  # flipped limbs, one at a time, kept where the cost falls
+        for s in range(1, len(body.segments)):
+            flips = _flipped(prob, var, r.x, s)
+            if flips:
+                r = _solve(prob, [r.x, *flips], lo, hi)
+    x = r.x if history else _wrap_root(prob.full(r.x), var)[free]
+    return r, x
+
+
 def solve_ik(body, landmarks, weights=None, frames=None, variables=None,
              min_landmarks: int = MIN_LANDMARKS) -> IKResult:  # fmt: skip
     """Fit the body's pose variables to landmarks, every frame.
@@ -286,20 +330,8 @@ def solve_ik(body, landmarks, weights=None, frames=None, variables=None,
     InputError
         Landmark names that are not body points, bad weights, unknown frames or variables.
     """
-    names = tuple(landmarks.names)
-    unknown = [n for n in names if n not in POINT_NAMES]
-    if unknown:
-        raise InputError(f"{landmarks.source or 'landmarks'}: not body points: {', '.join(unknown)} "
-                         f"(points: {', '.join(POINT_NAMES)}; use a name map)")  # fmt: skip
+    names, free, rows = _selection(body, landmarks, frames, variables)
     var = body.variables
-    free = np.arange(len(var)) if variables is None else np.sort(var.indices(variables, "solve_ik(): variables"))
-    rows = np.arange(len(landmarks.frames))
-    if frames is not None:
-        pos = {int(f): i for i, f in enumerate(landmarks.frames)}
-        missing = [f for f in frames if int(f) not in pos]
-        if missing:
-            raise InputError(f"{landmarks.source or 'landmarks'}: no frame(s) {missing[:5]}")
-        rows = np.array([pos[int(f)] for f in frames], int)
     w = _weights(names, weights)
     prob = _Problem(body, names, free, w)
     prob.base = var.zeros()
@@ -319,21 +351,7 @@ def solve_ik(body, landmarks, weights=None, frames=None, variables=None,
             reason.append(f"{int(seen.sum())} of {M} landmarks (need {min_landmarks})")
             continue
         prob.setup(var.zeros(), np.where(np.isfinite(y), y, 0.0), seen)
-        if not history:
-            screened = [_solve(prob, [x0], lo, hi, max_nfev=_SCREEN_NFEV)
-                        for x0 in _first_starts(prob, var, np.zeros(len(free)))]  # fmt: skip
-            starts = [r.x for r in sorted(screened, key=lambda r: r.cost)[:3]]
-            prev = None
-        else:
-            prev = history[-1]
-            starts = [prev] + ([2 * prev - history[-2]] if len(history) > 1 else [])
-        r = _solve(prob, starts, lo, hi, prev)
-        if not history:  # flipped limbs, one at a time, kept where the cost falls
-            for s in range(1, len(body.segments)):
-                flips = _flipped(prob, var, r.x, s)
-                if flips:
-                    r = _solve(prob, [r.x, *flips], lo, hi)
-        x = r.x if history else _wrap_root(prob.full(r.x), var)[free]
+        r, x = _solve_frame(prob, body, free, lo, hi, history)
         if r.status < 0 or not np.all(np.isfinite(r.x)):
             reason.append(f"least squares failed ({r.message})")
             continue
