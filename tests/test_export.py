@@ -7,7 +7,7 @@ import pytest
 
 from mitrack import cli
 from mitrack.body.kinematics import Kinematics
-from mitrack.body.points import JOINT_CENTRES
+from mitrack.body.points import JOINT_CENTRES, POINT_NAMES, body_points
 from mitrack.data.dataset import Dataset
 from mitrack.data.motion import read_motion_csv
 from mitrack.io.files import write_table_csv
@@ -50,7 +50,8 @@ def run(tmp_path_factory, mi):
     kin = Kinematics(body)
     cols = [[s.name for s in body.segments].index(s) for s in JOINT_CENTRES.values()]
     centres = np.array([kin.joint_centres(qf)[cols] for qf in q])
-    return root, centres
+    ends = np.asarray(body_points(body, q, POINT_NAMES[len(JOINT_CENTRES) :]))  # the end points
+    return root, np.concatenate([centres, ends.reshape(len(q), -1, 3)], axis=1)
 
 
 @pytest.fixture
@@ -62,11 +63,12 @@ def main():
 
 @pytest.mark.parametrize("fmt", ["trc", "c3d", "csv"])
 def test_exported_joint_centres_read_back_equal_kinematics(run, main, tmp_path, fmt):
+    """Joint centres (the kinematics' segment origins) and end points, read back within 1e-6 m."""
     root, centres = run
     out = tmp_path / f"joints.{fmt}"
     assert main(["export", str(root / "run"), "--format", fmt, "--out", str(out)]) == 0
     lm = read_landmarks(out)
-    assert lm.names == tuple(JOINT_CENTRES)
+    assert lm.names == POINT_NAMES
     np.testing.assert_array_equal(lm.frames, [0, 1, 2])
     np.testing.assert_allclose(lm.xyz, centres, atol=1e-6, rtol=0)
     assert lm.rate_hz == pytest.approx(50.0)
@@ -79,7 +81,7 @@ def test_pose2sim_names_where_halpe_has_one(run, main, tmp_path):
     lm = read_landmarks(out)
     assert lm.names[:4] == ("Hip", "lumbar", "thoracic", "Neck") and "RKnee" in lm.names
     np.testing.assert_allclose(lm.point("RKnee"), centres[:, list(JOINT_CENTRES).index("r_knee")], atol=1e-6)
-    assert run_landmarks(root / "run").names == tuple(JOINT_CENTRES)
+    assert run_landmarks(root / "run").names == POINT_NAMES
 
 
 @pytest.mark.parametrize("args,match", [

@@ -66,7 +66,7 @@ def _poses(track_csv: Path, var) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def run_landmarks(run: str | os.PathLike, names: str = "mitrack"):
-    """The joint centres of every tracked field of a run.
+    """The joint centres and segment end points of every tracked field of a run.
 
     Parameters
     ----------
@@ -80,11 +80,12 @@ def run_landmarks(run: str | os.PathLike, names: str = "mitrack"):
     Returns
     -------
     mitrack.io.landmarks.Landmarks
-        Shape (F, len(JOINT_CENTRES), 3), lab frame, metres; the dataset's frame rate.
+        Shape (F, len(POINT_NAMES), 3): the joint centres in the order of
+        :data:`~mitrack.body.points.JOINT_CENTRES`, then the end points
+        (:data:`~mitrack.body.points.END_POINTS`); lab frame, metres; the dataset's frame rate.
     """
-    from ..body.kinematics import Kinematics
     from ..body.landmark_names import pose2sim_names
-    from ..body.points import JOINT_CENTRES
+    from ..body.points import JOINT_CENTRES, POINT_NAMES, body_points
     from ..data.dataset import Dataset
     from ..io.landmarks import Landmarks
 
@@ -98,12 +99,10 @@ def run_landmarks(run: str | os.PathLike, names: str = "mitrack"):
     absent = [s for s in JOINT_CENTRES.values() if s not in segments]
     if absent:
         raise InputError(f"{ds.body_path}: no segment {absent[0]!r} (the body's joint centres need it)")
-    cols = [segments.index(s) for s in JOINT_CENTRES.values()]
-    kin = Kinematics(body)
-    xyz = np.array([kin.joint_centres(qf)[cols] for qf in q])
+    xyz = np.asarray(body_points(body, np.asarray(q), POINT_NAMES), float).reshape(len(frames), len(POINT_NAMES), 3)
     rename = pose2sim_names() if names == "pose2sim" else {}
-    labels = tuple(rename.get(p, p) for p in JOINT_CENTRES)
-    return Landmarks(labels, frames, times, xyz, float(ds.fps), f"{track_csv} (joint centres)")
+    labels = tuple(rename.get(p, p) for p in POINT_NAMES)
+    return Landmarks(labels, frames, times, xyz, float(ds.fps), f"{track_csv} (body points)")
 
 
 def export_run(run: str | os.PathLike, out: str | os.PathLike, fmt: str | None = None, names: str = "mitrack",
