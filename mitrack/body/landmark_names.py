@@ -5,7 +5,8 @@ and :data:`~mitrack.body.points.END_POINTS`), which marker of the file it is, or
 markers' mean it is (an anatomical joint centre as the mid-point of two skin markers:
 ``r_knee = ["RKNE", "RKNM"]``). Built-in maps cover the keypoints Pose2Sim triangulates
 for its skeletons (``HALPE_26``, ``BODY_25``, ``COCO_17`` and the body part of
-``COCO_133``; ``mitrack/configs/landmark_maps.toml``); a user map is a TOML file of the
+``COCO_133``) and the joints of the CMU motion-capture BVH files (``CMU_BVH``, read by
+:mod:`mitrack.io.bvh`; ``mitrack/configs/landmark_maps.toml``); a user map is a TOML file of the
 same form, one ``point = "MARKER"`` or ``point = ["A", "B"]`` line each.
 
 A keypoint detector's hip, shoulder or neck is where the detector was trained to put it,
@@ -31,7 +32,7 @@ __all__ = ["NameMap", "BUILTIN_MAPS", "POINTS", "builtin_map", "load_map", "name
 POINTS = (*JOINT_CENTRES, *END_POINTS)
 
 #: Built-in maps, most specific first (the order :func:`detect_map` tries them in).
-BUILTIN_MAPS = ("HALPE_26", "BODY_25", "COCO_133", "COCO_17")
+BUILTIN_MAPS = ("HALPE_26", "BODY_25", "COCO_133", "COCO_17", "CMU_BVH")
 
 
 @dataclass(frozen=True)
