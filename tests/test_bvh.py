@@ -83,7 +83,7 @@ def test_landmarks_in_the_lab_frame_and_metres(three):
     ("Frames: 3", "Frames: 4", r"Frames: 4 stated, 3 frame lines follow"),
     ("0 0 0 90 0 90 0 0 0 0 0 0", "0 0 0 90 0 90 0 0 0 0 0", r"line 26: 11 values, the hierarchy has 12 channels"),
     ("1 2 3 90", "1 x 3 90", r"line 25: expected a number, got 'x'"),
-    ("Frame Time: 0.02", "Frame Time: 0", r"line 23: Frame Time: expected one positive number"),
+    ("Frame Time: 0.02", "Frame Time: 0", r"line 23: Frame Time: must be positive, got '0'"),
     ("CHANNELS 3 Zrotation Xrotation Yrotation\n    JOINT Head",
      "CHANNELS 3 Zrotation Xrotation Wrotation\n    JOINT Head",
      r"line 9: Chest: bad channels Zrotation Xrotation Wrotation"),

@@ -10,7 +10,8 @@ centre's fall during flight (a check of the rate) and whether the poses keep to 
 variables' bounds. Bad input: one line on stderr, exit code 2.
 
     python tools/convert_bvh.py FILE.bvh --frames FIRST:STOP --out MOTION.csv [--rate HZ]
-        [--metres-per-unit M] [--up y|z] [--map CMU_BVH|MAP.toml] [--centre X,Y]
+        [--field-rate HZ] [--metres-per-unit M] [--up y|z] [--map CMU_BVH|MAP.toml]
+        [--centre X,Y] [--clearance M]
 """
 
 from __future__ import annotations
@@ -34,6 +35,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True, help="motion CSV to write")
     ap.add_argument("--rate", type=float, default=None, help="the capture's frames per second "
                     "(default: the file's Frame Time; the CMU files state 120 for every trial)")  # fmt: skip
+    ap.add_argument("--field-rate", type=float, default=None, metavar="HZ",
+                    help="fields per second of the motion: the joint positions are resampled before "
+                    "inverse kinematics (default: the file's frames)")  # fmt: skip
     ap.add_argument("--metres-per-unit", type=float, default=CMU_METRES_PER_UNIT,
                     help="length of a file unit in metres (default: the CMU files' 0.45 inch)")  # fmt: skip
     ap.add_argument("--up", choices=("y", "z"), default="y", help="the file's up axis (default y)")
@@ -77,10 +81,13 @@ def _run(args) -> int:
     if len(centre) != 2 or not all(np.isfinite(centre)):
         raise InputError(f"--centre: expected X,Y (metres), got {args.centre!r}")
     out = Path(args.out)
+    if args.field_rate is not None and not (np.isfinite(args.field_rate) and args.field_rate > 0):
+        raise InputError(f"--field-rate: expected a positive number of fields per second, got {args.field_rate!r}")
     if args.clearance is not None and not (np.isfinite(args.clearance) and args.clearance >= 0):
         raise InputError(f"--clearance: expected a height >= 0 (metres), got {args.clearance!r}")
     conv = convert_bvh(args.bvh, frames, args.rate, args.metres_per_unit, args.up, args.map, centre_xy=centre,
-                       clearance=CLEARANCE if args.clearance is None else args.clearance, name=out.stem)  # fmt: skip
+                       clearance=CLEARANCE if args.clearance is None else args.clearance,
+                       field_rate=args.field_rate, name=out.stem)  # fmt: skip
     conv.motion.write_csv(out)
     res_path = out.with_name(out.stem + "-residuals.csv")
     atomic_write_text(res_path, residual_csv_text(conv.ik))

@@ -15,6 +15,7 @@
    of every frame on it, solved afresh where following the previous frame leaves a limb on a
    wrong branch (:func:`solve_with_restarts`). The residuals measure how well the fitted
    skeleton follows the file's; the scaled body shares the template's variables.
+   With ``field_rate``, the landmarks are first resampled to the fields of a video rate.
 5. The poses put on the template (the body the suite renders): the performer's angles, and a
    shift of the pelvis path so that its A-P and lateral mid-range lie at ``centre_xy`` and the
    template's lowest point over the motion (joint centres and coarse mesh, as
@@ -40,7 +41,8 @@ from ..io.errors import InputError
 from .motion import Motion
 
 __all__ = ["MocapConversion", "convert_bvh", "face_forward", "flight_gravity", "solve_with_restarts",
-           "continuous_angles", "spine_points", "DEFAULT_MAP", "CMU_SPINE", "CLEARANCE", "RESTART_MM"]  # fmt: skip
+           "continuous_angles", "spine_points", "resample_landmarks", "DEFAULT_MAP", "CMU_SPINE", "CLEARANCE",
+           "RESTART_MM"]  # fmt: skip
 
 #: Name map of :func:`convert_bvh` unless given another.
 DEFAULT_MAP = "CMU_BVH"
@@ -140,6 +142,25 @@ def spine_points(bvh, frames, metres_per_unit: float, up: str = "y", spine=CMU_S
     shift = np.einsum("fij,j->fi", R[:, 0], s)
     xyz = np.stack([p[:, names.index(j)] + shift for j in points.values()], axis=1)
     return tuple(points), to_lab(xyz, metres_per_unit, up)
+
+
+def resample_landmarks(landmarks, rate_hz: float):
+    """Landmarks at another rate over the same span of time: a cubic spline through each coordinate.
+
+    Frames are numbered from 0 at the first frame's time; ``floor(span * rate) + 1`` of them.
+    """
+    from scipy.interpolate import CubicSpline
+
+    from ..io.landmarks import Landmarks
+
+    if not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise InputError(f"resample_landmarks(): rate_hz must be positive, got {rate_hz!r}")
+    t = np.asarray(landmarks.times, float)
+    n = int(np.floor((t[-1] - t[0]) * rate_hz + 1e-6)) + 1
+    new_t = t[0] + np.arange(n) / rate_hz
+    xyz = CubicSpline(t, np.asarray(landmarks.xyz, float), axis=0)(new_t)
+    return Landmarks(landmarks.names, np.arange(n), new_t, xyz, float(rate_hz),
+                     f"{landmarks.source} at {rate_hz:g} Hz")  # fmt: skip
 
 
 def flight_gravity(body, q: np.ndarray, times: np.ndarray, airborne: np.ndarray) -> float | None:
@@ -257,6 +278,7 @@ def convert_bvh(path: str | os.PathLike, frames=None, rate_hz: float | None = No
                 metres_per_unit: float = CMU_METRES_PER_UNIT, up: str = "y", map_spec: str = DEFAULT_MAP,
                 template=None, centre_xy=(0.5, 0.0), clearance: float = CLEARANCE,
                 flight_height: float = 0.15, restart_mm: float = RESTART_MM, spine=CMU_SPINE,
+                field_rate: float | None = None,
                 name: str | None = None) -> MocapConversion:  # fmt: skip
     """Convert frames of a BVH file to a motion of the template's variables (module docstring).
 
@@ -287,6 +309,10 @@ def convert_bvh(path: str | os.PathLike, frames=None, rate_hz: float | None = No
     spine : tuple or None
         The skeleton's spine for :func:`spine_points` (default the CMU joints; None, or a skeleton
         without those joints: no lumbar and thoracic landmarks).
+    field_rate : float, optional
+        Fields per second of the motion: the landmarks are resampled (:func:`resample_landmarks`)
+        before inverse kinematics, so that every field is a fit to the performer's positions
+        and no angle is interpolated across a change of branch. Default: the file's frames.
     name : str, optional
         The motion's name (default: the file's stem).
     """
@@ -305,6 +331,8 @@ def convert_bvh(path: str | os.PathLike, frames=None, rate_hz: float | None = No
         lm = Landmarks(lm.names + names, lm.frames, lm.times, np.concatenate([lm.xyz, xyz], axis=1), lm.rate_hz,
                        lm.source)  # fmt: skip
     lm = face_forward(lm)
+    if field_rate:
+        lm = resample_landmarks(lm, field_rate)
     doc, _info = scale_body(lm, template, name=f"{template.name}-scaled-to-{Path(path).stem}")
     with tempfile.TemporaryDirectory() as tmp:
         performer = load_body(write_body(doc, Path(tmp) / "performer.toml"))

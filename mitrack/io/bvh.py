@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .validate import parse_number
 
 __all__ = ["BvhJoint", "Bvh", "read_bvh", "to_landmarks", "to_lab", "CMU_METRES_PER_UNIT", "END_SUFFIX"]
 
@@ -174,13 +175,7 @@ class _Tokens:
 
     def number(self, what: str) -> float:
         tok = self.next(what)
-        try:
-            value = float(tok)
-        except ValueError:
-            value = float("nan")
-        if not np.isfinite(value):
-            raise InputError(f"{self.path}: line {self.items[self.i - 1][0]}: {what}: expected a number, got {tok!r}")
-        return value
+        return parse_number(tok, f"{self.path}: line {self.items[self.i - 1][0]}: {what}")
 
 
 def _joint(tok: _Tokens, name: str, parent: int, joints: list) -> None:
@@ -268,28 +263,14 @@ def read_bvh(path: str | os.PathLike) -> Bvh:
     for k, (line, cells) in enumerate(rows):
         if len(cells) != n_ch:
             raise InputError(f"{path}: line {line}: {len(cells)} values, the hierarchy has {n_ch} channels")
-        try:
-            motion[k] = [float(c) for c in cells]
-        except ValueError:
-            bad = next(c for c in cells if not _is_number(c))
-            raise InputError(f"{path}: line {line}: expected a number, got {bad!r}") from None
-        if not np.all(np.isfinite(motion[k])):
-            raise InputError(f"{path}: line {line}: values must be finite numbers")
+        motion[k] = [parse_number(c, f"{path}: line {line}") for c in cells]
     return Bvh(tuple(joints), frame_time, motion, str(path))
 
 
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
 def _header_number(cells: list, path: Path, line: int, what: str) -> float:
-    if len(cells) != 1 or not _is_number(cells[0]) or not np.isfinite(float(cells[0])) or float(cells[0]) <= 0:
+    if len(cells) != 1:
         raise InputError(f"{path}: line {line}: {what}: expected one positive number, got {' '.join(cells)!r}")
-    return float(cells[0])
+    return parse_number(cells[0], f"{path}: line {line}: {what}", positive=True)
 
 
 # ---------------------------------------------------------------------------- to the lab
