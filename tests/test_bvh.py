@@ -66,6 +66,35 @@ def test_forward_kinematics_of_a_hand_written_chain(three):
     np.testing.assert_allclose(x[2], [[0, 0, 0], [0, 0, 10], [0, 0, 15], [0, 0, 17]], atol=1e-12)
 
 
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_each_axis_turns_right_handed_as_the_bvh_convention(axis):
+    from scipy.spatial.transform import Rotation
+
+    from mitrack.io.bvh import _axis_rotation
+
+    angles = np.radians([30.0, -75.0, 140.0])
+    expected = Rotation.from_euler("xyz"[axis], angles[:, None]).as_matrix()
+    np.testing.assert_allclose(_axis_rotation(axis, angles), expected, atol=1e-12)
+    # +90 deg about Y turns the x axis to -z (and z to +x)
+    if axis == 1:
+        np.testing.assert_allclose(_axis_rotation(1, np.radians([90.0]))[0] @ [1, 0, 0], [0, 0, -1], atol=1e-12)
+
+
+def test_a_y_rotation_in_a_chain_moves_the_child_the_right_way(tmp_path):
+    text = (
+        THREE_JOINTS.replace("0 0 0 90 0 90 0 0 0 0 0 0", "0 0 0 0 0 0 0 0 0 0 0 0")
+        .replace("OFFSET 0 5 0", "OFFSET 5 0 0")
+        .replace("1 2 3 90 0 0 -90 0 0 0 0 0", "0 0 0 0 0 0 0 0 90 0 0 0")
+    )
+    p = tmp_path / "y.bvh"
+    p.write_text(text)
+    bvh = read_bvh(p)
+    pos = bvh.positions()
+    head = bvh.names.index("Head")
+    # the chest turned +90 deg about Y (its last channel): the head's offset (5, 0, 0) goes to (0, 0, -5)
+    np.testing.assert_allclose(pos[1, head], [0, 10, -5], atol=1e-9)
+
+
 def test_landmarks_in_the_lab_frame_and_metres(three):
     lm = to_landmarks(read_bvh(three), 0.01, rate_hz=100.0, frames=[1, 2])
     assert lm.names == ("Hips", "Chest", "Head", "Head_end")

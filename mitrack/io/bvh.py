@@ -144,7 +144,7 @@ def _axis_rotation(axis: int, angle: np.ndarray) -> np.ndarray:
     """Rotations by ``angle`` (radians, shape (F,)) about coordinate axis ``axis``: (F, 3, 3)."""
     c, s = np.cos(angle), np.sin(angle)
     out = np.zeros((len(angle), 3, 3))
-    i, j = [a for a in range(3) if a != axis]
+    i, j = (axis + 1) % 3, (axis + 2) % 3  # cyclic: Ry turns z towards x, as Rx turns y towards z
     out[:, axis, axis] = 1.0
     out[:, i, i], out[:, i, j], out[:, j, i], out[:, j, j] = c, -s, s, c
     return out
