@@ -25,7 +25,8 @@ from mitrack.cli import COMMANDS
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Package data that a wheel must carry, as globs relative to mitrack/.
-DATA_GLOBS = ("scenes/*.toml", "scenes/bodies/*.toml", "scenes/bodies/measurements/*.toml", "configs/*.toml")
+DATA_GLOBS = ("scenes/*.toml", "scenes/bodies/*.toml", "scenes/bodies/measurements/*.toml", "configs/*.toml",
+              "configs/motions/*.csv", "configs/motions/*.md")  # fmt: skip
 
 pytestmark = pytest.mark.slow
 

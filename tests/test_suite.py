@@ -125,7 +125,9 @@ def test_resampling_a_motion_file_splines_through_its_frames(tmp_path, bodies):
 
 def test_the_shipped_case_list_and_its_refusals(tmp_path):
     full, quick = load_cases(), load_cases(which="quick")
-    assert {c.movement for c in full} == set(PRESETS)
+    movements = {c.movement for c in full}
+    assert set(PRESETS) <= movements
+    assert len(movements - set(PRESETS)) >= 2 and all(m.endswith(".csv") for m in movements - set(PRESETS))
     assert {c.rate_hz for c in full} >= {50.0, 25.0}
     assert {c.scene.rsplit("/", 1)[-1] for c in full} == {"synthetic-3view.toml", "studio-4view.toml",
                                                           "synthetic-3view-lamps-left.toml"}  # fmt: skip
@@ -146,6 +148,25 @@ def test_the_shipped_case_list_and_its_refusals(tmp_path):
     bad.write_text(two + two)
     with pytest.raises(InputError, match=r"full\[1\]\.name: 'x' names an earlier case too"):
         load_cases(bad)
+
+
+def test_every_shipped_motion_file_loads_with_known_variables_inside_their_bounds(bodies):
+    from pathlib import Path
+
+    truth, track = bodies
+    files = {c.movement for w in ("full", "quick") for c in load_cases(which=w) if c.movement not in PRESETS}
+    assert files
+    for path in files:
+        header = Path(path).read_text().splitlines()[0].split(",")
+        motion = read_motion_csv(path, truth)  # an unknown variable or unit is an InputError
+        assert len(header) - 2 == len(truth.variables), path  # every variable has its column
+        assert truth.variables.names == track.variables.names
+        assert 20 <= len(motion.frames) <= 120, path
+        assert not [n for q in motion.q for n in truth.variables.out_of_bounds(q)], path
+        assert len(motion.moving()) >= 20, path
+        # its provenance (source, frames, licence, command) is written down beside it
+        readme = (Path(path).parent / "README.md").read_text()
+        assert Path(path).name in readme
 
 
 def test_every_shipped_case_stays_in_view_of_its_studio(bodies):

@@ -187,9 +187,11 @@ def solve_with_restarts(body, landmarks, restart_mm: float = RESTART_MM):
     of several centimetres) for the rest of the motion. Here, at the first frame whose RMS
     residual exceeds ``restart_mm``, the remaining frames are solved again from that frame,
     which gets the first frame's many starts; the new solutions are kept from there when that
-    frame fits better, and the search goes on after it. Somersault and twist are then unwrapped
-    (whole turns added) to follow the previous frame, and every joint takes the branch of its
-    angles nearest the previous frame's (:func:`continuous_angles`).
+    frame fits better, and the search goes on after it. A frame still over the limit is solved
+    backward from the next frame that fits (within three), kept where it fits better.
+    Somersault and twist are then unwrapped (whole turns added) to follow the previous frame,
+    and every joint takes the branch of its angles nearest the previous frame's
+    (:func:`continuous_angles`).
 
     Returns
     -------
@@ -214,6 +216,14 @@ def solve_with_restarts(body, landmarks, restart_mm: float = RESTART_MM):
         if again.ok[0] and again.rms_mm()[0] < rms[k]:
             q[k:], res[k:] = again.q, again.residual_mm
         k += 1
+    # a frame still over the limit: solved backward from the next frame that fits
+    rms = np.sqrt(np.nanmean(res**2, axis=1))
+    for k in np.flatnonzero(rms > restart_mm):
+        after = [j for j in range(k + 1, min(k + 4, len(frames))) if rms[j] <= restart_mm]
+        if after:
+            back = solve_ik(body, landmarks, frames=[frames[i] for i in range(after[0], k - 1, -1)])
+            if back.ok[-1] and back.rms_mm()[-1] < rms[k]:
+                q[k], res[k] = back.q[-1], back.residual_mm[-1]
     var = body.variables
     for n in ("somersault", "twist"):
         if n in var:
