@@ -15,6 +15,9 @@ its incident light against the ``studio`` integrator's model (uniform unoccluded
 
     I(v) = 1/S  sum_k  [ray hits at x_k] * (L_lamps(x_k -> v) + rho(x_k) a - a),
 
+``L_lamps`` including the area lights (sampled at the centres of the ``area_grid`` cells) and
+``a`` the ambient light's colour where it has one,
+
 so that a diffuse point of albedo ``rho(v)`` gains ``rho(v) I(v)`` of radiance. The
 ``studio`` integrators add it where a mesh carries the attribute
 :data:`mitrack.render.integrator.INDIRECT_ATTRIBUTE` (:func:`mitrack.render.integrator.baked`).
@@ -57,7 +60,7 @@ def bake_indirect(scene, samples: int = 64, seed: int = 0, offset_m: float = 1e-
     import drjit as dr
     import mitsuba as mi
 
-    from .integrator import lamps
+    from .integrator import area_lights, lamps
 
     if scene.body is None:
         raise ValueError("bake_indirect(): the scene has no body")
@@ -80,9 +83,12 @@ def bake_indirect(scene, samples: int = 64, seed: int = 0, offset_m: float = 1e-
     si = mis.ray_intersect(ray)
     hit = si.is_valid()
     bsdf = si.bsdf(ray)
-    ambient = float(scene.spec.ambient)
+    spec = scene.spec
+    ambient = float(spec.ambient) if spec.ambient_colour is None else mi.Color3f(*spec.ambient_rgb.tolist())
     light = lamps(mis, si, bsdf, mi.BSDFContext(), hit)
-    if ambient > 0 and occlude_ambient:
+    if spec.area_lights:  # the panels' light at x_k, at the grid's cell centres
+        light += area_lights(mis, si, bsdf, mi.BSDFContext(), hit, spec.render.area_grid)
+    if spec.ambient > 0 and occlude_ambient:
         light += (bsdf.eval_diffuse_reflectance(si, hit) - 1.0) * ambient
     light = dr.select(hit, light, 0.0)
     dr.eval(light)  # one kernel for the three channels (converted one by one, each traced them again)

@@ -24,6 +24,13 @@ derivative of the forward score the tracker uses. Not differentiated: the motion
 shadows (``sppi = 0``: indirect visibility of delta lamps is not sampled); the tracker's
 coarse windows leave the shadows out.
 
+Area lights (``rectangle`` shapes with an ``area`` emitter, :class:`mitrack.render.lighting.AreaLight`)
+are not delta lamps: both integrators sample each at ``area_grid`` x ``area_grid`` stratified
+points per hit, one shadow ray each (:func:`area_lights`), the grid shifted by one 2-D sample
+per camera sample (an unbiased estimate whose noise falls with the spp and the grid), and add
+the radiance of a panel a camera ray sees. The ambient term may be coloured (``ambient_rgb``).
+A scene with neither renders as before, bit for bit: no sample is drawn and no kernel changes.
+
 ``edge_spp`` (default 0: the render's ``spp``) sets the silhouette samples per pixel of the
 projective (outline) term on its own. Mitsuba draws ``pixels x spp`` of them, although the
 outline is a curve whose length grows with the resolution, not its area. It was the
@@ -66,6 +73,61 @@ def lamps(scene, si, bsdf, ctx, active):
     return out
 
 
+def area_lights(scene, si, bsdf, ctx, active, grid: int, shift=None):
+    """Light from every area emitter of ``scene`` leaving ``si`` towards ``si.wi``
+    (``mi.Spectrum``, radiance), each sampled at ``grid`` x ``grid`` stratified points of its
+    shape with a shadow ray each.
+
+    ``shift`` (``mi.Point2f`` in [0, 1)^2) places the point in every cell (a random one:
+    unbiased); None puts the points at the cells' centres (deterministic, as the bake wants).
+    """
+    import drjit as dr
+    import mitsuba as mi
+
+    out = mi.Spectrum(0.0)
+    cos_i = mi.Frame3f.cos_theta(si.wi)
+    shift = mi.Point2f(0.5, 0.5) if shift is None else shift
+    for em in scene.emitters():
+        if not mi.has_flag(em.flags(), mi.EmitterFlags.Surface):
+            continue
+        for i in range(grid):
+            for j in range(grid):
+                cell = mi.Point2f((i + shift.x) / grid, (j + shift.y) / grid)
+                ds, weight = em.sample_direction(si, cell, active)
+                wo = si.to_local(ds.d)
+                lit = active & (ds.pdf > 0) & (cos_i * mi.Frame3f.cos_theta(wo) > 0)
+                lit &= ~scene.ray_test(si.spawn_ray_to(ds.p), lit)
+                f = bsdf.eval(ctx, si, wo, lit)
+                out += dr.select(lit, f * weight, 0.0)
+    return out / (grid * grid)
+
+
+def room_lights(L, scene, si, bsdf, sampler, grid: int, active):
+    """``L`` plus the area lights at ``si`` (:func:`area_lights`, the grid shifted by one sample
+    of ``sampler``) and the radiance of an area light that ``si`` lies on; ``grid`` 0 (a scene
+    without area lights) returns ``L`` untouched and draws no sample."""
+    if not grid:
+        return L
+    import mitsuba as mi
+
+    shift = sampler.next_2d(active)
+    L += area_lights(scene, si, bsdf, mi.BSDFContext(), active, grid, shift)
+    L += si.emitter(scene, active).eval(si, active)
+    return L
+
+
+def ambient_value(props):
+    """The ``ambient`` of a ``studio`` integrator's properties: a float (white), or a
+    ``mi.Color3f`` where ``ambient_rgb`` gives its colour."""
+    level = float(props.get("ambient", 0.0))  # read in any case: Mitsuba refuses unread properties
+    rgb = props.get("ambient_rgb", None)
+    if rgb is None:
+        return level
+    import mitsuba as mi
+
+    return mi.Color3f(*[float(v) for v in rgb])
+
+
 def add_diffuse_light(L, scene, si, bsdf, ambient, active):
     """``L`` plus albedo times the light that needs no ray: the ambient term (``ambient``,
     unoccluded), then the baked indirect light (``INDIRECT_ATTRIBUTE``, see
@@ -76,10 +138,11 @@ def add_diffuse_light(L, scene, si, bsdf, ambient, active):
     import mitsuba as mi
 
     carriers = [sh for sh in scene.shapes() if sh.has_attribute(INDIRECT_ATTRIBUTE)]
-    if not (ambient > 0 or carriers):
+    lit = not isinstance(ambient, float) or ambient > 0  # a colour (ambient_value) is never zero
+    if not (lit or carriers):
         return L
     albedo = bsdf.eval_diffuse_reflectance(si, active)
-    if ambient > 0:
+    if lit:
         L += dr.select(active, albedo * ambient, 0.0)
     if carriers:
         baked = mi.Spectrum(0.0)
@@ -102,8 +165,9 @@ def register() -> None:
     class StudioIntegrator(mi.SamplingIntegrator):
         def __init__(self, props):
             super().__init__(props)
-            self.ambient = float(props.get("ambient", 0.0))
+            self.ambient = ambient_value(props)
             self.indirect = bool(props.get("indirect", False))
+            self.area_grid = int(props.get("area_grid", 0))
 
         def sample(self, scene, sampler, ray, medium=None, active=True):
             si = scene.ray_intersect(ray, active)
@@ -113,6 +177,8 @@ def register() -> None:
             ctx = mi.BSDFContext()
             # ---- every lamp, with its shadow ray (delta lights: no sampling noise)
             result += lamps(scene, si, bsdf, ctx, valid)
+            # ---- area lights on a shifted grid of shadow rays, and a panel the ray sees
+            result = room_lights(result, scene, si, bsdf, sampler, self.area_grid, valid)
             # ---- ambient (a uniform environment seen by a diffuse surface, unoccluded) and
             # the body's baked indirect light, where a mesh carries it
             result = add_diffuse_light(result, scene, si, bsdf, self.ambient, valid)
@@ -145,7 +211,8 @@ def _projective_class():
     class StudioProjective(DirectProjectiveIntegrator):
         def __init__(self, props):
             super().__init__(props)
-            self.ambient = float(props.get("ambient", 0.0))
+            self.ambient = ambient_value(props)
+            self.area_grid = int(props.get("area_grid", 0))
             self.edge_spp = int(props.get("edge_spp", 0))
             if self.edge_spp < 0:
                 raise ValueError(f"studio_projective: edge_spp must be >= 0, got {self.edge_spp}")
@@ -172,6 +239,7 @@ def _projective_class():
                 bsdf = si.bsdf(ray)
                 L = dr.select(active & ~valid, mi.Spectrum(self.ambient), mi.Spectrum(0.0))
                 L += lamps(scene, si, bsdf, mi.BSDFContext(), valid)
+                L = room_lights(L, scene, si, bsdf, sampler, self.area_grid, valid)
                 L = add_diffuse_light(L, scene, si, bsdf, self.ambient, valid)
             seed = [dr.detach(ray), mi.Bool(False)] if project else None
             return L, active, [], seed

@@ -1,4 +1,5 @@
-"""Studio lamps as Mitsuba ``spot`` emitters with physical intensity and tungsten colour.
+"""Room lights: studio lamps as Mitsuba ``spot`` emitters with physical intensity and
+tungsten colour, and ceiling panels as ``rectangle`` shapes with an ``area`` emitter.
 
 Conversion from electrical power to Mitsuba's radiant intensity
 -------------------------------------------------------------
@@ -18,6 +19,14 @@ lamp's colour with luminance Y = 1. A white Lambertian surface (reflectance 1) a
 d on the beam axis facing the lamp then has radiance ``I / (pi d^2)`` in those units. The
 cameras' ``exposure`` (a gain per camera) maps radiance to image values, and absorbs the
 unknown reflector and lens losses of a real studio.
+
+Area lights (ceiling panels)
+----------------------------
+A panel of area A (m^2) is a one-sided Lambertian emitter of uniform radiance L. Its flux
+is ``Phi = pi L A``, so a panel of electrical power P and efficacy eta has the radiance
+``L = eta P / (683 pi A) * rgb`` in the same photometric units, ``rgb`` its colour with
+Y = 1 (from a colour temperature through :func:`blackbody_rgb`, or given). The panel emits
+on the side its ``normal`` points to (down for a ceiling panel).
 """
 
 from __future__ import annotations
@@ -132,3 +141,69 @@ def white_balance_gains(temperature_k: float | None) -> np.ndarray:
         return np.ones(3)
     rgb = np.array(blackbody_rgb(float(temperature_k)))
     return rgb[1] / rgb
+
+
+@dataclass(frozen=True)
+class AreaLight:
+    """A rectangular area light (a ceiling panel), emitting on the side of its normal.
+
+    Attributes
+    ----------
+    name : str
+    centre : ndarray, shape (3,)
+        Panel centre in the lab frame (metres).
+    normal : ndarray, shape (3,)
+        Unit normal, the direction the panel emits towards (lab frame).
+    axis : ndarray, shape (3,)
+        Unit vector along the panel's first side (``size[0]``), perpendicular to ``normal``.
+    size : tuple of float
+        Side lengths (metres) along ``axis`` and along ``normal x axis``.
+    radiance : float
+        Luminance of the panel in image units (photometric W / (sr m^2)); the emitted RGB
+        radiance is ``radiance * rgb``.
+    rgb : ndarray, shape (3,)
+        Linear sRGB colour with luminance Y = 1.
+    """
+
+    name: str
+    centre: np.ndarray
+    normal: np.ndarray
+    axis: np.ndarray
+    size: tuple[float, float]
+    radiance: float
+    rgb: np.ndarray
+
+    @staticmethod
+    def radiance_of_power(power_w: float, size, efficacy_lm_per_w: float) -> float:
+        """Luminance (photometric W / (sr m^2)) of a Lambertian panel of ``power_w`` W and
+        ``efficacy_lm_per_w`` lm/W spread over ``size`` (metres): ``eta P / (683 pi A)``."""
+        area = float(size[0]) * float(size[1])
+        return efficacy_lm_per_w * power_w / (LUMENS_PER_WATT_555NM * math.pi * area)
+
+    @property
+    def area_m2(self) -> float:
+        """Panel area (m^2)."""
+        return float(self.size[0]) * float(self.size[1])
+
+    @property
+    def rgb_radiance(self) -> np.ndarray:
+        """Emitted RGB radiance (photometric W / (sr m^2)), shape (3,)."""
+        return self.radiance * np.asarray(self.rgb, float)
+
+    def mitsuba_shape(self) -> dict:
+        """Mitsuba ``rectangle`` with an ``area`` emitter and a black diffuse BSDF.
+
+        The rectangle's local x axis is ``axis``, its local z (the emitting side) ``normal``.
+        """
+        import mitsuba as mi
+
+        up = np.cross(self.normal, self.axis)  # look_at's local x is up x dir = axis
+        T = mi.ScalarTransform4f().look_at(
+            origin=self.centre.tolist(), target=(self.centre + self.normal).tolist(), up=up.tolist()
+        ) @ mi.ScalarTransform4f().scale([self.size[0] / 2, self.size[1] / 2, 1.0])
+        return {
+            "type": "rectangle",
+            "to_world": T,
+            "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.0, 0.0, 0.0]}},
+            "emitter": {"type": "area", "radiance": {"type": "rgb", "value": self.rgb_radiance.tolist()}},
+        }

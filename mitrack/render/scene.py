@@ -1,8 +1,8 @@
 """Scene files (``scenes/*.toml``) and the Mitsuba scene built from them.
 
 A scene is the simulated copy of the recording environment: floor and walls with their
-reflectance, a uniform ambient level, calibrated cameras (Pose2Sim/anipose ``Calib.toml``
-keys) and spotlights. :class:`Scene` adds a posable body mesh and keeps the ``mi.traverse``
+reflectance, a uniform ambient light (grey or coloured), calibrated cameras (Pose2Sim/anipose
+``Calib.toml`` keys) and the room lights (spotlights, rectangular area lights). :class:`Scene` adds a posable body mesh and keeps the ``mi.traverse``
 keys, so that a pose change is a vertex update (no JIT recompilation).
 
 The file format is documented in ``docs/formats.md``; :mod:`mitrack.render.scene_file` reads
@@ -16,7 +16,6 @@ import numpy as np
 from ..body.kinematics import Kinematics
 from ..body.mesh import BodyMesh, body_mesh
 from ..body.model import BodyModel
-from .lighting import white_balance_gains
 
 # the scene file's names stay importable from here
 from .scene_file import INTEGRATORS, RenderSettings, SceneSpec, Surface, load_scene  # noqa: F401
@@ -70,14 +69,17 @@ class Scene:
         self.body = body
         self.scale = float(scale if scale is not None else spec.render.scale)
         self.cameras = [c.scaled(self.scale) for c in spec.cameras]
-        self.gains = np.array([e * white_balance_gains(spec.white_balance_k) for e in spec.exposures])
+        self.gains = spec.camera_gains
         d: dict = {"type": "scene"}
         for s in spec.surfaces:
             d[s.name] = _surface_dict(s)
         for lamp in spec.lamps:
             d[f"lamp_{lamp.name}"] = lamp.mitsuba_emitter()
+        for light in spec.area_lights:
+            d[f"area_{light.name}"] = light.mitsuba_shape()
         if spec.ambient > 0:
-            d["ambient"] = {"type": "constant", "radiance": {"type": "rgb", "value": [spec.ambient] * 3}}
+            rgb = [spec.ambient] * 3 if spec.ambient_colour is None else spec.ambient_rgb.tolist()
+            d["ambient"] = {"type": "constant", "radiance": {"type": "rgb", "value": rgb}}
         self.mesh: BodyMesh | None = None
         self.measured_mesh: BodyMesh | None = None
         self.kin: Kinematics | None = None
@@ -211,13 +213,22 @@ class Scene:
         if key not in self._integrators:
             d = {"type": kind}
             if kind == "studio_projective":
-                d = {"type": kind, "ambient": float(self.spec.ambient), "edge_spp": int(self.spec.render.edge_spp)}
+                d = {"type": kind, "edge_spp": int(self.spec.render.edge_spp), **self._studio_props()}
             elif kind.startswith("studio"):
-                d = {"type": "studio", "ambient": float(self.spec.ambient),
-                     "indirect": kind == "studio_indirect"}  # fmt: skip
+                d = {"type": "studio", "indirect": kind == "studio_indirect", **self._studio_props()}
             if kind in ("path", "prb", "prb_projective"):
                 d["max_depth"] = depth
             if kind.endswith("_projective"):
                 d["guiding"] = "none"
             self._integrators[key] = mi.load_dict(d)
         return self._integrators[key]
+
+    def _studio_props(self) -> dict:
+        """The ``studio`` integrators' light properties: the ambient level (and its colour, when
+        not white) and the area lights' sampling grid (when the scene has any)."""
+        d = {"ambient": float(self.spec.ambient)}
+        if self.spec.ambient_colour is not None:
+            d["ambient_rgb"] = [float(v) for v in self.spec.ambient_rgb]
+        if self.spec.area_lights:
+            d["area_grid"] = int(self.spec.render.area_grid)
+        return d
