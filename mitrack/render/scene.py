@@ -2,8 +2,9 @@
 
 A scene is the simulated copy of the recording environment: floor and walls with their
 reflectance, a uniform ambient light (grey or coloured), calibrated cameras (Pose2Sim/anipose
-``Calib.toml`` keys) and the room lights (spotlights, rectangular area lights). :class:`Scene` adds a posable body mesh and keeps the ``mi.traverse``
-keys, so that a pose change is a vertex update (no JIT recompilation).
+``Calib.toml`` keys) and the room lights (spotlights, rectangular area lights). :class:`Scene`
+adds a posable body mesh and keeps the ``mi.traverse`` keys, so that a pose change is a vertex
+update (no JIT recompilation).
 
 The file format is documented in ``docs/formats.md``; :mod:`mitrack.render.scene_file` reads
 and validates it (:func:`load_scene`, :class:`SceneSpec`, also importable from here).
