@@ -26,7 +26,8 @@ OFFSET = {"pelvis_vertical": 0.02, "pelvis_ap": -0.015, "somersault": 4.0, "twis
 FD_STEPS = {"translation": 2e-3, "orientation": math.radians(1.0), "joint": math.radians(1.0)}
 
 
-def tiny_objective(region: str = "full", ad_integrator: str = "direct_projective", edge_spp: int = 0):
+def tiny_objective(region: str = "full", ad_integrator: str = "direct_projective", edge_spp: int = 0,
+                   scene=None):  # fmt: skip
     """The check's objective on the tiny scene and the pose its derivatives are taken at.
 
     Parameters
@@ -38,6 +39,9 @@ def tiny_objective(region: str = "full", ad_integrator: str = "direct_projective
         AD integrator of the scene; it also renders the target (256 spp, seed 99).
     edge_spp : int
         Outline samples per pixel, as in :class:`mitrack.render.scene.RenderSettings`.
+    scene : str or Path, optional
+        Another scene file with the tiny scene's cameras (e.g. one lit by area lights);
+        default ``scenes/tiny-test.toml``.
 
     Returns
     -------
@@ -53,7 +57,8 @@ def tiny_objective(region: str = "full", ad_integrator: str = "direct_projective
     from .difference import ScoreSettings
     from .objective import Objective
 
-    spec = load_scene(scenes_dir() / "tiny-test.toml").with_render(ad_integrator=ad_integrator, edge_spp=edge_spp)
+    spec = load_scene(scene or scenes_dir() / "tiny-test.toml")
+    spec = spec.with_render(ad_integrator=ad_integrator, edge_spp=edge_spp)
     body = load_body(default_body_path())
     V = body.variables
     scene = Scene(spec, body)
