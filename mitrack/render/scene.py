@@ -140,6 +140,19 @@ class Scene:
             self.params[key] = values
             self.params.update()
 
+    def set_colours(self, colours: np.ndarray | None) -> None:
+        """Give the body's vertices other reflectances, linear RGB (n_vertices, 3) in [0, 1] (e.g. white
+        to render the shading alone, :mod:`mitrack.score.photometric`); None restores the mesh's
+        own colours. Only the values change: nothing recompiles."""
+        import mitsuba as mi
+
+        n = self.mesh.n_vertices
+        colours = self.mesh.colours if colours is None else np.asarray(colours, float)
+        if colours.shape != (n, 3):
+            raise ValueError(f"Scene.set_colours(): expected shape ({n}, 3), got {colours.shape}")
+        self.params[f"{self.BODY_KEY}.vertex_color"] = mi.Float(colours.astype(np.float32).ravel())
+        self.params.update()
+
     def set_mesh(self, mesh: BodyMesh) -> None:
         """Replace the body's segment-local geometry by a mesh of the same topology.
 

@@ -319,3 +319,27 @@ def load_scene(path: str | os.PathLike) -> SceneSpec:
         ambient, wb, settings, Path(path), head.str("description", default=""),
         _read_area_lights(top), ambient_colour, channel_gains,
     )  # fmt: skip
+
+
+def write_channel_gains(path: str | os.PathLike, gains, out: str | os.PathLike) -> Path:
+    """Write the scene file ``path`` to ``out`` with every camera's ``channel_gains``
+    multiplied by ``gains`` (n_cameras, 3, in file order), e.g. those fitted by
+    :func:`mitrack.score.photometric.fit_photometry`. The file's comments are not kept."""
+    import tomli_w
+
+    from ..io.files import atomic_write_text
+
+    path = resolve_path(path)
+    doc = load_toml(path)
+    cams = doc.get("camera", [])
+    gains = np.asarray(gains, float)
+    if gains.shape != (len(cams), 3) or not np.all(np.isfinite(gains)) or np.any(gains <= 0):
+        raise ValueError(f"write_channel_gains(): {path} has {len(cams)} cameras; need ({len(cams)}, 3) "
+                         f"positive gains, got shape {gains.shape}")  # fmt: skip
+    for cam, g in zip(cams, gains):
+        old = np.asarray(cam.get("channel_gains", [1.0, 1.0, 1.0]), float)
+        cam["channel_gains"] = [round(float(v), 6) for v in old * g]
+    header = f"# Written by mitrack colours from {Path(path).as_posix()}: channel_gains fitted to images.\n"
+    out = Path(out)
+    atomic_write_text(out, header + tomli_w.dumps(doc))
+    return out

@@ -1,0 +1,104 @@
+"""Camera gains and body colours fitted to images (mitrack.score.photometric)."""
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mitrack.render.renderer import Renderer
+from mitrack.render.scene import Scene, load_scene
+from mitrack.score.photometric import (
+    delta_e_2000,
+    fit_gains,
+    fit_photometry,
+    sample_colours,
+    write_body_colours,
+)
+
+ROOM = Path(__file__).parent / "data" / "tiny-room.toml"
+POSE = {"pelvis_vertical": 1.0, "l_arm_abduction": 40.0, "r_arm_abduction": 40.0, "twist": 30.0}
+SCALE = 2.5  # 300 x 225 pixels: a few dozen pixels on most parts
+GAINS = np.array([[1.1, 0.95, 1.05], [1 / 1.1, 1 / 0.95, 1 / 1.05]])  # up to 20 % apart, geometric mean 1
+
+
+@pytest.fixture(scope="module")
+def body():
+    from mitrack.body.model import default_body_path, load_body
+
+    return load_body(default_body_path())
+
+
+@pytest.fixture(scope="module")
+def painted(body):
+    """The body with colours unlike the default's (seeded), and its truth reflectances."""
+    rng = np.random.default_rng(7)
+    colours = rng.uniform(0.15, 0.8, (len(body.ellipsoids), 3))
+    return replace(body, ellipsoids=[replace(e, colour=c) for e, c in zip(body.ellipsoids, colours)]), colours
+
+
+@pytest.fixture(scope="module")
+def targets(mi, painted):
+    """Path-traced images of the painted body at :data:`POSE`, per camera."""
+    scene = Scene(load_scene(ROOM), painted[0], scale=SCALE)
+    scene.set_pose(scene.body.variables.pack(POSE, display=True))
+    r = Renderer(scene)
+    return [r.image(c, spp=32, seed=5 + c, integrator="path") for c in range(len(scene.cameras))]
+
+
+def test_gains_are_fitted_through_the_mask_within_two_percent(mi, body, rng):
+    scene = Scene(load_scene(ROOM), body)
+    scene.set_pose(body.variables.pack(POSE, display=True))
+    r = Renderer(scene)
+    models = [r.image(c, spp=8, seed=1, integrator="studio") for c in range(2)]
+    masks = [r.mask(c) for c in range(2)]
+    targets = []
+    for m, g, k in zip(models, GAINS, masks):
+        t = m * g + rng.normal(0.0, 0.03 * m[k].mean(), m.shape)
+        t[np.argwhere(k)[:5].T.tolist()] = 1.0  # a few blown-out pixels
+        targets.append(t)
+    np.testing.assert_allclose(fit_gains(models, targets, masks), GAINS, rtol=0.02)
+    with pytest.raises(ValueError, match="fit_gains.*camera 1.*fewer than"):
+        fit_gains(models, targets, [masks[0], np.zeros_like(masks[1])])
+
+
+def test_colours_sampled_back_within_ciede2000_3(mi, body, painted, targets):
+    truth = painted[1]
+    scene = Scene(load_scene(ROOM), body, scale=SCALE)  # the default colours: sampling must not depend on them
+    q = body.variables.pack(POSE, display=True)
+    sample = sample_colours(Renderer(scene), [(q, targets)], spp=16)
+    seen = sample.seen(30)
+    assert seen.sum() >= 10, sample.pixels.sum(0)
+    de = delta_e_2000(sample.reflectance[seen], truth[seen])
+    assert np.max(de) < 3.0, dict(zip(np.array(sample.part_names)[seen], de))
+    assert np.median(sample.delta_e[seen]) < 2.0  # the cameras see the same colours
+    np.testing.assert_array_equal(scene.params["body.vertex_color"], scene.mesh.colours.astype(np.float32).ravel())
+
+
+def test_gains_and_colours_together(mi, body, painted, targets, tmp_path):
+    from mitrack.body.model import load_body
+
+    truth = painted[1]
+    targets = [im * g for im, g in zip(targets, GAINS)]
+    q = body.variables.pack(POSE, display=True)
+    fit = fit_photometry(Renderer(Scene(load_scene(ROOM), body, scale=SCALE)), [(q, targets)], spp=16)
+    np.testing.assert_allclose(fit.gains, GAINS, rtol=0.02)
+    seen = fit.after.seen(30)
+    assert np.max(delta_e_2000(fit.after.reflectance[seen], truth[seen])) < 3.0
+    assert np.nanmedian(fit.after.delta_e[seen]) < np.nanmedian(fit.before.delta_e[seen])  # cameras agree better
+    out = write_body_colours(body.path, fit.after.reflectance, tmp_path / "body.toml", note="(test)")
+    written = load_body(out)
+    np.testing.assert_allclose(written.ellipsoids[3].colour, np.clip(fit.after.reflectance[3], 0, 1), atol=1e-6)
+
+
+def test_channel_gains_are_recorded_in_the_scene(tmp_path):
+    from mitrack.render.scene_file import write_channel_gains
+
+    out = write_channel_gains(ROOM, GAINS, tmp_path / "scene.toml")
+    spec, base = load_scene(out), load_scene(ROOM)
+    np.testing.assert_allclose(spec.channel_gains, GAINS, rtol=1e-5)
+    np.testing.assert_allclose(spec.camera_gains, base.camera_gains * GAINS, rtol=1e-5)
+    assert base.channel_gains is None
+    np.testing.assert_allclose(base.with_channel_gains(GAINS).camera_gains, spec.camera_gains, rtol=1e-5)
+    with pytest.raises(ValueError, match="with_channel_gains"):
+        base.with_channel_gains(GAINS[:1])
