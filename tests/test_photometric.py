@@ -102,3 +102,24 @@ def test_channel_gains_are_recorded_in_the_scene(tmp_path):
     np.testing.assert_allclose(base.with_channel_gains(GAINS).camera_gains, spec.camera_gains, rtol=1e-5)
     with pytest.raises(ValueError, match="with_channel_gains"):
         base.with_channel_gains(GAINS[:1])
+
+
+def test_colours_command_writes_a_body_and_a_scene(mi, tmp_path, capsys):
+    from mitrack.body.model import load_body
+    from mitrack.cli import main
+
+    (tmp_path / "motion.csv").write_text(
+        "frame,time_s,pelvis_vertical_m,l_arm_abduction_deg,l_foot_elevation_deg,r_foot_elevation_deg\n"
+        "0,0.0,1.0,40,80,80\n"
+    )
+    assert main(["synth", "--motion", str(tmp_path / "motion.csv"), "--scene", "scenes/tiny-test.toml",
+                 "--out", str(tmp_path / "ds"), "--spp", "8", "--no-progress"]) == 0  # fmt: skip
+    capsys.readouterr()
+    assert main(["colours", str(tmp_path / "ds"), "--out", str(tmp_path / "body.toml"), "--spp", "4",
+                 "--min-pixels", "10", "--scene-out", str(tmp_path / "scene.toml")]) == 0  # fmt: skip
+    out = capsys.readouterr().out
+    assert "camera gains" in out and "dE2000" in out and "thorax_chest" in out
+    assert len(load_body(tmp_path / "body.toml").ellipsoids) == 33
+    assert load_scene(tmp_path / "scene.toml").channel_gains.shape == (2, 3)
+    assert main(["colours", str(tmp_path / "ds"), "--out", str(tmp_path / "b.toml"), "--fields", "5"]) == 2
+    assert "--fields: must be in 1..1" in capsys.readouterr().err
