@@ -1,0 +1,89 @@
+"""``mitrack colours``: the body's part colours (and the cameras' gains) sampled from a dataset.
+
+At the dataset's initial pose, over its first fields and every camera, each part's
+reflectance is the robust median of the target over a white-body render of the scene's
+lights through the part's label mask (:mod:`mitrack.score.photometric`). Writes a body file
+with those colours, prints the cameras' disagreement per part as CIEDE2000 and, unless
+``--no-gains``, fits per-camera, per-channel gains first and can write them into a copy of
+the scene (``--scene-out``). See ``docs/room.md``.
+"""
+
+from __future__ import annotations
+
+
+def add_parser(sub):
+    p = sub.add_parser("colours", help="body part colours and camera gains sampled from a dataset's first fields")
+    p.add_argument("dataset", help="dataset folder (or its dataset.toml)")
+    p.add_argument("--out", required=True, help="body file (TOML) to write: the dataset's body with sampled colours")
+    p.add_argument("--fields", type=int, default=1, help="first fields to sample, all at the initial pose (default 1)")
+    p.add_argument("--scale", type=float, default=None, help="render scale (default: the scene's)")
+    p.add_argument("--spp", type=int, default=64, help="samples per pixel of the white-body renders")
+    p.add_argument("--min-pixels", type=int, default=30,
+                   help="fewest pixels over all cameras for a part's colour; others keep the file's")  # fmt: skip
+    p.add_argument("--no-gains", action="store_true", help="keep the scene's camera gains (fit none)")
+    p.add_argument("--scene-out", default=None, help="write the scene with the fitted channel_gains here")
+    return p
+
+
+def _check(args, n_frames: int) -> None:
+    from ..io.toml import InputError
+
+    if not 1 <= args.fields <= n_frames:
+        raise InputError(f"--fields: must be in 1..{n_frames} (the dataset's frames), got {args.fields}")
+    if args.scale is not None and not 0 < args.scale <= 4:
+        raise InputError(f"--scale: must be in (0, 4], got {args.scale!r}")
+    if args.spp < 1 or args.min_pixels < 1:
+        raise InputError(f"--spp and --min-pixels: must be integers >= 1, got {args.spp} and {args.min_pixels}")
+    if args.scene_out and args.no_gains:
+        raise InputError("--scene-out: there are no gains to write with --no-gains")
+
+
+def report(sample, camera_names, min_pixels: int) -> str:
+    """The per-part table: pixels per camera, linear RGB reflectance, CIEDE2000 between cameras."""
+    lines = [f"{'part':<22} {'pixels':>{7 * len(camera_names)}}  {'reflectance (linear RGB)':<26} dE2000"]
+    seen = sample.seen(min_pixels)
+    for p, name in enumerate(sample.part_names):
+        px = " ".join(f"{int(n):6d}" for n in sample.pixels[:, p])
+        rgb = "  ".join(f"{v:6.3f}" for v in sample.reflectance[p]) if seen[p] else "(too few pixels: kept)"
+        de = sample.delta_e[p]
+        lines.append(f"{name:<22} {px}  {rgb:<26} {'' if de != de else f'{de:6.2f}'}")  # NaN: no camera
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from ..data.dataset import Dataset
+    from ..render import backend
+    from ..render.renderer import Renderer
+    from ..render.scene import Scene
+    from ..render.scene_file import write_channel_gains
+    from ..score.photometric import fit_photometry, sample_colours, write_body_colours
+
+    backend.init(args.variant)
+    ds = Dataset.load(args.dataset)
+    _check(args, len(ds.frames))
+    spec, body = ds.load_scene(), ds.load_body()
+    scene = Scene(spec, body, scale=args.scale)
+    q0 = ds.initial_q(body)
+    fields = [(q0, [ds.target(int(f), c, size=cam.size) for c, cam in enumerate(scene.cameras)])
+              for f in ds.frames[: args.fields]]  # fmt: skip
+    renderer = Renderer(scene)
+    names = [c.name for c in spec.cameras]
+    if args.no_gains:
+        sample = sample_colours(renderer, fields, spp=args.spp, min_pixels=args.min_pixels)
+    else:
+        fit = fit_photometry(renderer, fields, spp=args.spp, min_pixels=args.min_pixels)
+        sample = fit.after
+        print("camera gains (relative, per channel R G B; multiply the scene's channel_gains):")
+        for name, g in zip(names, fit.gains):
+            print(f"  {name:<16} " + " ".join(f"{v:.4f}" for v in g))
+        print(f"median dE2000 between cameras: {np.nanmedian(fit.before.delta_e):.2f} without gains, "
+              f"{np.nanmedian(fit.after.delta_e):.2f} with")  # fmt: skip
+        if args.scene_out:
+            print(f"wrote {write_channel_gains(ds.scene_path, fit.gains, args.scene_out)}")
+    print(report(sample, names, args.min_pixels))
+    colours = np.where(sample.seen(args.min_pixels)[:, None], sample.reflectance, np.nan)
+    note = f"(colours sampled by mitrack colours from {args.fields} field(s) of {ds.root.name})"
+    print(f"wrote {write_body_colours(ds.body_path, colours, args.out, note)}")
+    return 0
