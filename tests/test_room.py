@@ -131,3 +131,13 @@ def test_gradients_reach_the_pose_under_an_area_light(mi):
     assert abs(row["fd"]) > 1e-4 and np.sign(row["ad_sign"]) == np.sign(row["fd"]), row
     lo, hi = AD_RATIO_BAND[row["kind"]]
     assert lo <= row["ratio"] <= hi, row
+
+
+def test_baked_indirect_light_includes_the_area_light(mi, room, body):
+    from mitrack.render.indirect import bake_indirect
+
+    lit, dark = Scene(replace(room, ambient=0.0), body), Scene(replace(room, ambient=0.0, area_lights=[]), body)
+    for s in (lit, dark):
+        s.set_pose(body.variables.pack({"pelvis_vertical": 1.0}, display=True))
+    a, b = bake_indirect(lit, samples=4), bake_indirect(dark, samples=4)
+    assert np.all(np.isfinite(a)) and a.mean() > 0.0 and np.all(b == 0.0)  # the floor's bounce of the panel

@@ -143,6 +143,18 @@ def white_balance_gains(temperature_k: float | None) -> np.ndarray:
     return rgb[1] / rgb
 
 
+def rectangle_to_world(centre, normal, up, size):
+    """``to_world`` of a Mitsuba ``rectangle`` ([-1, 1]^2, normal +z) of ``size`` (metres) centred
+    at ``centre`` facing ``normal``; local y lies along ``up`` (made perpendicular), local x
+    along ``up x normal``."""
+    import mitsuba as mi
+
+    centre, normal = np.asarray(centre, float), np.asarray(normal, float)
+    return mi.ScalarTransform4f().look_at(
+        origin=centre.tolist(), target=(centre + normal).tolist(), up=np.asarray(up, float).tolist()
+    ) @ mi.ScalarTransform4f().scale([size[0] / 2, size[1] / 2, 1.0])
+
+
 @dataclass(frozen=True)
 class AreaLight:
     """A rectangular area light (a ceiling panel), emitting on the side of its normal.
@@ -195,15 +207,10 @@ class AreaLight:
 
         The rectangle's local x axis is ``axis``, its local z (the emitting side) ``normal``.
         """
-        import mitsuba as mi
-
         up = np.cross(self.normal, self.axis)  # look_at's local x is up x dir = axis
-        T = mi.ScalarTransform4f().look_at(
-            origin=self.centre.tolist(), target=(self.centre + self.normal).tolist(), up=up.tolist()
-        ) @ mi.ScalarTransform4f().scale([self.size[0] / 2, self.size[1] / 2, 1.0])
         return {
             "type": "rectangle",
-            "to_world": T,
+            "to_world": rectangle_to_world(self.centre, self.normal, up, self.size),
             "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.0, 0.0, 0.0]}},
             "emitter": {"type": "area", "radiance": {"type": "rgb", "value": self.rgb_radiance.tolist()}},
         }

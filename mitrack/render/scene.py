@@ -17,6 +17,7 @@ import numpy as np
 from ..body.kinematics import Kinematics
 from ..body.mesh import BodyMesh, body_mesh
 from ..body.model import BodyModel
+from .lighting import rectangle_to_world
 
 # the scene file's names stay importable from here
 from .scene_file import INTEGRATORS, RenderSettings, SceneSpec, Surface, load_scene  # noqa: F401
@@ -24,15 +25,10 @@ from .scene_file import INTEGRATORS, RenderSettings, SceneSpec, Surface, load_sc
 
 # ---------------------------------------------------------------------------- Mitsuba
 def _surface_dict(s: Surface) -> dict:
-    import mitsuba as mi
-
     up = np.array([0, 0, 1.0]) if abs(s.normal[2]) < 0.9 else np.array([1.0, 0, 0])
-    T = mi.ScalarTransform4f().look_at(
-        origin=s.centre.tolist(), target=(s.centre + s.normal).tolist(), up=up.tolist()
-    ) @ mi.ScalarTransform4f().scale([s.size[0] / 2, s.size[1] / 2, 1.0])
     return {
         "type": "rectangle",
-        "to_world": T,
+        "to_world": rectangle_to_world(s.centre, s.normal, up, s.size),
         "bsdf": {"type": "twosided", "material": {"type": "diffuse",
                                                   "reflectance": {"type": "rgb", "value": s.colour.tolist()}}},
     }  # fmt: skip
