@@ -15,7 +15,8 @@ import importlib
 import sys
 
 #: Subcommand modules, in the order ``mitrack --help`` lists them.
-COMMANDS = ("demo", "synth", "track", "evaluate", "render", "calibrate", "reconstruct", "export", "ik", "body")
+COMMANDS = ("demo", "synth", "track", "evaluate", "report", "render", "calibrate", "reconstruct", "export", "ik",
+            "body")  # fmt: skip
 
 
 class InstallError(RuntimeError):

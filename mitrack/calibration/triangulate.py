@@ -99,3 +99,32 @@ def triangulate(cameras: list[Camera], image) -> Triangulation:
     X[bad] = np.nan
     residual = np.where(bad, np.nan, np.sqrt(sq / np.maximum(n_views, 1)))
     return Triangulation(X, residual, n_views, tuple(reasons))
+
+
+def triangulate_named(views) -> tuple[list, Triangulation]:
+    """Triangulate named points, frame by frame, from per-camera observation lists.
+
+    Parameters
+    ----------
+    views : list of (Camera, list of (int, str, (float, float)))
+        Per camera: ``(frame, point name, (u, v) pixels)`` observations
+        (:func:`mitrack.calibration.points.read_points_csv` with ``frames=True``).
+
+    Returns
+    -------
+    keys : list of (int, str)
+        ``(frame, name)`` of each triangulated point: by frame, then by first appearance.
+    Triangulation
+        One point per key (NaN where fewer than two views saw it, with the reason).
+    """
+    first: dict = {}
+    for _, obs in views:
+        for frame, name, _ in obs:
+            first.setdefault((frame, name), len(first))
+    keys = sorted(first, key=lambda k: (k[0], first[k]))
+    column = {k: j for j, k in enumerate(keys)}
+    uv = np.full((len(views), len(keys), 2), np.nan)
+    for i, (_, obs) in enumerate(views):
+        for frame, name, xy in obs:
+            uv[i, column[(frame, name)]] = xy
+    return keys, triangulate([cam for cam, _ in views], uv)

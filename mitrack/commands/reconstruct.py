@@ -51,32 +51,22 @@ def add_parser(sub):
 def run(args) -> int:
     from ..calibration import files as calib_io
     from ..calibration import points
-    from ..calibration.triangulate import triangulate
+    from ..calibration.triangulate import triangulate_named
     from ..io.files import write_table_csv
 
     size = points.parse_size(args.size) if args.size else None
     cameras = {c.name: c for c in calib_io.read_cameras(args.cameras, size=size)}
     images = points.parse_named_paths(args.image)
-    views, keys = [], {}
+    views = []
     for name, path in images:
         if name not in cameras:
             raise InputError(
                 f"--image {name}={path}: no camera {name!r} in {args.cameras} (cameras: {', '.join(cameras)})"
             )
-        obs = points.read_points_csv(path, cameras[name].size, v_up=args.v_up, frames=True)
-        views.append((cameras[name], obs))
-        for frame, point, _ in obs:
-            keys.setdefault((frame, point), len(keys))
+        views.append((cameras[name], points.read_points_csv(path, cameras[name].size, v_up=args.v_up, frames=True)))
     if len(views) < 2:
         raise InputError("--image: triangulation needs points from at least two cameras")
-    # ---- one (V, N, 2) array of observations, NaN where a view did not see a point
-    order = sorted(keys, key=lambda k: (k[0], keys[k]))  # by frame, then first appearance
-    column = {k: j for j, k in enumerate(order)}
-    uv = np.full((len(views), len(order), 2), np.nan)
-    for i, (_, obs) in enumerate(views):
-        for frame, point, xy in obs:
-            uv[i, column[(frame, point)]] = xy
-    result = triangulate([cam for cam, _ in views], uv)
+    order, result = triangulate_named(views)
     rows, skipped = [], {}
     for j, (frame, point) in enumerate(order):
         if result.reasons[j]:
