@@ -21,6 +21,14 @@ if ! have_llvm; then
     $SUDO apt-get update -qq
     $SUDO apt-get install -y -qq libllvm19 >/dev/null
 fi
+# Headless Chromium opens report.html in tests/test_report_browser.py (Debian's chromium package).
+if [ ! -x /usr/bin/chromium ]; then
+    SUDO=""
+    if [ "$(id -u)" != 0 ]; then SUDO="sudo"; fi
+    echo "mitrack install: installing chromium (the report's browser test)"
+    $SUDO apt-get update -qq
+    $SUDO apt-get install -y -qq chromium >/dev/null
+fi
 have_llvm || { echo "mitrack install: no usable libLLVM (>= 16) after installing libllvm19" >&2; exit 1; }
 
 python3 -m pip install --quiet --upgrade pip >/dev/null 2>&1 || true

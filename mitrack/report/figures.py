@@ -61,6 +61,8 @@ def time_histories(series: dict, flagged, stem: Path, ncols: int = 3) -> list[Pa
     stem : Path
         Files ``stem.png`` and ``stem.svg``.
     """
+    from matplotlib.ticker import MaxNLocator
+
     names = list(series)
     nrows = max(1, math.ceil(len(names) / ncols))
     fig = _figure(4.0 * ncols, 2.4 * nrows)
@@ -76,6 +78,7 @@ def time_histories(series: dict, flagged, stem: Path, ncols: int = 3) -> list[Pa
         _shade_flags(ax, f, flagged)
         ax.set_title(f"{name} ({s['unit']})", fontsize=9)
         ax.tick_params(labelsize=7)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.grid(alpha=0.3)
         if k == 0:
             ax.legend(fontsize=7, loc="best")
