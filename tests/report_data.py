@@ -77,16 +77,25 @@ def write_run(root, n: int = 24):
     q_truth = truth_poses(body, n)
     Motion("truth", V, frames, times, q_truth).write_csv(ds_dir / "truth.csv")
     q = tracked_poses(body, q_truth)
-    header = ["frame", "time_s", *[f"{v.name}_{v.display_unit}" for v in V], "score", "flag",
-              *[f"{name}_se_{V.variables[V.index[name]].display_unit}" for name in TRACKED]]  # fmt: skip
-    rows = [[int(f), float(t), *[float(x) for x in V.to_display(qf)], 0.01 + 0.001 * f, int(f in FLAGGED),
-             *[0.001] * len(TRACKED)] for f, t, qf in zip(frames, times, q)]  # fmt: skip
-    (root / "run").mkdir()
-    write_table_csv(root / "run" / "track.csv", header, rows)
-    info = {"dataset": str(ds_dir), "tracked": TRACKED, "config": {"render": {"scale": 0.5}}, "seed": 0,
-            "backend": {"variant": "llvm_ad_rgb"}}  # fmt: skip
-    (root / "run" / "run.json").write_text(json.dumps(info))
+    write_track(root / "run", ds, q, FLAGGED, TRACKED)
     return ds, body, q_truth, q
+
+
+def write_track(run_dir, ds, q: np.ndarray, flagged, tracked) -> None:
+    """A run folder as ``mitrack track`` writes it: ``track.csv`` (every variable, score, flag,
+    standard errors of ``tracked``) with the poses ``q`` (F, n_variables; m, rad) of the
+    dataset's frames, and a ``run.json`` naming the dataset and a render scale of 0.5."""
+    V = ds.load_body().variables
+    frames = ds.frames[: len(q)]
+    header = ["frame", "time_s", *[f"{v.name}_{v.display_unit}" for v in V], "score", "flag",
+              *[f"{name}_se_{V.variables[V.index[name]].display_unit}" for name in tracked]]  # fmt: skip
+    rows = [[int(f), ds.time(f), *[float(x) for x in V.to_display(qf)], 0.01 + 0.001 * f, int(f in flagged),
+             *[0.001] * len(tracked)] for f, qf in zip(frames, q)]  # fmt: skip
+    run_dir.mkdir()
+    write_table_csv(run_dir / "track.csv", header, rows)
+    info = {"dataset": str(ds.root), "tracked": list(tracked), "config": {"render": {"scale": 0.5}}, "seed": 0,
+            "backend": {"variant": "llvm_ad_rgb"}}  # fmt: skip
+    (run_dir / "run.json").write_text(json.dumps(info))
 
 
 def noisy_centres(body, q: np.ndarray, sigma_m: float, seed: int) -> Landmarks:

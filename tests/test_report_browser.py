@@ -12,7 +12,6 @@ sets it after installing): then it fails.
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import shutil
@@ -21,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from report_data import noisy_centres
+from report_data import noisy_centres, write_track
 
 from mitrack import cli
 from mitrack.data.dataset import Dataset
-from mitrack.io.files import read_image, write_table_csv
+from mitrack.io.files import read_image
 from mitrack.io.landmarks import write_landmarks_csv
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -62,20 +61,13 @@ def chromium():
 def report(tmp_path_factory, mi):
     root = tmp_path_factory.mktemp("report-browser")
     (root / "motion.csv").write_text(MOTION)
-    rc = cli.main(["synth", "--motion", str(root / "motion.csv"), "--scene", "scenes/tiny-test.toml",
-                   "--out", str(root / "ds"), "--spp", "1", "--no-progress"])  # fmt: skip
-    assert rc == 0
+    synth = ["--motion", str(root / "motion.csv"), "--scene", "scenes/tiny-test.toml", "--out", str(root / "ds")]
+    assert cli.main(["synth", *synth, "--spp", "1", "--no-progress"]) == 0
     ds = Dataset.load(root / "ds", check_images=False)
     body = ds.load_body()
-    V = body.variables
     q = ds.truth(body).q.copy()
-    q[:, V.index["pelvis_ap"]] += 0.02  # the tracked poses 20 mm forward of the truth
-    header = ["frame", "time_s", *[f"{v.name}_{v.display_unit}" for v in V], "score", "flag"]
-    rows = [[f, 0.02 * f, *[float(x) for x in V.to_display(qf)], 0.1, int(f == 1)] for f, qf in enumerate(q)]
-    (root / "run").mkdir()
-    write_table_csv(root / "run" / "track.csv", header, rows)
-    info = {"dataset": str(root / "ds"), "tracked": TRACKED, "config": {"render": {"scale": 0.5}}}
-    (root / "run" / "run.json").write_text(json.dumps(info))
+    q[:, body.variables.index["pelvis_ap"]] += 0.02  # the tracked poses 20 mm forward of the truth
+    write_track(root / "run", ds, q, flagged=(1,), tracked=TRACKED)
     truth = ds.truth(body).q
     write_landmarks_csv(noisy_centres(body, truth, 0.01, seed=1), root / "lm.csv")
     write_landmarks_csv(noisy_centres(body, truth, 0.01, seed=2), root / "lm2.csv")
