@@ -10,6 +10,7 @@ import csv
 import json
 import math
 import re
+import shutil
 
 import numpy as np
 import pytest
@@ -162,6 +163,11 @@ def _bad_cases(root):
     (root / "later.csv").write_text("\n".join([head, *later]) + "\n")
     slow = [r.split(",")[0] + "," + repr(2 * float(r.split(",")[1])) + "," + r.split(",", 2)[2] for r in rows]
     (root / "slow.csv").write_text("\n".join([head, *slow]) + "\n")
+    short = root / "short"
+    if not short.exists():  # the run's dataset cut to its first three frames
+        shutil.copytree(root / "ds", short)
+        toml = (short / "dataset.toml").read_text()
+        (short / "dataset.toml").write_text(re.sub(r"frames = \d+", "frames = 3", toml))
     (root / "unknown.csv").write_text("frame,time_s,twist_deg,elbow_wiggle_deg\n0,0,1,2\n")
     (root / "no-tracked.csv").write_text("frame,time_s,head_flexion_deg\n0,0,1\n")
     (root / "asis.trc").write_text(
@@ -181,12 +187,16 @@ def _bad_cases(root):
         "unknown camera": (["--digitised", "left=a.csv", "--digitised", "b=b.csv"], r"no camera 'left'"),
         "negative strips": (["--digitised", "dig.csv", "--strip-fields", "-1"], r"--strip-fields: must be"),
         "dataset moved": (["--digitised", "dig.csv", "--dataset", "nowhere"], r"nowhere"),
+        "run of another dataset": (["--digitised", "dig.csv", "--dataset", "short"], r"track\.csv: frame 3 is not a"),
     }
 
 
-@pytest.mark.parametrize("case", ["later", "slow", "unknown variable", "no tracked variable", "other marker set",
-                                  "repeat of other frames", "missing file", "one camera of 2D points",
-                                  "unknown camera", "negative strips", "dataset moved"])  # fmt: skip
+BAD_CASES = ["later", "slow", "unknown variable", "no tracked variable", "other marker set", "repeat of other frames",
+             "missing file", "one camera of 2D points", "unknown camera", "negative strips", "dataset moved",
+             "run of another dataset"]  # fmt: skip
+
+
+@pytest.mark.parametrize("case", BAD_CASES)
 def test_bad_input_is_one_line_and_exit_2(work, tmp_path, capfd, monkeypatch, case):
     root = work[0]
     args, match = _bad_cases(root)[case]

@@ -120,6 +120,11 @@ def load_run(run, dataset=None) -> RunData:
     ds = Dataset.load(_dataset_path(folder / "run.json", info, dataset), check_images=False)
     body = ds.load_body()
     frames, times, q = _poses(track_csv, body.variables)
+    outside = [int(f) for f in frames if not ds.first_frame <= int(f) < ds.first_frame + ds.n_frames]
+    if outside:
+        last = ds.first_frame + ds.n_frames - 1
+        raise InputError(f"{track_csv}: frame {outside[0]} is not a frame of the dataset {ds.root} (frames "
+                         f"{ds.first_frame}..{last}): a run of another dataset?")  # fmt: skip
     header, rows = read_csv_rows(track_csv)
     flags = np.array([bool(parse_integer(r["flag"], f"{track_csv}: row {n}: flag")) if "flag" in header else False
                       for n, r in rows])  # fmt: skip
@@ -135,14 +140,15 @@ def load_run(run, dataset=None) -> RunData:
 
 
 # ---------------------------------------------------------------------------- frames
-def _pairs(frames_a, times_a, frames_b, times_b, name_b: str, fps: float) -> tuple[np.ndarray, np.ndarray]:
+def _pairs(frames_a, times_a, frames_b, times_b, name_b: str, fps: float,
+           name_a: str = "the run") -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """Rows of ``a`` and ``b`` holding the same frames; the times must agree to half a frame
     (after one constant offset). None in common, or other times, is an error naming ``b``."""
     pos = {int(f): i for i, f in enumerate(frames_b)}
     ra = np.array([i for i, f in enumerate(frames_a) if int(f) in pos], int)
     if not ra.size:
-        raise InputError(f"{name_b}: frame: no frame in common with the run (its frames {int(frames_b[0])}.."
-                         f"{int(frames_b[-1])}, the run's {int(frames_a[0])}..{int(frames_a[-1])})")  # fmt: skip
+        raise InputError(f"{name_b}: frame: no frame in common with {name_a} (its frames {int(frames_b[0])}.."
+                         f"{int(frames_b[-1])}, {name_a}'s {int(frames_a[0])}..{int(frames_a[-1])})")  # fmt: skip
     rb = np.array([pos[int(frames_a[i])] for i in ra], int)
     ta, tb = np.asarray(times_a, float)[ra], np.asarray(times_b, float)[rb]
     off = (ta - ta[0]) - (tb - tb[0])
@@ -150,8 +156,8 @@ def _pairs(frames_a, times_a, frames_b, times_b, name_b: str, fps: float) -> tup
     if bad.size:
         k = int(bad[0])
         raise InputError(
-            f"{name_b}: time_s: {tb[k]:.6g} s at frame {int(frames_b[rb[k]])} does not match the "
-            f"run's {ta[k]:.6g} s (relative to frame {int(frames_b[rb[0]])}): data of other frames?"
+            f"{name_b}: time_s: {tb[k]:.6g} s at frame {int(frames_b[rb[k]])} does not match "
+            f"{name_a}'s {ta[k]:.6g} s (relative to frame {int(frames_b[rb[0]])}): data of other frames?"
         )
     return ra, rb
 
@@ -186,7 +192,7 @@ def _variables(run: RunData, dig, repeat, names, fps) -> tuple[dict, dict]:
         raise InputError(f"{dig.source}: frame: no frame in common with the run has a pose (inverse kinematics "
                          "solved none of them)")  # fmt: skip
     if repeat is not None:
-        pa, pb = _pairs(dig.frames, dig.times, repeat.frames, repeat.times, repeat.source, fps)
+        pa, pb = _pairs(dig.frames, dig.times, repeat.frames, repeat.times, repeat.source, fps, "the digitised data")
     table, series = {}, {}
     for name in names:
         i, v = V.index[name], V.variables[V.index[name]]
@@ -245,7 +251,7 @@ def _joints(run: RunData, dig, repeat, fps) -> tuple[dict, dict, np.ndarray]:
     d = 1000.0 * np.linalg.norm(txyz[ra] - dxyz[rb], axis=2)  # (F, J)
     if repeat is not None:
         pnames, pxyz = _centres(run.body, repeat)
-        pa, pb = _pairs(dig.frames, dig.times, repeat.frames, repeat.times, repeat.source, fps)
+        pa, pb = _pairs(dig.frames, dig.times, repeat.frames, repeat.times, repeat.source, fps, "the digitised data")
         common = [n for n in names if n in pnames]
         p = np.full((len(pa), len(names)), np.nan)
         for j, n in enumerate(names):
