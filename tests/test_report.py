@@ -155,6 +155,42 @@ def test_2d_points_per_camera_are_triangulated(work, tmp_path):
     assert result["joints"]["pelvis"]["rms_mm"] == pytest.approx(_rms(d[:, 0]), rel=0.05)
 
 
+def test_strip_fields_are_evenly_spaced_and_crops_hold_the_body():
+    from mitrack.report.strips import crop_box, strip_frames
+
+    assert strip_frames(range(11), 5) == [0, 2, 5, 8, 10]
+    assert strip_frames([3, 4], 5) == [3, 4] and strip_frames(range(9), 0) == []
+    mask = np.zeros((90, 120), bool)
+    mask[30:60, 50:56] = True  # 30 px tall, 6 wide
+    y0, y1, x0, x1 = crop_box(mask)
+    assert y0 <= 30 and y1 >= 60 and x0 <= 50 and x1 >= 56  # the body inside, with a margin
+    assert (x1 - x0) >= 0.7 * (y1 - y0)  # widened towards 3:4
+    assert crop_box(np.zeros((9, 7), bool)) == (0, 9, 0, 7)
+
+
+def test_strips_use_the_images_the_run_saved(work, tmp_path):
+    root = work[0]
+    from mitrack.io.files import write_png
+
+    run = tmp_path / "run"
+    shutil.copytree(root / "run", run)
+    model = np.zeros((45, 60, 3), np.uint8)
+    model[10:40, 25:35] = 200  # the body: a bar in the middle
+    for cam in ("front", "side"):
+        for f in range(N):
+            write_png(run / "images" / cam / f"{f:04d}_model.png", model)
+            write_png(run / "images" / cam / f"{f:04d}_through_mask.png", model)
+    out = tmp_path / "rep"
+    rc = main(["report", str(run), "--digitised", str(root / "dig.csv"), "--out", str(out), "--strip-fields", "3",
+               "--no-render"])  # fmt: skip
+    assert rc == 0
+    result = json.loads((out / "report.json").read_text())
+    assert "saved by the run" in result["strips_note"]
+    assert (out / "figures" / "strip_front.png").is_file() and (out / "figures" / "strip_side.png").is_file()
+    assert not (out / "images").exists()  # nothing rendered
+    assert (out / "report.html").read_text().count("<img ") == 4
+
+
 # ---------------------------------------------------------------------------- bad input
 def _bad_cases(root):
     text = (root / "dig.csv").read_text().splitlines()
