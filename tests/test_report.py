@@ -115,6 +115,21 @@ def test_landmarks_with_10mm_noise_joint_centres_and_precision(work, tmp_path):
     assert len(result["ik_residual_rms_mm"]) == N
 
 
+def test_a_few_points_compare_as_joint_centres_only(work, tmp_path):
+    root, body, q_truth, q_track = work
+    from mitrack.io.landmarks import Landmarks
+
+    lm = noisy_centres(body, q_truth, 0.010, seed=5)
+    keep = [lm.names.index(n) for n in ("pelvis", "l_knee", "r_wrist")]  # too few for inverse kinematics
+    few = Landmarks(tuple(lm.names[k] for k in keep), lm.frames, lm.times, lm.xyz[:, keep], lm.rate_hz)
+    write_landmarks_csv(few, tmp_path / "few.csv")
+    result = _report(root, tmp_path / "rep", "--digitised", str(tmp_path / "few.csv"))
+    assert result["variables"] == {}
+    assert list(result["joints"]) == [n for n in JOINT_CENTRES if n in few.names]  # the body's order
+    assert result["frames"] == N
+    assert "No variable compared" in (tmp_path / "rep" / "report.html").read_text()
+
+
 def test_truth_of_a_synthetic_dataset_gives_table1(work, tmp_path):
     root, body, q_truth, q_track = work
     result = _report(root, tmp_path, "--digitised", str(root / "ds" / "truth.csv"))

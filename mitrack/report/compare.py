@@ -316,7 +316,7 @@ def compare(run: RunData, dig, repeat=None, variables=None) -> dict:
         No frame in common, frame times that disagree, no tracked variable in ``dig``.
     """
     names = list(variables) if variables is not None else [n for n in run.tracked if n in dig.variables]
-    if not names:
+    if not names and dig.kind != "landmarks":
         raise InputError(
             f"{dig.source}: no variable the run tracked ({', '.join(run.tracked)}) among its "
             f"variables ({', '.join(dig.variables[:6])}{' ...' if len(dig.variables) > 6 else ''})"
@@ -325,13 +325,13 @@ def compare(run: RunData, dig, repeat=None, variables=None) -> dict:
     if absent:
         raise InputError(f"{dig.source}: variable {absent[0]!r}: not in the digitised data")
     fps = float(run.dataset.fps)
-    table, series = _variables(run, dig, repeat, names, fps)
+    table, series = _variables(run, dig, repeat, names, fps) if names else ({}, {})
     joints, overall, field_rms = _joints(run, dig, repeat, fps)
     fields = [{"frame": int(f), "time_s": float(t), "flag": bool(g), "score": float(s),
                "joint_rms_mm": None if not np.isfinite(e) else float(e)}
               for f, t, g, s, e in zip(run.frames, run.times, run.flags, run.scores, field_rms)]  # fmt: skip
     return {
-        "frames": next(iter(table.values()))["frames"],
+        "frames": next(iter(table.values()))["frames"] if table else int(np.isfinite(field_rms).sum()),
         "frames_run": int(len(run.frames)),
         "flagged": [int(f) for f, g in zip(run.frames, run.flags) if g],
         "variables": table,

@@ -118,7 +118,9 @@ def _figures(out: Path, result: dict, strips: dict) -> dict:
     from .figures import image_strip, joint_bars, time_histories
 
     fig = out / "figures"
-    figures = {"histories": time_histories(result["series"], result["flagged"], fig / "time_histories")[0]}
+    figures = {}
+    if result["series"]:
+        figures["histories"] = time_histories(result["series"], result["flagged"], fig / "time_histories")[0]
     if result["joints"]:
         figures["joints"] = joint_bars(result["joints"], fig / "joints")[0]
     figures["strips"] = {cam: image_strip(cam, fields, fig / f"strip_{cam}")[0] for cam, fields in strips.items()}

@@ -161,10 +161,13 @@ def from_landmarks(landmarks, body, tracked, source: str | os.PathLike = "") -> 
     source : str
         For messages.
 
+    The variables are those inverse kinematics solved: none when no frame holds enough
+    points (:data:`mitrack.body.ik.MIN_LANDMARKS`), and then only the joint centres compare.
+
     Raises
     ------
     InputError
-        No joint centre among the points, or no frame inverse kinematics could solve.
+        No joint centre among the points.
     """
     from ..body.ik import solve_ik
     from ..body.points import JOINT_CENTRES
@@ -174,7 +177,6 @@ def from_landmarks(landmarks, body, tracked, source: str | os.PathLike = "") -> 
         raise InputError(f"{source}: no joint centre of the body ({', '.join(JOINT_CENTRES)}) among its points "
                          f"({', '.join(landmarks.names[:6])}{' ...' if len(landmarks.names) > 6 else ''})")  # fmt: skip
     result = solve_ik(body, landmarks, variables=list(tracked))
-    if not result.ok.any():
-        raise InputError(f"{source}: no frame could be posed by inverse kinematics ({result.reason[0]})")
+    solved = tuple(tracked) if result.ok.any() else ()  # too few points in every frame: joint centres only
     return Digitised(source, "landmarks", np.asarray(landmarks.frames), np.asarray(landmarks.times, float),
-                     np.asarray(result.q, float), tuple(tracked), landmarks, result.rms_mm())  # fmt: skip
+                     np.asarray(result.q, float), solved, landmarks, result.rms_mm())  # fmt: skip

@@ -50,6 +50,9 @@ def _variables(result: dict) -> str:
     """Table 2 (tracked against digitised, precision beside), or Table 1 against a truth."""
     from .evaluate import PAPER_TABLE1
 
+    if not result["variables"]:
+        return ('<p class="note">No variable compared: the digitised points were too few in every frame for '
+                "inverse kinematics; the joint centres below compare.</p>")  # fmt: skip
     rows = []
     if result["layout"] == "table1":
         head = ["variable", "unit", "range", "max error", "RMS error", "paper: range", "max", "RMS"]
