@@ -15,7 +15,10 @@ import importlib
 import sys
 
 #: Subcommand modules, in the order ``mitrack --help`` lists them.
-COMMANDS = ("demo", "synth", "track", "evaluate", "render", "calibrate", "reconstruct", "export", "ik", "body")
+COMMANDS = ("demo", "synth", "track", "evaluate", "render", "calibrate", "reconstruct", "export", "ik", "body",
+            "import")
+#: Command -> module name in mitrack.commands, where the two differ (``import`` is a keyword).
+MODULES = {"import": "import_"}
 
 
 class InstallError(RuntimeError):
@@ -31,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in COMMANDS:
-        module_name = f"mitrack.commands.{name}"
+        module_name = f"mitrack.commands.{MODULES.get(name, name)}"
         try:
             module = importlib.import_module(module_name)
         except ModuleNotFoundError as exc:

@@ -9,9 +9,9 @@ Every import counts: absolute and relative, at module level and inside functions
   Mitsuba or Dr.Jit;
 * nothing outside ``experimental`` imports ``experimental``;
 * ``data`` needs body (variables, kinematics, meshes), render (the scene with its cameras,
-  and the renderer for synthesis) and io (files and the colour transfer curves, which live
-  low because both synthesis and the score use them); it needs neither the score nor the
-  calibration (cameras come through the scene), so it may import neither;
+  and the renderer for synthesis), io (files and the colour transfer curves, which live
+  low because both synthesis and the score use them) and calibration (the import of footage
+  reads camera files and removes lens distortion); it does not need the score;
 * ``report`` compares tracked runs with the truth: track, data, body, io.
 """
 
@@ -32,7 +32,7 @@ ALLOWED = {
     "render": {"body", "calibration", "io"},
     "score": {"render", "body", "calibration", "io"},
     "optimise": set(),
-    "data": {"body", "render", "io"},
+    "data": {"body", "render", "calibration", "io"},
     "track": {"io", "body", "calibration", "render", "score", "optimise", "data"},
     "report": {"track", "data", "body", "io"},
     "experimental": {"io", "body", "calibration", "render", "score", "optimise", "data", "track", "report"},

@@ -287,7 +287,9 @@ class Camera:
     def from_table(cls, t: Table, default_name: str = "") -> "Camera":
         """Read a camera from a Calib.toml-style table (keys as in :meth:`to_calib_table`).
 
-        A ``rotation`` given as a 3x3 matrix is accepted and checked to be a rotation.
+        A ``rotation`` given as a 3x3 matrix is accepted and checked to be a rotation;
+        ``rotation`` and ``translation`` given as 3x1 columns (``[[x], [y], [z]]``, as
+        Pose2Sim's checkerboard calibration writes them) are read as the flat vectors.
         """
         known = ("name", "size", "matrix", "distortions", "rotation", "translation", "fisheye")
         name = t.str("name", default=default_name or None)
@@ -301,17 +303,27 @@ class Camera:
         if len(dist) not in (4, 5, 8):
             raise t.error("distortions", f"expected 4, 5 or 8 numbers, got {len(dist)}")
         rot = t.get("rotation")
-        if isinstance(rot, list) and rot and isinstance(rot[0], list):
+        if _is_column(rot):  # Pose2Sim's checkerboard calibration writes [[rx], [ry], [rz]]
+            rvec = np.array(t.matrix("rotation", 3, 1)).ravel()
+        elif isinstance(rot, list) and rot and isinstance(rot[0], list):
             R = np.array(t.matrix("rotation", 3, 3))
             check_rotation(R, t.file, t.field("rotation"))
             rvec = cv2.Rodrigues(R)[0].ravel()
         else:
             rvec = np.array(t.vec("rotation", 3))
-        tvec = np.array(t.vec("translation", 3))
+        if _is_column(t.get("translation")):
+            tvec = np.array(t.matrix("translation", 3, 1)).ravel()
+        else:
+            tvec = np.array(t.vec("translation", 3))
         fisheye = t.bool("fisheye", default=False)
         extra = {k: v for k, v in t.data.items() if k not in known}
         key = t.where.rsplit(".", 1)[-1] if t.where else ""
         return cls(name, (int(size[0]), int(size[1])), K, dist, rvec, tvec, fisheye, extra, key)
+
+
+def _is_column(value) -> bool:
+    """Whether a TOML value is written as a 3x1 column, ``[[x], [y], [z]]``."""
+    return isinstance(value, list) and len(value) == 3 and all(isinstance(r, list) and len(r) == 1 for r in value)
 
 
 def check_rotation(R: np.ndarray, file: str, field_name: str) -> None:

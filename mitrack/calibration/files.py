@@ -3,9 +3,12 @@
 Formats
 -------
 ``Calib.toml`` (Pose2Sim/anipose)
-    One table per camera (``name``, ``size``, ``matrix``, ``distortions``, ``rotation`` as
-    a Rodrigues vector world->camera, ``translation`` in metres world->camera, ``fisheye``),
-    optional ``[metadata]``. Read by :func:`read_calib` and written by :func:`write_calib`
+    One table per camera (``name``, ``size``, ``matrix``, ``distortions`` ``k1 k2 p1 p2
+    [k3]`` (or 8 rational-model numbers; fisheye: ``k1..k4``), ``rotation`` as a Rodrigues
+    vector world->camera, ``translation`` in metres world->camera, ``fisheye``), optional
+    ``[metadata]``. Pose2Sim's variants all read: the Qualisys conversion (sizes as floats
+    such as ``1088.0``), the checkerboard calibration (``rotation`` and ``translation`` as
+    3x1 columns ``[[x], [y], [z]]``) and anipose's (a 3x3 ``rotation`` is accepted too). Read by :func:`read_calib` and written by :func:`write_calib`
     (the one reader and writer of this format); the ``[metadata]`` table is kept, so a file
     written by :func:`write_calib` comes back byte-identical from :func:`read_calib` ->
     :func:`write_calib`.
@@ -18,6 +21,9 @@ DLT coefficient files (``.dlt``, ``.txt``)
     One camera per line: an optional name, then the 11 coefficients ``L1..L11``
     (whitespace or commas); ``#`` starts a comment. Coefficients map world metres to pixels
     in the OpenCV convention (origin at the top-left pixel centre, v down).
+
+mitrack scene files (a ``[scene]`` table and ``[[camera]]`` tables)
+    :func:`read_cameras` reads their cameras (:func:`read_scene_cameras`).
 
 Control-point and image-point CSVs are read by :mod:`mitrack.calibration.points`.
 """
@@ -59,6 +65,8 @@ def read_cameras(path: str | os.PathLike, size=None) -> list[Camera]:
     """
     suffix = Path(path).suffix.lower()
     if suffix in TOML_SUFFIXES:
+        if "scene" in load_toml(path):
+            return read_scene_cameras(path)
         return read_calib(path)[0]
     if suffix in YAML_SUFFIXES:
         return read_opencv_yaml(path, size=size)
@@ -110,6 +118,26 @@ def read_calib(path: str | os.PathLike) -> tuple[list[Camera], dict | None]:
             raise InputError(f"{path}: camera name {cam.name!r} appears twice")
         seen.add(cam.name)
     return cameras, data.get("metadata")
+
+
+def read_scene_cameras(path: str | os.PathLike) -> list[Camera]:
+    """The ``[[camera]]`` tables of a mitrack scene file (file order), without their exposures.
+
+    Only the cameras are read (by :meth:`Camera.from_table`); the rest of the scene is the
+    scene reader's (:func:`mitrack.render.scene_file.load_scene`).
+    """
+    top = Table(load_toml(path), path)
+    cams = []
+    for t in top.subs("camera"):
+        ct = Table({k: v for k, v in t.data.items() if k != "exposure"}, t.file, t.where)
+        ct.check_keys(CAMERA_KEYS, ("name", "size", "matrix", "rotation", "translation"))
+        cam = Camera.from_table(ct)
+        if any(c.name == cam.name for c in cams):
+            raise ct.error("name", f"duplicate camera {cam.name!r}")
+        cams.append(cam)
+    if not cams:
+        raise top.error("camera", "a scene file without [[camera]] tables has no cameras")
+    return cams
 
 
 def write_calib(cameras: list[Camera], path: str | os.PathLike, metadata=None) -> None:
