@@ -16,7 +16,7 @@ import sys
 
 #: Subcommand modules, in the order ``mitrack --help`` lists them.
 COMMANDS = ("demo", "synth", "track", "evaluate", "render", "calibrate", "reconstruct", "export", "ik", "body",
-            "import")
+            "import")  # fmt: skip
 #: Command -> module name in mitrack.commands, where the two differ (``import`` is a keyword).
 MODULES = {"import": "import_"}
 

@@ -204,3 +204,20 @@ def test_scene_files_are_camera_files():
 
     cams = read_cameras(scenes_dir() / "tiny-test.toml")
     assert [c.name for c in cams] == ["front", "side"] and cams[0].size == (120, 90)
+
+
+def test_skewed_camera_without_distortion_is_resampled_exactly():
+    """A DLT-like camera (non-square pixels, skew): the maps are the homography of the two K."""
+    cam = Camera.look_at("c", (160, 120), 150.0, (3, 0.2, 1.2), (0, 0, 1))
+    K = np.array(cam.matrix)
+    K[0, 1], K[1, 1] = 1.5, 156.0
+    cam = replace(cam, matrix=K)
+    und = Undistorter.for_camera(cam)
+    assert und.camera.render_problem() is None
+    X = _grid()
+    src = (X @ cam.R.T + cam.translation) @ K.T
+    src = src[:, :2] / src[:, 2:]
+    pin = und.camera.project(X, distort=False)
+    seen = (pin > 1).all(1) & (pin[:, 0] < 158) & (pin[:, 1] < 118)
+    assert seen.sum() > 40
+    assert np.abs(und.source_pixels(pin[seen]) - src[seen]).max() < 0.01

@@ -187,7 +187,8 @@ def _replace(argv, old, new):
 CASES = [
     ("video-does-not-open", lambda a, w: _replace(a, "side.mp4", "not-a-video.mp4"),
      r"--video side=.*not-a-video\.mp4: cannot open the video"),
-    ("video-missing", lambda a, w: _replace(a, "side.mp4", "no-such.mp4"), r"--video side=.*no-such\.mp4: file does not exist"),
+    ("video-missing", lambda a, w: _replace(a, "side.mp4", "no-such.mp4"),
+     r"--video side=.*no-such\.mp4: file does not exist"),
     ("camera-not-in-calibration", lambda a, w: _replace(a, "side=", "back="),
      r"--video back=.*: no camera 'back' in .*Calib\.toml \(its cameras: front, side\)"),
     ("size-differs", lambda a, w: _replace(a, "front.avi", "small.avi"),
@@ -233,3 +234,16 @@ def test_an_imported_dataset_tracks(w, tmp_path, mi):
     config = Path(__file__).parent / "data" / "tiny-track.toml"
     assert main(["track", f"{w}/ds", "--out", f"{tmp_path}/run", "--config", str(config), "--no-progress"]) == 0
     assert len((tmp_path / "run" / "track.csv").read_text().splitlines()) == 2
+
+
+def test_an_interrupted_import_is_redone(w, monkeypatch):
+    import mitrack.data.import_footage as imp
+
+    def broken(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(imp, "_provenance", broken)
+    assert main(_argv(w)) == 130 and not (w / "ds" / "dataset.toml").exists()
+    monkeypatch.undo()
+    assert main(_argv(w)) == 0 and Dataset.load(w / "ds").n_frames == 3
+    assert not (w / "ds" / imp.UNFINISHED).exists()

@@ -8,7 +8,8 @@ Formats
     vector world->camera, ``translation`` in metres world->camera, ``fisheye``), optional
     ``[metadata]``. Pose2Sim's variants all read: the Qualisys conversion (sizes as floats
     such as ``1088.0``), the checkerboard calibration (``rotation`` and ``translation`` as
-    3x1 columns ``[[x], [y], [z]]``) and anipose's (a 3x3 ``rotation`` is accepted too). Read by :func:`read_calib` and written by :func:`write_calib`
+    3x1 columns ``[[x], [y], [z]]``) and anipose's (a 3x3 ``rotation`` is accepted too).
+    Read by :func:`read_calib` and written by :func:`write_calib`
     (the one reader and writer of this format); the ``[metadata]`` table is kept, so a file
     written by :func:`write_calib` comes back byte-identical from :func:`read_calib` ->
     :func:`write_calib`.

@@ -10,7 +10,10 @@ New pixels that no source pixel covers (the corners of a barrel-distorted image)
 Conventions: pixel coordinates as everywhere in mitrack (origin at the centre of the top-left
 pixel, u right, v down), so the image spans ``[-0.5, W - 0.5] x [-0.5, H - 0.5]``.
 OpenCV's distortion models: ``k1 k2 p1 p2 [k3 [k4 k5 k6]]`` (``cv2.undistortPoints``,
-``cv2.initUndistortRectifyMap``) and, for a ``fisheye`` camera, ``k1..k4`` (``cv2.fisheye``).
+``cv2.initUndistortRectifyMap``, which use ``fx, fy, cx, cy`` as ``cv2.projectPoints`` does)
+and, for a ``fisheye`` camera, ``k1..k4`` (``cv2.fisheye``). A camera without distortion
+whose pixels are not square or skewed (DLT coefficients give such cameras) is resampled by
+the exact homography ``K_source K_new^-1``.
 """
 
 from __future__ import annotations
@@ -42,6 +45,9 @@ def normalised_points(cam: Camera, uv: np.ndarray) -> np.ndarray:
     """
     pts = np.asarray(uv, np.float64).reshape(-1, 1, 2)
     K = np.asarray(cam.matrix, np.float64)
+    if not cam.fisheye and not np.any(_distortion(cam)):  # exact, skew included
+        xyw = np.c_[pts.reshape(-1, 2), np.ones(len(pts))] @ np.linalg.inv(K).T
+        return xyw[:, :2] / xyw[:, 2:]
     if cam.fisheye:
         out = cv2.fisheye.undistortPoints(pts, K, _distortion(cam)[:4])
     else:
@@ -113,6 +119,11 @@ class Undistorter:
             return cls(cam, cam, None, None)
         K, Knew = np.asarray(cam.matrix, np.float64), np.asarray(new.matrix, np.float64)
         size = tuple(int(s) for s in cam.size)
+        if not cam.fisheye and not np.any(_distortion(cam)):  # a pinhole with other K: a homography
+            v, u = np.mgrid[0 : size[1], 0 : size[0]].astype(np.float64)
+            src = np.stack([u, v, np.ones_like(u)], axis=-1) @ (K @ np.linalg.inv(Knew)).T
+            mx, my = (src[..., i] / src[..., 2] for i in (0, 1))
+            return cls(cam, new, mx.astype(np.float32), my.astype(np.float32))
         if cam.fisheye:
             mx, my = cv2.fisheye.initUndistortRectifyMap(K, _distortion(cam)[:4], np.eye(3), Knew, size,
                                                          cv2.CV_32FC1)  # fmt: skip

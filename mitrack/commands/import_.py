@@ -60,6 +60,6 @@ def run(args) -> int:
                offset=camera_values(args.offset, "--offset", integer=True))  # fmt: skip
     settings = merge_settings(read_import_config(args.config) if args.config else {}, cli)
     ds = import_footage(settings, progress=not args.no_progress)
-    print(f"mitrack import: {len(ds.cameras)} cameras x {ds.n_frames} {'fields' if settings.fields != 'none' else 'frames'} "
-          f"at {ds.fps:g} Hz -> {ds.root}")  # fmt: skip
+    unit = "frames" if settings.fields == "none" else "fields"
+    print(f"mitrack import: {len(ds.cameras)} cameras x {ds.n_frames} {unit} at {ds.fps:g} Hz -> {ds.root}")
     return 0

@@ -174,8 +174,6 @@ def open_images(camera: str, spec: str) -> Source:
 def _video_frames(path: Path, where: str, wanted):
     """``(index, BGR frame)`` of a video, read in order; only ``wanted`` indices (a sorted
     sequence) are decoded (None: all)."""
-    import cv2
-
     cap = _capture(path, where)
     try:
         wanted = None if wanted is None else list(wanted)

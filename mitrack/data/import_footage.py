@@ -6,7 +6,8 @@ interlaced (:mod:`mitrack.data.footage`), undistorted once onto pinhole cameras
 (:mod:`mitrack.calibration.undistort`) and written as PNGs with the footage's transfer curve
 recorded, followed by ``scene.toml`` (the undistorted cameras in the room), the body, a copy
 of the landmark file, ``footage.toml`` (where every frame came from) and ``dataset.toml``
-last, so that a folder without it is an unfinished import, never a dataset.
+last, so that a folder without it is an unfinished import, never a dataset (an import run
+again over an unfinished one starts afresh).
 
 Dataset frame numbers: progressive footage with ``STEP`` 1 keeps the common frame numbers
 ``t`` (so a landmark file numbered like the videos lines up); with a ``STEP`` the dataset
@@ -34,6 +35,9 @@ from .import_config import ImportSettings
 SCENE_FILE = "scene.toml"
 BODY_FILE = "body.toml"
 FOOTAGE_FILE = "footage.toml"
+#: Written first and removed last: a folder holding it is an unfinished import, which a new
+#: import may overwrite.
+UNFINISHED = ".unfinished-import"
 #: The room of a dataset imported without ``--room``: a grey floor at z = 0 under a uniform
 #: white environment, no lamps (docs/footage.md).
 DEFAULT_ROOM = {
@@ -225,7 +229,8 @@ def plan_import(settings: ImportSettings) -> Plan:
 
     frames = parse_frames(settings.frames)
     out = Path(settings.out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+    unfinished = (out / UNFINISHED).is_file() and not (out / DATASET_FILE).exists()
+    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not unfinished:
         raise InputError(f"--out {out}: exists and is not an empty folder (import into a new folder)")
     sources = [open_video(c, settings.video[c]) if c in settings.video else open_images(c, settings.images[c])
                for c in settings.cameras]  # fmt: skip
@@ -280,7 +285,7 @@ def _provenance(plan: Plan) -> dict:
         "calib": str(Path(s.calib).resolve()), "fields": s.fields, "transfer": s.transfer,
         "frames": s.frames or "", "footage_fps": plan.fps / (2.0 if s.fields != "none" else 1.0),
         "common_frames": [int(plan.common[0]), int(plan.common[-1])],
-        "camera": [{"name": src.camera, "source": str(src.path.resolve() if src.is_video else src.where.split("=", 1)[1]),
+        "camera": [{"name": src.camera, "source": src.where.split("=", 1)[1],
                     "kind": "video" if src.is_video else "images", "offset": int(s.offset.get(src.camera, 0)),
                     "calibrated": und.source.to_calib_table()}
                    for src, und in zip(plan.sources, plan.undistorters, strict=True)],
@@ -307,8 +312,10 @@ def import_footage(settings: ImportSettings, progress: bool = False) -> Dataset:
     plan = plan_import(settings)
     root = Path(settings.out)
     root.mkdir(parents=True, exist_ok=True)
+    (root / UNFINISHED).write_text("mitrack import writes this folder; run it again if it was interrupted\n")
     write_images(plan, progress)
-    atomic_write_text(root / SCENE_FILE, tomli_w.dumps(plan.scene))
+    header = "# Written by mitrack import (docs/footage.md); format: docs/formats.md, scene files.\n"
+    atomic_write_text(root / SCENE_FILE, header + tomli_w.dumps(plan.scene))
     if plan.body_doc is not None:
         write_body(plan.body_doc, root / BODY_FILE)
         body_ref = BODY_FILE
@@ -333,4 +340,5 @@ def import_footage(settings: ImportSettings, progress: bool = False) -> Dataset:
                      "progressive" if settings.fields == "none" else f"interlaced, {settings.fields} field first"),
                  camera_sizes=sizes, initial_pose_from=pose_from, landmarks=landmarks)  # fmt: skip
     ds.save()
+    (root / UNFINISHED).unlink()
     return Dataset.load(root / DATASET_FILE)
