@@ -157,7 +157,8 @@ def test_interlaced_image_folders_give_two_fields_per_frame(w, order, first, sec
             assert (a > 240 and b < 30) if pose == "A" else (b > 240 and a < 30), (order, number, cam, a, b)
 
 
-def test_landmarks_give_the_body_and_the_initial_pose(w):
+def _landmark_file(w: Path) -> Path:
+    """Landmarks of frames 0..2 (the shipped body's points at one pose), CSV."""
     from mitrack.body.model import default_body_path, load_body
     from mitrack.body.points import POINT_NAMES, body_points
     from mitrack.io.landmarks import Landmarks, write_landmarks_csv
@@ -166,13 +167,35 @@ def test_landmarks_give_the_body_and_the_initial_pose(w):
     q = body.variables.pack({"pelvis_vertical": 1.1, "twist": 20.0, "l_arm_abduction": 60.0}, display=True)
     x = body_points(body, np.stack([q] * 3))
     write_landmarks_csv(Landmarks(POINT_NAMES, np.arange(3), np.arange(3) / 25, x, 25.0, "test"), w / "lm.csv")
-    argv = [a for a in _argv(w) if a not in ("--initial-pose", f"{w}/pose.csv")]
-    assert main(argv + ["--landmarks", f"{w}/lm.csv"]) == 0
-    ds = Dataset.load(w / "ds")
-    assert ds.body == "body.toml" and ds.initial_pose_from[0] == "landmarks.csv" and ds.landmarks is not None
+    return w / "lm.csv"
+
+
+def _check_landmark_pose(ds):
+    assert ds.body == "body.toml" and ds.load_body().name == "imported"
     assert ds.initial_pose["pelvis_vertical"] == pytest.approx(1.1, abs=0.01)
     assert ds.initial_pose["twist"] == pytest.approx(20.0, abs=1.0)
-    assert ds.load_landmarks().frames.tolist() == [0, 1, 2]
+
+
+@pytest.mark.slow  # the first frame's inverse kinematics tries 16 starts
+def test_landmarks_give_the_body_and_the_initial_pose_of_fields(w):
+    """Interlaced: field numbers are not the landmarks' frame numbers, so the pose is solved
+    at import and written as [initial_pose] (one inverse-kinematics solve)."""
+    argv = [a for a in _argv(w) if a not in ("--initial-pose", f"{w}/pose.csv")]
+    assert main(argv + ["--landmarks", str(_landmark_file(w)), "--fields", "top", "--frames", "1:3"]) == 0
+    ds = Dataset.load(w / "ds")
+    assert ds.initial_pose_from is None and ds.landmarks is None and ds.first_frame == 2
+    _check_landmark_pose(ds)
+
+
+@pytest.mark.slow
+def test_landmarks_numbered_like_the_frames_are_the_datasets(w):
+    """Progressive footage keeps the frame numbers: the dataset names the copied landmark
+    file for its initial pose and the tracker's start estimates (IK solved on each load)."""
+    argv = [a for a in _argv(w) if a not in ("--initial-pose", f"{w}/pose.csv")]
+    assert main(argv + ["--landmarks", str(_landmark_file(w))]) == 0
+    ds = Dataset.load(w / "ds")
+    assert ds.initial_pose_from[0] == "landmarks.csv" and ds.load_landmarks().frames.tolist() == [0, 1, 2]
+    _check_landmark_pose(ds)
 
 
 def _hashes(root: Path) -> dict:
