@@ -270,3 +270,18 @@ def test_an_interrupted_import_is_redone(w, monkeypatch):
     monkeypatch.undo()
     assert main(_argv(w)) == 0 and Dataset.load(w / "ds").n_frames == 3
     assert not (w / "ds" / imp.UNFINISHED).exists()
+
+
+def test_portrait_video_keeps_its_orientation(w):
+    """A 48x96 (portrait) camera and video: sizes are (width, height) throughout."""
+    from mitrack.calibration.camera import Camera
+
+    cam = Camera.look_at("tall", (48, 96), 80.0, (4.0, 0.0, 1.0), (0.0, 0.0, 1.0))
+    write_calib([replace(cam, distortions=np.array([-0.05, 0.0, 0.0, 0.0]))], w / "Portrait.toml")
+    _video(w / "tall.avi", 0, size=(48, 96))
+    rc = main(["import", "--calib", f"{w}/Portrait.toml", "--video", f"tall={w}/tall.avi", "--out", f"{w}/ds",
+               "--initial-pose", f"{w}/pose.csv", "--no-progress"])  # fmt: skip
+    assert rc == 0
+    ds = Dataset.load(w / "ds")
+    assert ds.image_sizes == ((48, 96),) and ds.image(0, "tall").shape == (96, 48, 3)
+    assert ds.load_scene().cameras[0].size == (48, 96)
