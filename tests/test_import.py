@@ -285,3 +285,14 @@ def test_portrait_video_keeps_its_orientation(w):
     ds = Dataset.load(w / "ds")
     assert ds.image_sizes == ((48, 96),) and ds.image(0, "tall").shape == (96, 48, 3)
     assert ds.load_scene().cameras[0].size == (48, 96)
+
+
+def test_dlt_coefficients_take_each_cameras_size_from_its_footage(w):
+    from mitrack.calibration.files import write_cameras
+
+    write_cameras(load_scene(scenes_dir() / "tiny-test.toml").cameras, w / "cams.dlt")
+    assert main(_replace(_argv(w), f"{w}/Calib.toml", f"{w}/cams.dlt")) == 0
+    spec = Dataset.load(w / "ds").load_scene()
+    for cam, ref in zip(spec.cameras, load_scene(scenes_dir() / "tiny-test.toml").cameras, strict=True):
+        X = np.array([[0.0, 0.3, 1.0], [0.2, -0.4, 1.6], [-0.3, 0.1, 0.4]])
+        np.testing.assert_allclose(cam.project(X), ref.project(X), atol=0.05)  # the same view, to 0.05 px

@@ -92,9 +92,9 @@ def _calibration(settings: ImportSettings, sources) -> list:
     calib = Path(settings.calib)
     if calib.suffix.lower() in DLT_SUFFIXES:  # no sizes in the file: each camera's footage gives it
         items = dict(read_dlt(calib))
-        cams = {n: cameras_from_dlt([(n, items[n])], s.size, calib)[0] for s in sources
-                for n in [s.camera] if n in items}  # fmt: skip
         names = list(items)
+        cams = {s.camera: cameras_from_dlt([(s.camera, items[s.camera])], s.size, calib)[0]
+                for s in sources if s.camera in items}  # fmt: skip
     else:
         found = read_cameras(calib, size=sources[0].size)
         cams, names = {c.name: c for c in found}, [c.name for c in found]
