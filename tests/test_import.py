@@ -136,15 +136,25 @@ def _interlaced(k: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("order,first,second", [("top", "A", "B"), ("bottom", "B", "A")])
-def test_interlaced_image_folders_give_two_fields_per_frame(w, order, first, second):
+@pytest.mark.parametrize("kind", ["images", "video"])
+def test_interlaced_footage_gives_two_fields_per_frame(w, kind, order, first, second):
+    """Each field of an interlaced frame (PNG folders, or a lossless FFV1 video) is its own
+    dataset frame at its own time, in the field order given."""
     from mitrack.calibration.files import read_cameras
 
     write_calib([replace(c, distortions=np.zeros(4)) for c in read_cameras(w / "Calib.toml")], w / "Calib.toml")
     for cam in ("front", "side"):
         for k in range(2):
             write_png(w / cam / f"frame_{k:03d}.png", _interlaced(k))
-    rc = main(["import", "--calib", f"{w}/Calib.toml", "--images", f"front={w}/front", "--images",
-               f"side={w}/side/frame_%03d.png", "--fps", "25", "--fields", order, "--out", f"{w}/ds",
+    footage = ["--images", f"front={w}/front", "--images", f"side={w}/side/frame_%03d.png", "--fps", "25"]
+    if kind == "video":
+        for cam in ("front", "side"):
+            vw = cv2.VideoWriter(str(w / f"{cam}.avi"), cv2.VideoWriter_fourcc(*"FFV1"), 25.0, SIZE)
+            for k in range(2):
+                vw.write(_interlaced(k)[..., ::-1])
+            vw.release()
+        footage = ["--video", f"front={w}/front.avi", "--video", f"side={w}/side.avi"]
+    rc = main(["import", "--calib", f"{w}/Calib.toml", *footage, "--fields", order, "--out", f"{w}/ds",
                "--initial-pose", f"{w}/pose.csv", "--no-progress"])  # fmt: skip
     assert rc == 0
     ds = Dataset.load(w / "ds")
