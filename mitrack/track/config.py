@@ -12,7 +12,7 @@ The settings are frozen dataclasses grouped by the tracker's phases (:mod:`mitra
 ``[track.descent]``    the gradient passes' line searches and BFGS, coarse and fine
 ``[track.fd]``         finite-difference gradients
 ``[track.render]``     render scale, samples, integrators, windows, indirect light, score
-``[track.checks]``     coarse retry, candidate pick and stage vetting, limb scan
+``[track.checks]``     coarse retry, candidate pick, stage vetting, limb scan, the loss check
 =====================  ==========================================================================
 
 All defaults live here, once: each field's metadata holds its one- or two-line ``doc`` and
@@ -182,6 +182,18 @@ class CheckSettings:
                                       "seeds.", minimum=0)  # fmt: skip
     limb_scan_skip: float = setting(0.5, "Grid values nearer than this many grid steps to the limb's value are not "
                                     "scored.", minimum=0)  # fmt: skip
+    lost_unexplained_cm2: float = setting(40.0, "A field is lost where in a camera the target's body pixels that the "
+                                          "model does not explain cover more than this (cm2 at the body's depth; 0: "
+                                          "no check).", minimum=0)  # fmt: skip
+    lost_outside_cm2: float = setting(150.0, "... or the model's pixels outside the target's silhouette (cm2; above a "
+                                      "hand's area: hands and feet of the model differ from a body's).",
+                                      minimum=0)  # fmt: skip
+    lost_opening_mm: float = setting(20.0, "Radius of the disc that opens those regions first: slivers narrower than "
+                                     "its diameter do not count (mm at the body's depth).", minimum=0)  # fmt: skip
+    recover: bool = setting(True, "Search a lost field again from a wide scan of the limb chains it names; the pose "
+                            "whose check is better is kept.")  # fmt: skip
+    recover_scan_deg: float = setting(90.0, "How far either side that scan goes (deg; at hierarchy.scan_step_deg "
+                                      "spacing).", minimum=0)  # fmt: skip
 
 
 class JointPass(NamedTuple):

@@ -33,19 +33,22 @@ FLIGHT_CSV = "track-flight.csv"
 
 # ---------------------------------------------------------------------------- a whole run
 def _csv(tracker: Tracker, results: list, path: Path) -> None:
-    """Write ``track.csv``: truth.csv's columns, the score, a failure flag and SEs."""
+    """Write ``track.csv``: truth.csv's columns, the score, a failure flag, SEs and the flag's reason."""
     V = tracker.V
     tracked = [V.variables[i] for i in tracker.tracked]
     names = [v.name for v in tracked]
     header = ["frame", "time_s", *[f"{v.name}_{v.display_unit}" for v in V], "score", "flag",
-              *[f"{v.name}_se_{v.display_unit}" for v in tracked]]  # fmt: skip
-    flags = failure_flags(np.array([r.score for r in results]))
+              *[f"{v.name}_se_{v.display_unit}" for v in tracked], "flag_reason"]  # fmt: skip
+    jumps = failure_flags(np.array([r.score for r in results]))
     rows = []
     for k, r in enumerate(results):
         disp = V.to_display(np.array(r.q))
+        reasons = [r.check["reason"]] if r.check.get("lost") else []
+        if jumps[k]:
+            reasons.append("score jumps against the neighbouring fields'")
         rows.append([r.frame, float(tracker.dataset.time(r.frame)), *[float(x) for x in disp],
-                     float(r.score), int(flags[k]),
-                     *[float(r.se.get(n, float("nan"))) for n in names]])  # fmt: skip
+                     float(r.score), int(bool(reasons)),
+                     *[float(r.se.get(n, float("nan"))) for n in names], "; ".join(reasons)])  # fmt: skip
     write_table_csv(path, header, rows)
 
 
@@ -214,6 +217,7 @@ def _run_record(tracker: Tracker, snapshot: dict, results: list, wall_s: float) 
                 "renders": r.renders,
                 "evaluations": r.evaluations,
                 "score": r.score,
+                "check": r.check,
                 "history": r.history,
             }
             for r in results

@@ -35,6 +35,7 @@ from ..score.objective import Objective
 from .checks import CoarseChecks
 from .config import TrackConfig
 from .hierarchy import Hierarchy
+from .loss import CHECK_SEED, LossCheck
 from .passes import PassRunner
 from .phases import final_score, ik_starts, joint_passes, start_estimate
 
@@ -47,7 +48,8 @@ class FieldResult:
 
     ``q``: the pose, internal units (m, rad); ``score``: at the final scale; ``se``:
     variable name -> standard error (m or deg); ``seconds``, ``renders`` and forward
-    ``evaluations`` spent; ``history``: the phases' records in order.
+    ``evaluations`` spent; ``history``: the phases' records in order; ``check``: the silhouette
+    check of the pose (:meth:`mitrack.track.loss.LossCheck.check`; empty without it).
     """
 
     frame: int
@@ -58,6 +60,7 @@ class FieldResult:
     renders: int
     evaluations: int
     history: list = field(default_factory=list)
+    check: dict = field(default_factory=dict)
 
 
 class Tracker:
@@ -109,6 +112,7 @@ class Tracker:
         self.passes = PassRunner(config, self.V, self.tracked, self.base_steps, log)
         self.hierarchy = Hierarchy(config, self.body, self.plan, self.tracked, self.base_steps, self)
         self.checks = CoarseChecks(config, self.V, self.plan, self.passes, self, self.hierarchy)
+        self.loss = LossCheck(self)
         self.kin = None  # mass centres for start estimates in flight
         if config.ballistic and dataset.flight is not None:
             if self.body.mass > 0:
@@ -214,8 +218,34 @@ class Tracker:
         q = self.hierarchy.run(state, q)
         q = joint_passes(self, state, q)
         score = final_score(self, state, q)
+        check = {}
+        if self.loss.enabled:
+            q, score, check = self.check_field(state, q, score)
         return FieldResult(frame, [float(x) for x in q], score, state.se, time.perf_counter() - t0,
-                           Renderer.total_renders - renders0, state.evaluations + 1, state.history)  # fmt: skip
+                           Renderer.total_renders - renders0, state.evaluations + 1, state.history, check)  # fmt: skip
+
+    def check_field(self, state, q: np.ndarray, score: float):
+        """The loss check of the field's result and, for a lost field with ``checks.recover``,
+        its recovery (:class:`mitrack.track.loss.LossCheck`); returns the pose kept, its score
+        and its check (``recovered``: whether the recovery's pose was kept)."""
+        seed = state.seed + CHECK_SEED
+        check = self.loss.check(state.frame, q, seed)
+        if not (check["lost"] and self.config.checks.recover):
+            return q, score, check
+        t0 = time.perf_counter()
+        q2, idx = self.loss.recover(state, q, check)
+        score2 = final_score(self, state, q2)
+        check2 = self.loss.check(state.frame, q2, seed)
+        kept = self.loss.better(check2, check, score2, score)
+        state.history.append({"pass": 0, "stage": "recover", "phase": "recover", "kept": bool(kept),
+                              "variables": [self.V.variables[i].name for i in idx], "score": float(score2),
+                              "before": check["reason"], "after": check2["reason"] or "not lost",
+                              "seconds": time.perf_counter() - t0})  # fmt: skip
+        self.log(f"  recover: {check['reason']} -> {check2['reason'] or 'not lost'} ({'kept' if kept else 'undone'})")
+        if kept:
+            q, score, check = q2, score2, check2
+        check["recovered"] = bool(kept)
+        return q, score, check
 
     # ------------------------------------------------------------------ outputs
     def save_images(self, out: Path, res: FieldResult) -> None:

@@ -1,0 +1,104 @@
+"""The silhouette check (mitrack.score.silhouette) and the tracker's loss flag (mitrack.track.loss)."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mitrack.cli import main
+from mitrack.data.dataset import Dataset
+from mitrack.data.stages import Stage, StagePlan
+from mitrack.score.silhouette import mismatch_regions, view_mismatch
+from mitrack.track.run import TrackConfig, Tracker
+
+PLATE_GREY = 0.3
+
+
+def _scene_images(body_boxes, limb_box):
+    """A plate, a target with a torso and a limb (bright red), and the part labels of the same
+    body (part 0 torso, part 1 limb); boxes are (y0, y1, x0, x1)."""
+    h, w = 80, 100
+    plate = np.full((h, w, 3), PLATE_GREY, np.float32)
+    target = plate.copy()
+    labels = np.full((h, w), -1, np.int32)
+    for part, (y0, y1, x0, x1) in enumerate([body_boxes, limb_box]):
+        target[y0:y1, x0:x1] = (0.8, 0.2, 0.1)
+        labels[y0:y1, x0:x1] = part
+    return plate, target, labels
+
+
+def test_a_model_that_matches_leaves_no_region():
+    plate, target, labels = _scene_images((20, 60, 40, 60), (20, 26, 60, 90))
+    outside, unexplained = mismatch_regions(target, plate, target, labels, radius_px=2)
+    assert not outside.any() and not unexplained.any()
+
+
+def test_a_one_pixel_sliver_is_opened_away():
+    plate, target, labels = _scene_images((20, 60, 40, 60), (20, 26, 60, 90))
+    wider = labels.copy()
+    wider[20:60, 60] = 0  # the model one pixel wider than the body along its outline
+    outside, unexplained = mismatch_regions(target, plate, target, wider, radius_px=2)
+    assert not outside.any() and not unexplained.any()
+
+
+def test_a_limb_out_of_place_is_outside_and_unexplained_on_its_segment():
+    plate, target, labels = _scene_images((20, 60, 40, 60), (20, 26, 60, 90))
+    model = np.full_like(labels, -1)
+    model[20:60, 40:60] = 0
+    model[40:46, 60:90] = 1  # the limb 20 px lower than the target's
+    image = plate.copy()
+    image[model >= 0] = (0.8, 0.2, 0.1)
+    part_segment = np.array([0, 3])
+    vm = view_mismatch("cam", target, plate, image, model, part_segment, metres_per_px=0.01, radius_m=0.02,
+                       nearest_parts=np.array([False, True]))  # fmt: skip
+    # each region is the limb's 6 x 30 px rectangle, 1 cm2 pixels: 180 cm2, less the corners the
+    # opening rounds; the target's foreground is blurred by 0.7 px, one pixel wider all round
+    assert vm.outside_m2 * 1e4 == pytest.approx(180.0, rel=0.1)
+    assert 180.0 * 0.9 < vm.unexplained_m2 * 1e4 < 8 * 32 * 1.0
+    assert vm.outside_segment == 3 and vm.unexplained_segment == 3
+
+
+def test_a_shadow_in_the_target_is_not_unexplained_body():
+    plate, target, labels = _scene_images((20, 60, 40, 60), (20, 26, 60, 90))
+    target[62:75, 20:80] = 0.5 * PLATE_GREY  # a cast shadow on the floor: darker, the plate's colour
+    outside, unexplained = mismatch_regions(target, plate, target * 0 + plate, labels, radius_px=2)
+    assert not unexplained[62:75].any()
+
+
+# ---------------------------------------------------------------------------- in the tracker
+MOTION = """\
+frame,time_s,pelvis_vertical_m,l_arm_abduction_deg,r_arm_abduction_deg,l_foot_elevation_deg,r_foot_elevation_deg
+0,0.00,1.00,60,60,80,80
+"""
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory, mi):
+    root = tmp_path_factory.mktemp("loss")
+    (root / "motion.csv").write_text(MOTION)
+    rc = main(["synth", "--motion", str(root / "motion.csv"), "--scene", "scenes/tiny-test.toml", "--out",
+               str(root / "ds"), "--spp", "16", "--scale", "2", "--no-progress"])  # fmt: skip
+    assert rc == 0
+    return Dataset.load(root / "ds")
+
+
+def test_the_truth_passes_and_an_arm_40_deg_off_is_lost_with_its_reason(tiny):
+    cfg = TrackConfig.from_file(Path(__file__).parent / "data" / "tiny-track.toml")
+    pelvis = ("pelvis_ap", "pelvis_lateral", "pelvis_vertical", "somersault", "tilt", "twist")
+    arms = ("l_arm_abduction", "r_arm_abduction", "l_forearm_elevation", "r_forearm_elevation")
+    plan = StagePlan((Stage("pelvis", pelvis), Stage("arms", arms)))
+    tr = Tracker(tiny, cfg, plan=plan, log=lambda s: None)
+    q = tiny.truth(tr.body).q[0]
+    good = tr.loss.check(0, q, seed=3)
+    assert not good["lost"] and good["reason"] == ""
+    assert len(good["views"]) == len(tr.scene(cfg.render.scale).cameras)
+    j = tr.V.index["l_arm_abduction"]
+    bad = q.copy()
+    bad[j] -= math.radians(40)
+    check = tr.loss.check(0, bad, seed=3)
+    assert check["lost"] and check["excess"] > 1.0
+    assert "cm2" in check["reason"] and "arm" in check["reason"], check["reason"]
+    # the recovery scans the named limb chain, not the torso
+    names = [tr.V.variables[i].name for i in tr.loss.implicated(check)]
+    assert names and set(names) <= {"l_arm_abduction", "l_forearm_elevation"}, names
