@@ -66,6 +66,20 @@ def test_a_shadow_in_the_target_is_not_unexplained_body():
     assert not unexplained[62:75].any()
 
 
+def test_model_pixels_the_plate_hides_are_not_outside():
+    """A limb whose colour matches the wall is missing from the target's foreground; the model's
+    render of it matches the wall too, so its pixels are no evidence of a loss."""
+    plate, target, labels = _scene_images((20, 60, 40, 60), (20, 26, 60, 90))
+    target[20:26, 60:90] = plate[20:26, 60:90]  # the target's limb, the wall's colour
+    model = target.copy()
+    outside, _ = mismatch_regions(target, plate, model, labels, radius_px=2)
+    assert not outside.any()
+    # the same limb drawn where it stands out is outside
+    model[20:26, 60:90] = (0.8, 0.2, 0.1)
+    outside, _ = mismatch_regions(target, plate, model, labels, radius_px=2)
+    assert outside[20:26, 60:90].mean() > 0.5
+
+
 # ---------------------------------------------------------------------------- in the tracker
 MOTION = """\
 frame,time_s,pelvis_vertical_m,l_arm_abduction_deg,r_arm_abduction_deg,l_foot_elevation_deg,r_foot_elevation_deg
@@ -102,3 +116,41 @@ def test_the_truth_passes_and_an_arm_40_deg_off_is_lost_with_its_reason(tiny):
     # the recovery scans the named limb chain, not the torso
     names = [tr.V.variables[i].name for i in tr.loss.implicated(check)]
     assert names and set(names) <= {"l_arm_abduction", "l_forearm_elevation"}, names
+
+
+def test_a_field_lost_at_the_arm_is_recovered_by_the_wide_scan(tiny):
+    from mitrack.optimise import bound_around
+    from mitrack.track.phases import FieldState, final_score
+
+    cfg = TrackConfig.from_file(Path(__file__).parent / "data" / "tiny-track.toml")
+    pelvis = ("pelvis_ap", "pelvis_lateral", "pelvis_vertical", "somersault", "tilt", "twist")
+    arms = ("l_arm_abduction", "r_arm_abduction", "l_forearm_elevation", "r_forearm_elevation")
+    tr = Tracker(tiny, cfg, plan=StagePlan((Stage("pelvis", pelvis), Stage("arms", arms))), log=lambda s: None)
+    q = tiny.truth(tr.body).q[0]
+    j = tr.V.index["l_arm_abduction"]
+    bad = q.copy()
+    bad[j] -= math.radians(40)
+    # the field as the passes left it: started and ended at the wrong arm
+    tr.bake(bad)
+    lo, hi = bound_around(bad, tr.search, tr.lower, tr.upper)
+    state = FieldState(0, 0, [], cfg.seed, bad.copy(), lo, hi)
+    q2, score2, check = tr.check_field(state, bad.copy(), final_score(tr, state, bad))
+    record = [h for h in state.history if h.get("phase") == "recover"]
+    assert len(record) == 1 and record[0]["kept"] and "l_arm_abduction" in record[0]["variables"]
+    assert check["recovered"] and not check["lost"], check["reason"]
+    assert abs(math.degrees(q2[j] - q[j])) < 8.0
+    assert any(h.get("recovery") for h in state.history)  # its passes are marked
+    assert np.isfinite(score2)
+
+
+def test_a_deep_shadow_of_another_colour_is_not_unexplained_body():
+    """In a deep cast shadow the light left is indirect and bluish: no longer the plate's
+    chromaticity, but far darker than the plate, so not body."""
+    plate, target, labels = _scene_images((20, 60, 40, 60), (20, 26, 60, 90))
+    target[62:75, 20:80] = (0.03, 0.05, 0.12)  # a third of the plate's brightness, blue
+    _, unexplained = mismatch_regions(target, plate, target * 0 + plate, labels, radius_px=2)
+    assert not unexplained[62:75].any()
+    # a body part as bright as the plate there is unexplained
+    target[62:75, 20:80] = (0.5, 0.2, 0.1)
+    _, unexplained = mismatch_regions(target, plate, target * 0 + plate, labels, radius_px=2)
+    assert unexplained[62:75, 20:80].mean() > 0.5

@@ -737,13 +737,16 @@ def test_joint_passes_run_at_their_scales_with_their_steps(data):
         descent=DescentSettings(extra_iterations=0),
     )
     res = Tracker(ds, cfg, log=lambda *a: None).track_field(0, int(ds.frames[0]), [])
-    joint = [h for h in res.history if h["pass"] > 0 and h["stage"] == "all"]
+    joint = [h for h in res.history if h["pass"] > 0 and h["stage"] == "all" and not h.get("recovery")]
     assert [(h["pass"], h["scale"]) for h in joint] == [(1, 0.5), (2, 1.0), (3, 1.0)]
+    # a field the loss check finds lost runs them again, marked
+    again = [h for h in res.history if h.get("recovery") and h["pass"] > 0 and h["stage"] == "all"]
+    assert not again or [h["pass"] for h in again] == [1, 2, 3]
     assert 1 <= joint[0]["line_searches"] <= 2 and joint[0]["score"] == joint[0]["multi_score"]  # no refinement
     for h in joint[1:]:  # one step (a failed one may hand its step to the fallback), then refinement
         assert h.get("line_searches", 0) <= 1 and h["score"] <= h["multi_score"]
-    assert res.history[0]["stage"] == "start" and {h["phase"] for h in res.history if h["pass"] == 0} == {
-        "start", "parts"}  # fmt: skip
+    assert res.history[0]["stage"] == "start" and {h["phase"] for h in res.history if h["pass"] == 0} - {
+        "recover"} == {"start", "parts"}  # fmt: skip
     none = replace(cfg, fine=FineSettings(passes=0), coarse=CoarseSettings(scale=0.5, iterations=2))
     assert none.joint_passes == [] and none.first_scale == 1.0
     res = Tracker(ds, none, log=lambda *a: None).track_field(0, int(ds.frames[0]), [])

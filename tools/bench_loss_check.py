@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
 """The loss check's noise floor and its reach: truth poses against single-variable errors.
 
-For every ``--step``-th frame of a synthetic dataset, the silhouette check
-(:class:`mitrack.track.loss.LossCheck`, the tracker's settings) is run at the truth pose and at
-the truth with one variable moved by a few degrees either way (the list ``--perturb``). The
+For every frame of a synthetic dataset the silhouette check (:class:`mitrack.track.loss.LossCheck`,
+the tracker's settings) is run at the truth pose, and for every ``--step``-th frame also at the
+truth with one variable moved by a few degrees either way (the list ``--perturb``). The
 joint-centre error of each pose against the truth body is beside it: a pose with a joint
 centre over 50 mm off is *lost* by the movement suite's definition and should be flagged, the
 truth pose never.
@@ -84,7 +84,7 @@ def main(argv=None):
     out = []
     tracked = run_poses(Path(args.run), tr.V) if args.run else {}
     for i, frame in enumerate(int(f) for f in ds.frames):
-        poses = list(trials(truth.q[i], tr.V, args.perturb)) if i % args.step == 0 else []
+        poses = list(trials(truth.q[i], tr.V, args.perturb)) if i % args.step == 0 else [("truth", truth.q[i])]
         if frame in tracked:
             poses.append(("run", tracked[frame]))
         for label, q in poses:

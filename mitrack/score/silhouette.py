@@ -6,10 +6,16 @@ stands out against its neighbours. The silhouette check looks instead for *regio
 image has and the other lacks, in every camera:
 
 - **outside**: pixels the model covers where the target shows the empty studio (the model's
-  label map against the target's foreground, :func:`mitrack.score.difference.foreground`);
+  label map against the target's foreground, :func:`mitrack.score.difference.foreground`),
+  counted only where the model's own render stands out from the plate there: where the body's
+  colour and shading match the wall behind it (grey tights on their shaded side against a dark
+  wall), the target's foreground has holes that are no evidence of a model out of place;
 - **unexplained**: the target's body pixels (foreground, not shadow-like) that the model does
   not explain (neither its mask nor the light it throws, from the foreground of the model's own
-  render against the same plate; cast shadows are left out on both sides).
+  render against the same plate; cast shadows are left out on both sides). Pixels darker than
+  half the plate's brightness are not counted as body: in a deep cast shadow the little light
+  left is indirect, of another colour than the plate's, and noisy, so the shadow test by
+  chromaticity misses it.
 
 Both are opened morphologically with a disc of radius ``radius_m`` at the body's depth, so that
 the slivers along the outline where the ellipsoid model and a real body differ, and the edges
@@ -28,6 +34,9 @@ import numpy as np
 from .difference import foreground
 
 __all__ = ["ViewMismatch", "mismatch_regions", "view_mismatch"]
+
+#: Target pixels darker than this fraction of the plate's brightness are deep shadow, not body.
+DEEP_SHADOW = 0.5
 
 
 @dataclass(frozen=True)
@@ -87,12 +96,17 @@ def mismatch_regions(target: np.ndarray, plate: np.ndarray, model_image: np.ndar
 
     mask = labels >= 0
     target_fg = foreground(target, plate)
-    target_body = target_fg & foreground(target, plate, shadows=False)
+    t, p = np.asarray(target, np.float32), np.asarray(plate, np.float32)
+    deep = t.sum(-1) < DEEP_SHADOW * p.sum(-1)
+    target_body = target_fg & foreground(target, plate, shadows=False) & ~deep
     # the model's body and the light it throws, not its cast shadows: a target limb over the
     # model's shadow on the floor is not explained by it
     explained = foreground(model_image, plate, shadows=False) | mask
     se = _disc(radius_px)
-    outside = cv2.morphologyEx((mask & ~target_fg).astype(np.uint8), cv2.MORPH_OPEN, se) > 0
+    # where the model itself would not be told from the plate, the target's lack of foreground
+    # says nothing: only model pixels that stand out count
+    seen = foreground(model_image, plate)
+    outside = cv2.morphologyEx((mask & seen & ~target_fg).astype(np.uint8), cv2.MORPH_OPEN, se) > 0
     unexplained = cv2.morphologyEx((target_body & ~explained).astype(np.uint8), cv2.MORPH_OPEN, se) > 0
     return outside, unexplained
 

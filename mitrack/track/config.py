@@ -169,7 +169,8 @@ class RenderSettings:
 
 @dataclass(frozen=True)
 class CheckSettings:
-    """``[track.checks]``: the colour score's checks of pass 0 and of the coarse pass."""
+    """``[track.checks]``: the colour score's checks of pass 0 and of the coarse pass, and the
+    silhouette check of a field's result (:mod:`mitrack.track.loss`)."""
 
     pick_fine: bool = setting(True, "Pick among pass 0's candidates and vet their stages by the score at "
                               "render.scale (false: at coarse.scale).")  # fmt: skip
@@ -182,12 +183,9 @@ class CheckSettings:
                                       "seeds.", minimum=0)  # fmt: skip
     limb_scan_skip: float = setting(0.5, "Grid values nearer than this many grid steps to the limb's value are not "
                                     "scored.", minimum=0)  # fmt: skip
-    lost_unexplained_cm2: float = setting(40.0, "A field is lost where in a camera the target's body pixels that the "
-                                          "model does not explain cover more than this (cm2 at the body's depth; 0: "
-                                          "no check).", minimum=0)  # fmt: skip
-    lost_outside_cm2: float = setting(150.0, "... or the model's pixels outside the target's silhouette (cm2; above a "
-                                      "hand's area: hands and feet of the model differ from a body's).",
-                                      minimum=0)  # fmt: skip
+    lost_cm2: float = setting(70.0, "A field is lost where in a camera the target's body pixels that the model does "
+                              "not explain, or the model's pixels outside the target's silhouette, cover more than "
+                              "this (cm2 at the body's depth; 0: no check).", minimum=0)  # fmt: skip
     lost_opening_mm: float = setting(20.0, "Radius of the disc that opens those regions first: slivers narrower than "
                                      "its diameter do not count (mm at the body's depth).", minimum=0)  # fmt: skip
     recover: bool = setting(True, "Search a lost field again from a wide scan of the limb chains it names; the pose "
@@ -236,7 +234,7 @@ class TrackConfig:
     descent: DescentSettings = group(DescentSettings, "Line searches and BFGS.")
     fd: FiniteDifferenceSettings = group(FiniteDifferenceSettings, "Finite-difference gradients.")
     render: RenderSettings = group(RenderSettings, "Rendering and the score.")
-    checks: CheckSettings = group(CheckSettings, "Checks of pass 0 and of the coarse pass.")
+    checks: CheckSettings = group(CheckSettings, "Checks of pass 0 and of the coarse pass; the loss check of a field.")
 
     @property
     def score_settings(self) -> ScoreSettings:

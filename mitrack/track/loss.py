@@ -3,9 +3,9 @@
 After a field's passes, the silhouette check (:mod:`mitrack.score.silhouette`) renders the
 result once more in every camera, whole frames at ``render.scale``, and measures in absolute
 terms what the colour score only sees relative to its neighbours: model pixels outside the
-target's silhouette and target body pixels the model does not explain. A camera whose opened
-regions exceed ``checks.lost_outside_cm2`` or ``checks.lost_unexplained_cm2`` makes the field
-*lost*, with the camera, the region and the body segment it lies on as the reason.
+target's silhouette and target body pixels the model does not explain. A camera where either
+opened region exceeds ``checks.lost_cm2`` makes the field *lost*, with the camera, the region
+and the body segment it lies on as the reason.
 
 A lost field is searched again (``checks.recover``): the variables of the implicated segments'
 limb chains are scanned wide on the part-colour silhouettes with the whole body drawn, and the
@@ -49,7 +49,7 @@ class LossCheck:
 
     @property
     def enabled(self) -> bool:
-        return self.config.checks.lost_unexplained_cm2 > 0
+        return self.config.checks.lost_cm2 > 0
 
     def _setup(self):
         scene = self.tracker.scene(self.config.render.scale)
@@ -80,7 +80,7 @@ class LossCheck:
         targets = self.tracker.targets(frame, self.config.render.scale)
         plates = self.tracker.plate(self.config.render.scale)
         names = [s.name for s in scene.body.segments]
-        limit = {"outside": c.lost_outside_cm2, "unexplained": c.lost_unexplained_cm2}
+        limit = {"outside": c.lost_cm2, "unexplained": c.lost_cm2}
         views, worst, reason = [], 0.0, ""
         for k, cam in enumerate(scene.cameras):
             mpp = max(float(np.median(cam.depth(verts))), 0.5) / cam.fx
@@ -132,7 +132,7 @@ class LossCheck:
         for v in check["views"]:
             for key in ("outside", "unexplained"):
                 seg = v[f"{key}_segment"]
-                if seg is not None and v[f"{key}_cm2"] > getattr(self.config.checks, f"lost_{key}_cm2"):
+                if seg is not None and v[f"{key}_cm2"] > self.config.checks.lost_cm2:
                     i = names.index(seg)
                     segs.update(names[j] for j in [i, *body.ancestors(i)] if names[j] not in torso)
                     if not segs:  # the torso itself is off: its stage
@@ -145,6 +145,8 @@ class LossCheck:
         The implicated variables (:meth:`implicated`; all tracked ones if none) are scanned on
         the part-colour silhouettes (``checks.recover_scan_deg`` either side, at pass 0's
         scan spacing, the whole body drawn), then the joint passes run from the scanned pose.
+
+        The repeated passes' records in ``state.history`` carry ``recovery = True``.
 
         Returns
         -------
@@ -166,5 +168,8 @@ class LossCheck:
         state.evaluations += sc.evaluations
         state.hinv = None
         state.q_final = None
+        first = len(state.history)
         q2 = joint_passes(tr, state, sc.q)
+        for record in state.history[first:]:
+            record["recovery"] = True  # the repeated passes, told from the field's own
         return q2, idx

@@ -233,6 +233,7 @@ class Tracker:
         if not (check["lost"] and self.config.checks.recover):
             return q, score, check
         t0 = time.perf_counter()
+        se = dict(state.se)  # the recovery's passes refine again: an undone pose keeps its own errors
         q2, idx = self.loss.recover(state, q, check)
         score2 = final_score(self, state, q2)
         check2 = self.loss.check(state.frame, q2, seed)
@@ -244,6 +245,8 @@ class Tracker:
         self.log(f"  recover: {check['reason']} -> {check2['reason'] or 'not lost'} ({'kept' if kept else 'undone'})")
         if kept:
             q, score, check = q2, score2, check2
+        else:
+            state.se = se
         check["recovered"] = bool(kept)
         return q, score, check
 
