@@ -1,9 +1,10 @@
 """Scene files (``scenes/*.toml``) and the Mitsuba scene built from them.
 
 A scene is the simulated copy of the recording environment: floor and walls with their
-reflectance, a uniform ambient level, calibrated cameras (Pose2Sim/anipose ``Calib.toml``
-keys) and spotlights. :class:`Scene` adds a posable body mesh and keeps the ``mi.traverse``
-keys, so that a pose change is a vertex update (no JIT recompilation).
+reflectance, a uniform ambient light (grey or coloured), calibrated cameras (Pose2Sim/anipose
+``Calib.toml`` keys) and the room lights (spotlights, rectangular area lights). :class:`Scene`
+adds a posable body mesh and keeps the ``mi.traverse`` keys, so that a pose change is a vertex
+update (no JIT recompilation).
 
 The file format is documented in ``docs/formats.md``; :mod:`mitrack.render.scene_file` reads
 and validates it (:func:`load_scene`, :class:`SceneSpec`, also importable from here).
@@ -16,7 +17,7 @@ import numpy as np
 from ..body.kinematics import Kinematics
 from ..body.mesh import BodyMesh, body_mesh
 from ..body.model import BodyModel
-from .lighting import white_balance_gains
+from .lighting import rectangle_to_world
 
 # the scene file's names stay importable from here
 from .scene_file import INTEGRATORS, RenderSettings, SceneSpec, Surface, load_scene  # noqa: F401
@@ -24,15 +25,10 @@ from .scene_file import INTEGRATORS, RenderSettings, SceneSpec, Surface, load_sc
 
 # ---------------------------------------------------------------------------- Mitsuba
 def _surface_dict(s: Surface) -> dict:
-    import mitsuba as mi
-
     up = np.array([0, 0, 1.0]) if abs(s.normal[2]) < 0.9 else np.array([1.0, 0, 0])
-    T = mi.ScalarTransform4f().look_at(
-        origin=s.centre.tolist(), target=(s.centre + s.normal).tolist(), up=up.tolist()
-    ) @ mi.ScalarTransform4f().scale([s.size[0] / 2, s.size[1] / 2, 1.0])
     return {
         "type": "rectangle",
-        "to_world": T,
+        "to_world": rectangle_to_world(s.centre, s.normal, up, s.size),
         "bsdf": {"type": "twosided", "material": {"type": "diffuse",
                                                   "reflectance": {"type": "rgb", "value": s.colour.tolist()}}},
     }  # fmt: skip
@@ -70,14 +66,17 @@ class Scene:
         self.body = body
         self.scale = float(scale if scale is not None else spec.render.scale)
         self.cameras = [c.scaled(self.scale) for c in spec.cameras]
-        self.gains = np.array([e * white_balance_gains(spec.white_balance_k) for e in spec.exposures])
+        self.gains = spec.camera_gains
         d: dict = {"type": "scene"}
         for s in spec.surfaces:
             d[s.name] = _surface_dict(s)
         for lamp in spec.lamps:
             d[f"lamp_{lamp.name}"] = lamp.mitsuba_emitter()
+        for light in spec.area_lights:
+            d[f"area_{light.name}"] = light.mitsuba_shape()
         if spec.ambient > 0:
-            d["ambient"] = {"type": "constant", "radiance": {"type": "rgb", "value": [spec.ambient] * 3}}
+            rgb = [spec.ambient] * 3 if spec.ambient_colour is None else spec.ambient_rgb.tolist()
+            d["ambient"] = {"type": "constant", "radiance": {"type": "rgb", "value": rgb}}
         self.mesh: BodyMesh | None = None
         self.measured_mesh: BodyMesh | None = None
         self.kin: Kinematics | None = None
@@ -136,6 +135,19 @@ class Scene:
         else:
             self.params[key] = values
             self.params.update()
+
+    def set_colours(self, colours: np.ndarray | None) -> None:
+        """Give the body's vertices other reflectances, linear RGB (n_vertices, 3) in [0, 1] (e.g. white
+        to render the shading alone, :mod:`mitrack.score.photometric`); None restores the mesh's
+        own colours. Only the values change: nothing recompiles."""
+        import mitsuba as mi
+
+        n = self.mesh.n_vertices
+        colours = self.mesh.colours if colours is None else np.asarray(colours, float)
+        if colours.shape != (n, 3):
+            raise ValueError(f"Scene.set_colours(): expected shape ({n}, 3), got {colours.shape}")
+        self.params[f"{self.BODY_KEY}.vertex_color"] = mi.Float(colours.astype(np.float32).ravel())
+        self.params.update()
 
     def set_mesh(self, mesh: BodyMesh) -> None:
         """Replace the body's segment-local geometry by a mesh of the same topology.
@@ -211,13 +223,22 @@ class Scene:
         if key not in self._integrators:
             d = {"type": kind}
             if kind == "studio_projective":
-                d = {"type": kind, "ambient": float(self.spec.ambient), "edge_spp": int(self.spec.render.edge_spp)}
+                d = {"type": kind, "edge_spp": int(self.spec.render.edge_spp), **self._studio_props()}
             elif kind.startswith("studio"):
-                d = {"type": "studio", "ambient": float(self.spec.ambient),
-                     "indirect": kind == "studio_indirect"}  # fmt: skip
+                d = {"type": "studio", "indirect": kind == "studio_indirect", **self._studio_props()}
             if kind in ("path", "prb", "prb_projective"):
                 d["max_depth"] = depth
             if kind.endswith("_projective"):
                 d["guiding"] = "none"
             self._integrators[key] = mi.load_dict(d)
         return self._integrators[key]
+
+    def _studio_props(self) -> dict:
+        """The ``studio`` integrators' light properties: the ambient level (and its colour, when
+        not white) and the area lights' sampling grid (when the scene has any)."""
+        d = {"ambient": float(self.spec.ambient)}
+        if self.spec.ambient_colour is not None:
+            d["ambient_rgb"] = [float(v) for v in self.spec.ambient_rgb]
+        if self.spec.area_lights:
+            d["area_grid"] = int(self.spec.render.area_grid)
+        return d

@@ -12,7 +12,7 @@ The settings are frozen dataclasses grouped by the tracker's phases (:mod:`mitra
 ``[track.descent]``    the gradient passes' line searches and BFGS, coarse and fine
 ``[track.fd]``         finite-difference gradients
 ``[track.render]``     render scale, samples, integrators, windows, indirect light, score
-``[track.checks]``     coarse retry, candidate pick and stage vetting, limb scan
+``[track.checks]``     coarse retry, candidate pick, stage vetting, limb scan, the loss check
 =====================  ==========================================================================
 
 All defaults live here, once: each field's metadata holds its one- or two-line ``doc`` and
@@ -169,7 +169,8 @@ class RenderSettings:
 
 @dataclass(frozen=True)
 class CheckSettings:
-    """``[track.checks]``: the colour score's checks of pass 0 and of the coarse pass."""
+    """``[track.checks]``: the colour score's checks of pass 0 and of the coarse pass, and the
+    silhouette check of a field's result (:mod:`mitrack.track.loss`)."""
 
     pick_fine: bool = setting(True, "Pick among pass 0's candidates and vet their stages by the score at "
                               "render.scale (false: at coarse.scale).")  # fmt: skip
@@ -182,6 +183,15 @@ class CheckSettings:
                                       "seeds.", minimum=0)  # fmt: skip
     limb_scan_skip: float = setting(0.5, "Grid values nearer than this many grid steps to the limb's value are not "
                                     "scored.", minimum=0)  # fmt: skip
+    lost_cm2: float = setting(70.0, "A field is lost where in a camera the target's body pixels that the model does "
+                              "not explain, or the model's pixels outside the target's silhouette, cover more than "
+                              "this (cm2 at the body's depth; 0: no check).", minimum=0)  # fmt: skip
+    lost_opening_mm: float = setting(20.0, "Radius of the disc that opens those regions first: slivers narrower than "
+                                     "its diameter do not count (mm at the body's depth).", minimum=0)  # fmt: skip
+    recover: bool = setting(True, "Search a lost field again from a wide scan of the limb chains it names; the pose "
+                            "whose check is better is kept.")  # fmt: skip
+    recover_scan_deg: float = setting(90.0, "How far either side that scan goes (deg; at hierarchy.scan_step_deg "
+                                      "spacing).", minimum=0)  # fmt: skip
 
 
 class JointPass(NamedTuple):
@@ -224,7 +234,7 @@ class TrackConfig:
     descent: DescentSettings = group(DescentSettings, "Line searches and BFGS.")
     fd: FiniteDifferenceSettings = group(FiniteDifferenceSettings, "Finite-difference gradients.")
     render: RenderSettings = group(RenderSettings, "Rendering and the score.")
-    checks: CheckSettings = group(CheckSettings, "Checks of pass 0 and of the coarse pass.")
+    checks: CheckSettings = group(CheckSettings, "Checks of pass 0 and of the coarse pass; the loss check of a field.")
 
     @property
     def score_settings(self) -> ScoreSettings:
