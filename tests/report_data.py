@@ -22,6 +22,8 @@ OFFSETS = {"pelvis_ap": (0.004, 0.003), "pelvis_vertical": (-0.006, 0.002), "twi
            "somersault": (-0.8, 0.5), "l_arm_abduction": (3.0, 2.0), "r_arm_abduction": (-1.0, 1.5),
            "l_thigh_elevation": (2.0, 0.0)}  # fmt: skip
 FLAGGED = (5,)
+#: The flag reason the fake run gives its flagged fields, as the tracker writes one.
+REASON = "camera front: 95 cm2 of target body the model does not explain at l_hand (limit 70)"
 
 DATASET = """\
 [dataset]
@@ -88,9 +90,9 @@ def write_track(run_dir, ds, q: np.ndarray, flagged, tracked) -> None:
     V = ds.load_body().variables
     frames = ds.frames[: len(q)]
     header = ["frame", "time_s", *[f"{v.name}_{v.display_unit}" for v in V], "score", "flag",
-              *[f"{name}_se_{V.variables[V.index[name]].display_unit}" for name in tracked]]  # fmt: skip
+              *[f"{name}_se_{V.variables[V.index[name]].display_unit}" for name in tracked], "flag_reason"]  # fmt: skip
     rows = [[int(f), ds.time(f), *[float(x) for x in V.to_display(qf)], 0.01 + 0.001 * f, int(f in flagged),
-             *[0.001] * len(tracked)] for f, qf in zip(frames, q)]  # fmt: skip
+             *[0.001] * len(tracked), REASON if f in flagged else ""] for f, qf in zip(frames, q)]  # fmt: skip
     run_dir.mkdir()
     write_table_csv(run_dir / "track.csv", header, rows)
     info = {"dataset": str(ds.root), "tracked": list(tracked), "config": {"render": {"scale": 0.5}}, "seed": 0,

@@ -14,7 +14,7 @@ import shutil
 
 import numpy as np
 import pytest
-from report_data import FLAGGED, TRACKED, noisy_centres, write_run
+from report_data import FLAGGED, REASON, TRACKED, noisy_centres, write_run
 
 from mitrack.body.points import JOINT_CENTRES, body_points
 from mitrack.cli import main
@@ -80,6 +80,12 @@ def test_pose_variables_and_precision_equal_independent_values(work, tmp_path):
     # the noise as drawn: precision of the angles near sqrt(2) * 0.5 deg
     assert result["variables"]["twist"]["precision_rms"] == pytest.approx(math.sqrt(2) * 0.5, rel=0.35)
     assert result["flagged"] == list(FLAGGED)
+    # the run's reasons come through, in report.json, fields.csv and the page
+    expected = [REASON if f["frame"] in FLAGGED else "" for f in result["fields"]]
+    assert [f["reason"] for f in result["fields"]] == expected
+    with open(tmp_path / "fields.csv") as f:
+        assert [r["reason"] for r in csv.DictReader(f) if int(r["frame"]) in FLAGGED] == [REASON]
+    assert REASON in (tmp_path / "report.html").read_text()
     pairs = {p["name"]: p for p in result["left_right"]["variables"]}
     assert pairs["arm_abduction"]["left"] == result["variables"]["l_arm_abduction"]["rms"]
     with open(tmp_path / "variables.csv") as f:

@@ -51,6 +51,8 @@ class RunData:
     scores : ndarray, shape (F,)
     tracked : tuple of str
         The variables the run tracked.
+    reasons : tuple of str
+        ``track.csv``'s ``flag_reason`` per field (empty strings where it has none).
     """
 
     folder: Path
@@ -63,6 +65,7 @@ class RunData:
     flags: np.ndarray
     scores: np.ndarray
     tracked: tuple
+    reasons: tuple = ()
 
 
 def _read_info(run_json: Path) -> dict:
@@ -136,7 +139,8 @@ def load_run(run, dataset=None) -> RunData:
         raise InputError(f"{folder / 'run.json'}: tracked: {unknown[0]!r} is not a variable of body {body.name!r}")
     if not tracked:
         raise InputError(f"{folder / 'run.json'}: tracked: the run names no tracked variable")
-    return RunData(folder, info, ds, body, frames, times, q, flags, scores, tuple(tracked))
+    reasons = tuple(r.get("flag_reason", "") or "" for _, r in rows)
+    return RunData(folder, info, ds, body, frames, times, q, flags, scores, tuple(tracked), reasons)
 
 
 # ---------------------------------------------------------------------------- frames
@@ -327,9 +331,11 @@ def compare(run: RunData, dig, repeat=None, variables=None) -> dict:
     fps = float(run.dataset.fps)
     table, series = _variables(run, dig, repeat, names, fps) if names else ({}, {})
     joints, overall, field_rms = _joints(run, dig, repeat, fps)
-    fields = [{"frame": int(f), "time_s": float(t), "flag": bool(g), "score": float(s),
+    reasons = run.reasons or ("",) * len(run.frames)
+    fields = [{"frame": int(f), "time_s": float(t), "flag": bool(g), "reason": why, "score": float(s),
                "joint_rms_mm": None if not np.isfinite(e) else float(e)}
-              for f, t, g, s, e in zip(run.frames, run.times, run.flags, run.scores, field_rms)]  # fmt: skip
+              for f, t, g, why, s, e in zip(run.frames, run.times, run.flags, reasons, run.scores,
+                                            field_rms)]  # fmt: skip
     return {
         "frames": next(iter(table.values()))["frames"] if table else int(np.isfinite(field_rms).sum()),
         "frames_run": int(len(run.frames)),

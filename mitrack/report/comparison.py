@@ -90,8 +90,8 @@ def _csv_tables(result: dict) -> dict:
         "joints.csv": (["joint_centre", "frames", "rms_mm", "max_mm", "precision_rms_mm", "precision_max_mm"],
                        [[n, r["frames"], r["rms_mm"], r["max_mm"], r.get("precision_rms_mm"),
                          r.get("precision_max_mm")] for n, r in j.items()]),
-        "fields.csv": (["frame", "time_s", "flag", "score", "joint_rms_mm"],
-                       [[f["frame"], f["time_s"], int(f["flag"]), f["score"], f["joint_rms_mm"]]
+        "fields.csv": (["frame", "time_s", "flag", "score", "joint_rms_mm", "reason"],
+                       [[f["frame"], f["time_s"], int(f["flag"]), f["score"], f["joint_rms_mm"], f.get("reason", "")]
                         for f in result["fields"]]),
     }  # fmt: skip
     lr = [[k, p["name"], p["left"], p["right"], p.get("left_precision"), p.get("right_precision")]

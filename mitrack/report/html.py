@@ -100,13 +100,15 @@ def _left_right(result: dict) -> str:
 def _fields(result: dict) -> str:
     rows, classes = [], []
     for f in result["fields"]:
-        rows.append([f["frame"], _num(f["time_s"], 3), "yes" if f["flag"] else "", _num(f["score"], 5),
-                     _num(f["joint_rms_mm"])])  # fmt: skip
+        rows.append([f["frame"], _num(f["time_s"], 3), "yes" if f["flag"] else "", html.escape(f.get("reason", "")),
+                     _num(f["score"], 5), _num(f["joint_rms_mm"])])  # fmt: skip
         classes.append("flagged" if f["flag"] else "")
     flagged = ", ".join(map(str, result["flagged"])) or "none"
-    return (f'<p class="note">Flagged fields (score jumps against their neighbours): {flagged}; shaded in the '
-            "time histories, red in the strips and here.</p>"
-            + _table(["field", "time (s)", "flagged", "score", "joint-centre RMS (mm)"], rows, classes))  # fmt: skip
+    return (f'<p class="note">Flagged fields (lost by the silhouette check, or a score that jumps against its '
+            f"neighbours'; the reason as the run gave it): {flagged}; shaded in the time histories, red in the "
+            "strips and here.</p>"
+            + _table(["field", "time (s)", "flagged", "reason", "score", "joint-centre RMS (mm)"], rows,
+                     classes))  # fmt: skip
 
 
 def _flat(d: dict, prefix: str = "") -> list[tuple[str, str]]:
