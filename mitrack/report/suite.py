@@ -1,8 +1,8 @@
 """The movement suite: synthesise, track and measure a list of cases.
 
 A case is a movement (a preset of :mod:`mitrack.data.presets`, or a motion CSV of the
-body's variables: the place for motions of real performers once converted by inverse
-kinematics), a studio scene, a field rate and a frame range. Each case is rendered with the
+body's variables, such as the motions of real performers converted from motion capture in
+``configs/motions/``), a studio scene, a field rate and a frame range. Each case is rendered with the
 smooth truth body (:func:`mitrack.data.synth.synthesise`), with the stage plan ``synth``
 writes (every moving variable tracked), and tracked with the default
 :class:`~mitrack.track.run.TrackConfig` (or a given one); then measured against its truth:
@@ -15,7 +15,8 @@ a ``full`` and a ``quick`` list). Datasets and runs live in a work folder: a rer
 dataset (the synth resumes or finds it complete), resumes a killed run and skips a case
 whose result is written, so a killed suite loses at most the field in progress.
 
-(Over 400 lines: the case list, its motions, one case and the suite are one instrument.)
+(Over 400 lines: the case list, its motions, one case and the suite are one instrument, read
+and changed together; the measures themselves are in :mod:`mitrack.report.joints`.)
 """
 
 from __future__ import annotations

@@ -80,7 +80,6 @@ class LossCheck:
         targets = self.tracker.targets(frame, self.config.render.scale)
         plates = self.tracker.plate(self.config.render.scale)
         names = [s.name for s in scene.body.segments]
-        limit = {"outside": c.lost_cm2, "unexplained": c.lost_cm2}
         views, worst, reason = [], 0.0, ""
         for k, cam in enumerate(scene.cameras):
             mpp = max(float(np.median(cam.depth(verts))), 0.5) / cam.fx
@@ -96,13 +95,13 @@ class LossCheck:
                    "unexplained_segment": None if seg_u is None else names[seg_u]}  # fmt: skip
             views.append(rec)
             for what in ("outside", "unexplained"):
-                excess = rec[f"{what}_cm2"] / limit[what] if limit[what] > 0 else 0.0
+                excess = rec[f"{what}_cm2"] / c.lost_cm2 if c.lost_cm2 > 0 else 0.0
                 if excess > worst:
                     worst = excess
                     text = ("model outside the target's silhouette" if what == "outside"
                             else "target body the model does not explain")  # fmt: skip
                     reason = (f"camera {cam.name}: {rec[f'{what}_cm2']:.0f} cm2 of {text} at "
-                              f"{rec[f'{what}_segment']} (limit {limit[what]:g})")  # fmt: skip
+                              f"{rec[f'{what}_segment']} (limit {c.lost_cm2:g})")  # fmt: skip
         lost = worst > 1.0
         return {"lost": bool(lost), "reason": reason if lost else "", "excess": round(worst, 3), "views": views}
 
