@@ -26,11 +26,15 @@ from .scene_file import INTEGRATORS, RenderSettings, SceneSpec, Surface, load_sc
 # ---------------------------------------------------------------------------- Mitsuba
 def _surface_dict(s: Surface) -> dict:
     up = np.array([0, 0, 1.0]) if abs(s.normal[2]) < 0.9 else np.array([1.0, 0, 0])
+    reflectance = (
+        {"type": "rgb", "value": s.colour.tolist()}
+        if s.texture is None
+        else {"type": "bitmap", "filename": s.texture, "filter_type": "bilinear", "wrap_mode": "clamp"}
+    )
     return {
         "type": "rectangle",
         "to_world": rectangle_to_world(s.centre, s.normal, up, s.size),
-        "bsdf": {"type": "twosided", "material": {"type": "diffuse",
-                                                  "reflectance": {"type": "rgb", "value": s.colour.tolist()}}},
+        "bsdf": {"type": "twosided", "material": {"type": "diffuse", "reflectance": reflectance}},
     }  # fmt: skip
 
 

@@ -28,13 +28,19 @@ DEFAULT_PANEL_EFFICACY = 100.0  # luminous efficacy of an LED panel (lm/W)
 
 @dataclass(frozen=True)
 class Surface:
-    """A diffuse rectangle (floor or wall). Lab frame, metres."""
+    """A diffuse rectangle (floor or wall). Lab frame, metres.
+
+    ``texture``: an image file (absolute path) whose pixels, decoded from sRGB, are the
+    reflectance across the rectangle instead of the uniform ``colour`` (a photographed
+    floor mat, a cluttered wall); its first image axis runs along ``size[0]``.
+    """
 
     name: str
     centre: np.ndarray
     normal: np.ndarray
     size: tuple[float, float]
     colour: np.ndarray
+    texture: str | None = None
 
 
 @dataclass(frozen=True)
@@ -134,7 +140,7 @@ class SceneSpec:
 
 
 def _surface(t: Table, default_name: str) -> Surface:
-    t.check_keys(("name", "centre", "normal", "size", "colour"), ("centre", "normal", "size"))
+    t.check_keys(("name", "centre", "normal", "size", "colour", "texture"), ("centre", "normal", "size"))
     n = np.array(t.vec("normal", 3))
     if np.linalg.norm(n) < 1e-9:
         raise t.error("normal", "must not be zero")
@@ -142,8 +148,18 @@ def _surface(t: Table, default_name: str) -> Surface:
     if np.any(colour < 0) or np.any(colour > 1):
         raise t.error("colour", f"reflectance must lie in [0, 1], got {colour.tolist()}")
     size = t.vec("size", 2, positive=True)
+    texture = None
+    if t.has("texture"):
+        if t.has("colour"):
+            raise t.error("texture", "give a colour or a texture, not both")
+        texture = resolve_path(t.str("texture"), t.file)
+        if texture.suffix.lower() not in (".png", ".jpg", ".jpeg", ".exr"):
+            raise t.error("texture", f"{texture}: not a PNG, JPEG or EXR image")
+        if not texture.is_file():
+            raise t.error("texture", f"{texture}: no such file")
+        texture = str(texture.resolve())
     return Surface(t.str("name", default=default_name), np.array(t.vec("centre", 3)),
-                   n / np.linalg.norm(n), (size[0], size[1]), colour)  # fmt: skip
+                   n / np.linalg.norm(n), (size[0], size[1]), colour, texture)  # fmt: skip
 
 
 def _read_surfaces(env: Table) -> list[Surface]:
@@ -151,12 +167,13 @@ def _read_surfaces(env: Table) -> list[Surface]:
     surfaces = []
     if env.has("floor"):
         f = env.sub("floor")
-        f.check_keys(("height", "size", "centre", "colour"))
+        f.check_keys(("height", "size", "centre", "colour", "texture"))
         cx, cy = f.vec("centre", 2, (0.0, 0.0))
         floor = Table(
             {"name": "floor", "centre": [cx, cy, f.num("height", 0.0)], "normal": [0, 0, 1],
              "size": list(f.vec("size", 2, (20.0, 20.0))),
-             "colour": list(f.vec("colour", 3, (0.4, 0.4, 0.4)))},
+             **({"texture": f.get("texture")} if f.has("texture") else
+                {"colour": list(f.vec("colour", 3, (0.4, 0.4, 0.4)))})},
             f.file, f.where,
         )  # fmt: skip
         surfaces.append(_surface(floor, "floor"))
