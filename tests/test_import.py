@@ -243,6 +243,12 @@ CASES = [
     ("out-not-empty", lambda a, w: (w.joinpath("ds").mkdir(), w.joinpath("ds", "x").write_text(""), a)[2],
      r"--out .*ds: exists and is not an empty folder"),
     ("images-none", lambda a, w: a + ["--images", f"top={w}/nothing/*.png"], r"--images top=.*: no image files"),
+    ("plate-size", lambda a, w: a + ["--plate", f"front={w}/small.avi"],
+     r"--plate front=.*small\.avi: is 60x48, the camera's footage is 120x90"),
+    ("plate-missing", lambda a, w: a + ["--plate", f"front={w}/no-plate.png"],
+     r"--plate front=.*no-plate\.png: no image files"),
+    ("plate-unknown-camera", lambda a, w: a + ["--plate", f"top={w}/front.avi"],
+     r"--plate top: no --video or --images"),
 ]  # fmt: skip
 
 
@@ -306,3 +312,36 @@ def test_dlt_coefficients_take_each_cameras_size_from_its_footage(w):
     for cam, ref in zip(spec.cameras, load_scene(scenes_dir() / "tiny-test.toml").cameras, strict=True):
         X = np.array([[0.0, 0.3, 1.0], [0.2, -0.4, 1.6], [-0.3, 0.1, 0.4]])
         np.testing.assert_allclose(cam.project(X), ref.project(X), atol=0.05)  # the same view, to 0.05 px
+
+
+def test_plates_from_an_image_or_the_median_of_the_frames(w, capsys):
+    """``--plate CAM=IMAGE`` is undistorted like the frames; ``--plate-median`` takes the
+    per-pixel median of the imported frames; both are in dataset.toml and footage.toml."""
+    from mitrack.io.toml import load_toml
+
+    plate = np.full((SIZE[1], SIZE[0], 3), 77, np.uint8)
+    plate[:, :10] = (200, 10, 10)  # RGB: a red strip at the left edge
+    write_png(w / "front-plate.png", plate)
+    assert main(_argv(w, "--plate", f"front={w}/front-plate.png", "--plate-median")) == 0
+    assert "no background plate" not in capsys.readouterr().out
+    ds = Dataset.load(w / "ds")
+    assert ds.plates == {"front": "plates/camfront.png", "side": "plates/camside.png"}
+    from mitrack.calibration.files import read_cameras
+    from mitrack.calibration.undistort import Undistorter
+    from mitrack.io.files import read_image
+
+    front = read_image(w / "ds" / ds.plates["front"])
+    cam = [c for c in read_cameras(w / "Calib.toml") if c.name == "front"][0]
+    np.testing.assert_array_equal(front, Undistorter.for_camera(cam).apply(plate))  # undistorted like the frames
+    assert abs(int(front[45, 60, 0]) - 77) <= 1 and (front[:, :12, 0] > 150).any()
+    side = ds.plate("side", SIZE)  # frames of grey 40, 90, 140 (sRGB): the median is 90
+    assert side[10, 100, 1] == pytest.approx(decode(np.uint8(90), "sRGB"), abs=0.02)
+    assert ds.plate("side", (60, 45)).shape == (45, 60, 3)
+    cams = {c["name"]: c for c in load_toml(w / "ds" / "footage.toml")["camera"]}
+    assert cams["front"]["plate"].endswith("front-plate.png") and cams["side"]["plate"].startswith("median")
+
+
+def test_without_plates_the_import_says_so(w, capsys):
+    assert main(_argv(w)) == 0
+    assert "no background plate for front, side" in capsys.readouterr().out
+    assert Dataset.load(w / "ds").plates == {}

@@ -18,6 +18,11 @@ def add_parser(sub):
     p.add_argument("--frames", default=None, metavar="FIRST:STOP[:STEP]", help="common frames to import")
     p.add_argument("--offset", action="append", default=[], metavar="CAM=FRAMES",
                    help="sync: the camera's frame t + FRAMES is common frame t (default 0)")  # fmt: skip
+    p.add_argument("--plate", action="append", default=[], metavar="CAM=FILE",
+                   help="the camera's background plate: an image of the room without the performer, or a "
+                   "video / image folder of it (median of its frames)")  # fmt: skip
+    p.add_argument("--plate-median", action="store_true", default=None,
+                   help="cameras without --plate: the median of the imported frames as plate")  # fmt: skip
     p.add_argument("--fields", default=None, help="none (default), top or bottom: interlaced, that field first")
     p.add_argument("--transfer", default=None, help="the footage's encoding: sRGB (default), BT.709 or linear")
     p.add_argument("--fps", type=float, default=None, help="frame rate (image sequences; overrides the videos')")
@@ -55,11 +60,18 @@ def run(args) -> int:
 
     cli = {key: getattr(args, key) for key in ("calib", "out", "frames", "fields", "transfer", "fps", "room",
                                                "landmarks", "landmarks_map", "landmarks_up", "body",
-                                               "initial_pose", "name")}  # fmt: skip
+                                               "initial_pose", "name", "plate_median")}  # fmt: skip
     cli.update(video=camera_values(args.video, "--video"), images=camera_values(args.images, "--images"),
-               offset=camera_values(args.offset, "--offset", integer=True))  # fmt: skip
+               offset=camera_values(args.offset, "--offset", integer=True),
+               plate=camera_values(args.plate, "--plate"))  # fmt: skip
     settings = merge_settings(read_import_config(args.config) if args.config else {}, cli)
     ds = import_footage(settings, progress=not args.no_progress)
     unit = "frames" if settings.fields == "none" else "fields"
     print(f"mitrack import: {len(ds.cameras)} cameras x {ds.n_frames} {unit} at {ds.fps:g} Hz -> {ds.root}")
+    bare = [c for c in ds.cameras if c not in ds.plates]
+    if bare:
+        print(
+            f"mitrack import: no background plate for {', '.join(bare)}: there the score takes the scene's "
+            "rendered room for the real one (give --plate or --plate-median for a real room; docs/footage.md)"
+        )
     return 0

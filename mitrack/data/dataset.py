@@ -22,12 +22,14 @@ import numpy as np
 from ..io.toml import InputError, Table, load_toml, resolve_path
 from .dataset_fields import (
     DEFAULT_PATTERN,  # noqa: F401  (also importable from here)
+    check_dataset_images,
     check_tracking_variables,
     initial_pose_from_landmarks,
     landmark_file,
     read_cameras,
     read_flight,
     read_landmark_ref,
+    read_plates,
     scene_camera_sizes,
 )
 from .stages import STAGE_GROUPS, Stage, StagePlan  # noqa: F401  (also importable from here)
@@ -38,7 +40,7 @@ TRANSFERS = ("sRGB", "BT.709", "linear")
 _DATASET_KEYS = ("name", "description", "format_version", "fps", "frames", "first_frame",
                  "image_pattern", "cameras", "image_size", "transfer", "scene", "body", "truth", "flight",
                  "initial_pose_from", "initial_pose_from_map", "initial_pose_from_up",
-                 "landmarks", "landmarks_map", "landmarks_up")  # fmt: skip
+                 "landmarks", "landmarks_map", "landmarks_up", "plates")  # fmt: skip
 _SYNTH_KEYS = ("motion", "body_truth", "spp", "scale", "noise", "noise_space", "seed",
                "integrator", "max_depth", "iou_mean", "iou_min", "seconds_per_frame",
                "mitrack_version")  # fmt: skip
@@ -118,6 +120,12 @@ class Dataset:
     landmarks : (str, str or None, str or None) or None
         ``landmarks``, ``landmarks_map`` and ``landmarks_up`` as written: 3D landmarks of the
         dataset's frames (:meth:`load_landmarks`), for start estimates by inverse kinematics.
+    plates : dict of str to str
+        Camera name -> background plate (key ``plates``): an image of the room without the
+        performer, as the camera sees it (encoded like the frames, the images' size).
+        Cameras with a plate are scored against the rendered room (:meth:`plate`,
+        :func:`mitrack.score.plate.into_rendered_room`); empty: the scene renders the room
+        as the cameras see it (synthetic datasets).
     """
 
     root: Path
@@ -140,6 +148,7 @@ class Dataset:
     flight: tuple | None = None
     initial_pose_from: tuple | None = None
     landmarks: tuple | None = None
+    plates: dict = field(default_factory=dict)
 
     # ------------------------------------------------------------------ reading
     @classmethod
@@ -200,7 +209,7 @@ class Dataset:
                  first, tuple(cams), tuple(tuple(s) for s in sizes), pattern,
                  d.str("transfer", "sRGB", choices=TRANSFERS), scene_ref, body_ref, truth,
                  initial, stages, d.str("description", ""), dict(synth.data),
-                 tuple(camera_sizes), flight, pose_from, landmarks)  # fmt: skip
+                 tuple(camera_sizes), flight, pose_from, landmarks, read_plates(d, cams, sizes))  # fmt: skip
         if check_images:
             ds.check_images()
         return ds
@@ -219,17 +228,8 @@ class Dataset:
         InputError
             Naming the image file (and its frame and camera when it is missing).
         """
-        from ..io.images import check_image
-
-        for f in self.frames:
-            for c, name in enumerate(self.cameras):
-                p = self.image_path(f, c)
-                if not p.is_file():
-                    raise InputError(f"{p}: image missing (frame {f}, camera {name!r})")
-                size = check_image(p)
-                if tuple(size) != tuple(self.image_sizes[c]):
-                    raise InputError(f"{p}: image is {size[0]}x{size[1]}, dataset.toml says "
-                                     f"{self.image_sizes[c][0]}x{self.image_sizes[c][1]}")  # fmt: skip
+        check_dataset_images([(f, c, name, self.image_path(f, c)) for f in self.frames
+                              for c, name in enumerate(self.cameras)], self.image_sizes)  # fmt: skip
 
     # ------------------------------------------------------------------ access
     @property
@@ -320,6 +320,14 @@ class Dataset:
             lin = cv2.resize(lin, tuple(int(s) for s in size), interpolation=cv2.INTER_AREA)
         return np.ascontiguousarray(lin, dtype=np.float32)
 
+    def plate(self, cam: int | str, size: tuple[int, int]) -> np.ndarray | None:
+        """The camera's background plate decoded to linear RGB at ``size`` ``(width, height)``
+        (:meth:`target`'s decoding and resizing), float32 (H, W, 3); None without a plate."""
+        from .plates import read_plate
+
+        name = self.cameras[self.camera_index(cam)]
+        return read_plate(self.root / self.plates[name], self.transfer, size) if name in self.plates else None
+
     def initial_q(self, body=None) -> np.ndarray:
         """The initial pose in internal units (metres, radians), shape (n_variables,)."""
         body = body or self.load_body()
@@ -380,6 +388,8 @@ class Dataset:
         for key, ref in (("initial_pose_from", self.initial_pose_from), ("landmarks", self.landmarks)):
             if ref is not None:
                 d.update({k: v for k, v in zip((key, f"{key}_map", f"{key}_up"), ref) if v is not None})
+        if self.plates:
+            d["plates"] = dict(self.plates)
         out = {"dataset": d}
         if self.initial_pose_from is None:
             out["initial_pose"] = {k: float(v) for k, v in self.initial_pose.items()}

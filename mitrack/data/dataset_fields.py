@@ -158,3 +158,50 @@ def initial_pose_from_landmarks(d: Table, ref: tuple, body, frame: int) -> dict:
     if not r.ok[0]:
         raise d.error("initial_pose_from", f"{path}: frame {frame}: inverse kinematics failed: {r.reason[0]}")
     return {v.name: float(x) for v, x in zip(body.variables, body.variables.to_display(r.q[0]))}
+
+
+def read_plates(d: Table, cams: list[str], sizes: list[list[int]]) -> dict:
+    """``plates``: camera name -> background plate file (relative to the dataset folder).
+
+    Each camera must be one of ``cams`` and its plate a whole image of the camera's image
+    size (``sizes``, ``[width, height]`` per camera).
+    """
+    from pathlib import Path
+
+    from ..io.errors import InputError
+    from ..io.images import check_image
+
+    plates = d.get("plates", {})
+    if not isinstance(plates, dict) or not all(isinstance(v, str) for v in plates.values()):
+        raise d.error("plates", f"expected a table of camera = image file, got {plates!r}")
+    root = Path(d.file).parent
+    for cam, rel in plates.items():
+        if cam not in cams:
+            raise d.error("plates", f"camera {cam!r} is not one of the dataset's cameras ({', '.join(cams)})")
+        path = root / rel
+        if not path.is_file():
+            raise d.error(f"plates.{cam}", f"{path}: file does not exist")
+        try:
+            size = check_image(path)
+        except InputError as exc:
+            raise d.error(f"plates.{cam}", str(exc)) from None
+        if list(size[:2]) != list(sizes[cams.index(cam)]):
+            raise d.error(f"plates.{cam}", f"{path}: is {size[0]}x{size[1]}, the camera's images are "
+                                           f"{sizes[cams.index(cam)][0]}x{sizes[cams.index(cam)][1]}")  # fmt: skip
+    return dict(plates)
+
+
+def check_dataset_images(items, sizes) -> None:
+    """Every image of ``items`` ``(frame, camera index, camera name, path)`` exists, is whole
+    and RGB, and has its camera's size (``sizes``, ``(width, height)`` per camera index);
+    :meth:`mitrack.data.dataset.Dataset.check_images`."""
+    from ..io.errors import InputError
+    from ..io.images import check_image
+
+    for f, c, name, p in items:
+        if not p.is_file():
+            raise InputError(f"{p}: image missing (frame {f}, camera {name!r})")
+        size = check_image(p)
+        if tuple(size) != tuple(sizes[c]):
+            raise InputError(f"{p}: image is {size[0]}x{size[1]}, dataset.toml says "
+                             f"{sizes[c][0]}x{sizes[c][1]}")  # fmt: skip

@@ -1,10 +1,10 @@
 """The settings of ``mitrack import``: an ``IMPORT.toml`` and the command line over it.
 
 An ``IMPORT.toml`` holds the command's options as keys (``docs/footage.md``): the scalars at
-the top level and one table per repeated option, ``[video]``, ``[images]`` and ``[offset]``,
-keyed by camera name. It is read strictly (unknown keys are errors); its paths are relative
+the top level and one table per repeated option, ``[video]``, ``[images]``, ``[offset]`` and
+``[plate]``, keyed by camera name. It is read strictly (unknown keys are errors); its paths are relative
 to its own folder. A value on the command line replaces the file's; ``--video``, ``--images``
-and ``--offset`` replace the file's entry for that camera and add the others.
+``--offset`` and ``--plate`` replace the file's entry for that camera and add the others.
 """
 
 from __future__ import annotations
@@ -20,10 +20,12 @@ from .footage import FIELD_ORDERS, parse_frames
 
 #: Keys of an IMPORT.toml whose values are paths (relative to the file).
 PATH_KEYS = ("calib", "out", "room", "landmarks", "body", "initial_pose")
+#: Boolean keys.
+FLAG_KEYS = ("plate_median",)
 #: Scalar keys besides the paths.
 OTHER_KEYS = ("name", "frames", "fields", "transfer", "fps", "landmarks_map", "landmarks_up")
 #: Tables of per-camera values.
-CAMERA_TABLES = ("video", "images", "offset")
+CAMERA_TABLES = ("video", "images", "offset", "plate")
 
 
 @dataclass(frozen=True)
@@ -41,6 +43,12 @@ class ImportSettings:
     offset : dict of str to int
         Camera name -> sync offset in frames (the camera's frame ``t + offset`` is common
         frame ``t``; missing: 0).
+    plate : dict of str to str
+        Camera name -> its background plate: an image of the room without the performer, or
+        a video / image sequence of it (the per-pixel median of its frames).
+    plate_median : bool
+        Every camera without a ``plate``: the per-pixel median of the imported frames (the
+        performer must have left each background pixel free in most of them).
     frames : str or None
         ``FIRST:STOP[:STEP]`` of the common frames (None: all of them).
     fields : str
@@ -66,6 +74,8 @@ class ImportSettings:
     video: dict = field(default_factory=dict)
     images: dict = field(default_factory=dict)
     offset: dict = field(default_factory=dict)
+    plate: dict = field(default_factory=dict)
+    plate_median: bool = False
     frames: str | None = None
     fields: str = "none"
     transfer: str = "sRGB"
@@ -99,6 +109,9 @@ class ImportSettings:
         unknown = [c for c in self.offset if c not in self.cameras]
         if unknown:
             raise InputError(f"--offset {unknown[0]}: no --video or --images for camera {unknown[0]!r}")
+        unknown = [c for c in self.plate if c not in self.cameras]
+        if unknown:
+            raise InputError(f"--plate {unknown[0]}: no --video or --images for camera {unknown[0]!r}")
         if self.fields not in FIELD_ORDERS:
             raise InputError(f"--fields: {self.fields!r} is not one of {', '.join(FIELD_ORDERS)}")
         if self.transfer not in TRANSFERS:
@@ -128,7 +141,7 @@ def read_import_config(path: str | os.PathLike) -> dict:
     """
     path = Path(path)
     top = Table(load_toml(path), path)
-    top.check_keys(PATH_KEYS + OTHER_KEYS + CAMERA_TABLES)
+    top.check_keys(PATH_KEYS + OTHER_KEYS + FLAG_KEYS + CAMERA_TABLES)
     out: dict = {}
     for key in PATH_KEYS:
         if top.has(key):
@@ -143,7 +156,10 @@ def read_import_config(path: str | os.PathLike) -> dict:
     lm_map = out.get("landmarks_map")
     if lm_map and lm_map.endswith(".toml"):  # a map file, not a built-in map's name
         out["landmarks_map"] = str(resolve_path(lm_map, path))
-    for key in ("video", "images"):
+    for key in FLAG_KEYS:
+        if top.has(key):
+            out[key] = top.bool(key)
+    for key in ("video", "images", "plate"):
         t = top.sub(key, required=False)
         out[key] = {cam: str(resolve_path(t.str(cam), path)) for cam in t.data}
     t = top.sub("offset", required=False)

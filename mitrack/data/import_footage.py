@@ -31,6 +31,7 @@ from .dataset import DATASET_FILE, Dataset
 from .dataset_fields import DEFAULT_PATTERN
 from .footage import field_parities, line_double, open_images, open_video, read_frames
 from .import_config import ImportSettings
+from .plates import plan_plates, write_plates
 
 SCENE_FILE = "scene.toml"
 BODY_FILE = "body.toml"
@@ -70,6 +71,8 @@ class Plan:
         write (None: ``settings.body`` or the shipped body is referenced).
     initial_pose : dict
         Pose of the first dataset frame, metres and degrees.
+    plates : list of PlateSource
+        The cameras' background plates (:mod:`mitrack.data.plates`).
     """
 
     settings: ImportSettings
@@ -82,6 +85,7 @@ class Plan:
     body: object
     body_doc: dict | None
     initial_pose: dict
+    plates: list
 
 
 # ---------------------------------------------------------------------------- checks
@@ -241,7 +245,9 @@ def plan_import(settings: ImportSettings) -> Plan:
     undistorters = [Undistorter.for_camera(c) for c in cameras]
     scene = _room(settings, settings.name or out.name, [u.camera for u in undistorters])
     body, doc, pose = _body_and_pose(settings, common[0])
-    return Plan(settings, sources, undistorters, common, numbers, rate, scene, body, doc, pose)
+    plates = plan_plates(settings, sources, {s.camera: [t + settings.offset.get(s.camera, 0) for t in common]
+                                             for s in sources})  # fmt: skip
+    return Plan(settings, sources, undistorters, common, numbers, rate, scene, body, doc, pose, plates)
 
 
 # ---------------------------------------------------------------------------- writing
@@ -281,12 +287,15 @@ def write_images(plan: Plan, progress: bool = False) -> None:
 def _provenance(plan: Plan) -> dict:
     """``footage.toml``: the sources, offsets, frame mapping and the calibrated cameras."""
     s = plan.settings
+    plates = {p.camera: p.where.split("=", 1)[1] if "=" in p.where else "median of the imported frames"
+              for p in plan.plates}  # fmt: skip
     return {
         "calib": str(Path(s.calib).resolve()), "fields": s.fields, "transfer": s.transfer,
         "frames": s.frames or "", "footage_fps": plan.fps / (2.0 if s.fields != "none" else 1.0),
         "common_frames": [int(plan.common[0]), int(plan.common[-1])],
         "camera": [{"name": src.camera, "source": src.where.split("=", 1)[1],
                     "kind": "video" if src.is_video else "images", "offset": int(s.offset.get(src.camera, 0)),
+                    "plate": plates.get(src.camera, "none"),
                     "calibrated": und.source.to_calib_table()}
                    for src, und in zip(plan.sources, plan.undistorters, strict=True)],
         "frame": [{"number": int(n), "common_frame": int(t), "field_rows": "all" if p is None else
@@ -314,6 +323,8 @@ def import_footage(settings: ImportSettings, progress: bool = False) -> Dataset:
     root.mkdir(parents=True, exist_ok=True)
     (root / UNFINISHED).write_text("mitrack import writes this folder; run it again if it was interrupted\n")
     write_images(plan, progress)
+    plate_files = write_plates(plan.plates, {s.camera: u for s, u in zip(plan.sources, plan.undistorters)}, root,
+                               _write_image)  # fmt: skip
     header = "# Written by mitrack import (docs/footage.md); format: docs/formats.md, scene files.\n"
     atomic_write_text(root / SCENE_FILE, header + tomli_w.dumps(plan.scene))
     if plan.body_doc is not None:
@@ -338,7 +349,7 @@ def import_footage(settings: ImportSettings, progress: bool = False) -> Dataset:
                  StagePlan.default(plan.body.variables.names, plan.body),
                  description=f"mitrack import of {len(plan.sources)} cameras, " + (
                      "progressive" if settings.fields == "none" else f"interlaced, {settings.fields} field first"),
-                 camera_sizes=sizes, initial_pose_from=pose_from, landmarks=landmarks)  # fmt: skip
+                 camera_sizes=sizes, initial_pose_from=pose_from, landmarks=landmarks, plates=plate_files)  # fmt: skip
     ds.save()
     (root / UNFINISHED).unlink()
     return Dataset.load(root / DATASET_FILE)

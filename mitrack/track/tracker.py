@@ -32,6 +32,7 @@ from ..render.renderer import Renderer, through_mask
 from ..render.scene import Scene
 from ..score.fieldview import FieldView
 from ..score.objective import Objective
+from ..score.plate import into_rendered_room
 from .checks import CoarseChecks
 from .config import TrackConfig
 from .hierarchy import Hierarchy
@@ -121,6 +122,9 @@ class Tracker:
                     "extrapolate the mass centre under gravity")  # fmt: skip
             else:
                 log(f"track: body {self.body.name!r} has no segment masses: linear start estimates in flight")
+        if dataset.plates:
+            log(f"track: background plates for {', '.join(dataset.plates)}: their targets are put into the "
+                "rendered room (mitrack.score.plate)")  # fmt: skip
         #: frame -> start estimate by IK of the dataset's landmarks (start.start = "ik"; else empty)
         self.ik_starts = ik_starts(dataset, self.body, log) if st.start == "ik" else {}
         fd = self.passes.fd_kinds
@@ -137,13 +141,27 @@ class Tracker:
         return self._scenes[scale]
 
     def targets(self, frame: int, scale: float) -> list:
-        """Decoded linear targets of a field at a render scale (whole images)."""
+        """Decoded linear targets of a field at a render scale (whole images); a camera with
+        a background plate sees its target put into the rendered room
+        (:func:`mitrack.score.plate.into_rendered_room`)."""
         key = (frame, scale)
         if key not in self._targets:
             self._targets = {k: v for k, v in self._targets.items() if k[0] == frame}  # one field cached
             sc = self.scene(scale)
-            self._targets[key] = [self.dataset.target(frame, c, size=cam.size) for c, cam in enumerate(sc.cameras)]
+            targets = [self.dataset.target(frame, c, size=cam.size) for c, cam in enumerate(sc.cameras)]
+            if self.dataset.plates:
+                real, rendered = self.real_plates(scale), self.plate(scale)
+                targets = [t if p is None else into_rendered_room(t, p, e) for t, p, e in zip(targets, real, rendered)]
+            self._targets[key] = targets
         return self._targets[key]
+
+    def real_plates(self, scale: float) -> list:
+        """The dataset's background plates at ``scale``, linear RGB, per camera (None for a
+        camera without one)."""
+        key = ("real plate", scale)
+        if key not in self._scenes:
+            self._scenes[key] = [self.dataset.plate(c, cam.size) for c, cam in enumerate(self.scene(scale).cameras)]
+        return self._scenes[key]
 
     def bake(self, q: np.ndarray) -> None:
         """Bake the body's indirect light at pose ``q`` into every scale's scene
