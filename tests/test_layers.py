@@ -45,12 +45,13 @@ FORBIDDEN_EXTERNAL = {"optimise": {"mitsuba", "drjit"}}
 def layer_of(module: str) -> str | None:
     """The layer of a dotted module name: ``mitrack.render.scene`` -> ``render``.
 
-    ``mitrack.cli`` belongs to ``commands``; the root package ``mitrack`` to no layer (None).
+    ``mitrack.cli`` and ``mitrack.__main__`` (``python -m mitrack``) belong to ``commands``;
+    the root package ``mitrack`` to no layer (None).
     """
     parts = module.split(".")
     if parts[0] != "mitrack" or len(parts) == 1:
         return None
-    return "commands" if parts[1] == "cli" else parts[1]
+    return "commands" if parts[1] in ("cli", "__main__") else parts[1]
 
 
 def imported_modules(source: str, module: str, is_package: bool = False) -> list[tuple[int, str]]:
