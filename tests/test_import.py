@@ -345,3 +345,25 @@ def test_without_plates_the_import_says_so(w, capsys):
     assert main(_argv(w)) == 0
     assert "no background plate for front, side" in capsys.readouterr().out
     assert Dataset.load(w / "ds").plates == {}
+
+
+@pytest.mark.parametrize("order", ["top", "bottom"])
+def test_interlaced_footage_gets_a_plate_per_field(w, order):
+    """Each field's plate is line-doubled from that field's rows, as the field is."""
+    from mitrack.calibration.files import read_cameras
+    from mitrack.calibration.undistort import Undistorter
+    from mitrack.data.footage import field_parities, line_double
+    from mitrack.io.files import read_image
+
+    plate = np.zeros((SIZE[1], SIZE[0], 3), np.uint8)
+    plate[0::2], plate[1::2] = 60, 180  # the two fields' rows differ
+    write_png(w / "front-plate.png", plate)
+    assert main(_argv(w, "--plate", f"front={w}/front-plate.png", "--fields", order, "--frames", "0:1")) == 0
+    ds = Dataset.load(w / "ds")
+    assert ds.plates == {"front": ["plates/camfront-field0.png", "plates/camfront-field1.png"]}
+    und = Undistorter.for_camera([c for c in read_cameras(w / "Calib.toml") if c.name == "front"][0])
+    for k, parity in enumerate(field_parities(order)):
+        stored = read_image(w / "ds" / ds.plates["front"][k])
+        np.testing.assert_array_equal(stored, und.apply(line_double(plate, parity)))
+        want = decode(np.uint8(60 if parity == 0 else 180), "sRGB")
+        assert ds.plate("front", SIZE, frame=k)[45, 60, 0] == pytest.approx(want, abs=0.01)  # frame 2t + k: field k

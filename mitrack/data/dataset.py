@@ -9,6 +9,9 @@ folder can be assembled by hand from real footage. ``mitrack synth`` writes
 The tracker reads a dataset with :meth:`Dataset.load` and asks it for
 :meth:`Dataset.target` images (linear RGB at render resolution), :meth:`Dataset.initial_q`
 and :attr:`Dataset.stages` (a :class:`~mitrack.data.stages.StagePlan`).
+
+(About 400 lines: one class whose reading, access and writing belong together; the checks
+of ``dataset.toml``'s field groups live in :mod:`mitrack.data.dataset_fields`.)
 """
 
 from __future__ import annotations
@@ -120,12 +123,9 @@ class Dataset:
     landmarks : (str, str or None, str or None) or None
         ``landmarks``, ``landmarks_map`` and ``landmarks_up`` as written: 3D landmarks of the
         dataset's frames (:meth:`load_landmarks`), for start estimates by inverse kinematics.
-    plates : dict of str to str
-        Camera name -> background plate (key ``plates``): an image of the room without the
-        performer, as the camera sees it (encoded like the frames, the images' size).
-        Cameras with a plate are scored against the rendered room (:meth:`plate`,
-        :func:`mitrack.score.plate.into_rendered_room`); empty: the scene renders the room
-        as the cameras see it (synthetic datasets).
+    plates : dict of str to str (or list of two str)
+        Camera name -> background plate (key ``plates``; interlaced: the two fields', for even
+        and odd frames): the room without the performer (:meth:`plate`, :mod:`mitrack.score.plate`).
     """
 
     root: Path
@@ -320,13 +320,16 @@ class Dataset:
             lin = cv2.resize(lin, tuple(int(s) for s in size), interpolation=cv2.INTER_AREA)
         return np.ascontiguousarray(lin, dtype=np.float32)
 
-    def plate(self, cam: int | str, size: tuple[int, int]) -> np.ndarray | None:
-        """The camera's background plate decoded to linear RGB at ``size`` ``(width, height)``
-        (:meth:`target`'s decoding and resizing), float32 (H, W, 3); None without a plate."""
+    def plate(self, cam: int | str, size: tuple[int, int], frame: int = 0) -> np.ndarray | None:
+        """The camera's background plate for ``frame`` (interlaced: its field's, by the frame
+        number's parity) decoded to linear RGB at ``size`` ``(width, height)`` (:meth:`target`'s
+        decoding and resizing), float32 (H, W, 3); None without a plate."""
         from .plates import read_plate
 
-        name = self.cameras[self.camera_index(cam)]
-        return read_plate(self.root / self.plates[name], self.transfer, size) if name in self.plates else None
+        value = self.plates.get(self.cameras[self.camera_index(cam)])
+        if value is None:
+            return None
+        return read_plate(self.root / (value if isinstance(value, str) else value[int(frame) % 2]), self.transfer, size)
 
     def initial_q(self, body=None) -> np.ndarray:
         """The initial pose in internal units (metres, radians), shape (n_variables,)."""

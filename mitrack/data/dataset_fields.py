@@ -161,7 +161,9 @@ def initial_pose_from_landmarks(d: Table, ref: tuple, body, frame: int) -> dict:
 
 
 def read_plates(d: Table, cams: list[str], sizes: list[list[int]]) -> dict:
-    """``plates``: camera name -> background plate file (relative to the dataset folder).
+    """``plates``: camera name -> background plate file (relative to the dataset folder), or
+    a list of two (interlaced footage: the plates of the earlier and the later field, for
+    frames ``2 t`` and ``2 t + 1``).
 
     Each camera must be one of ``cams`` and its plate a whole image of the camera's image
     size (``sizes``, ``[width, height]`` per camera).
@@ -172,22 +174,29 @@ def read_plates(d: Table, cams: list[str], sizes: list[list[int]]) -> dict:
     from ..io.images import check_image
 
     plates = d.get("plates", {})
-    if not isinstance(plates, dict) or not all(isinstance(v, str) for v in plates.values()):
-        raise d.error("plates", f"expected a table of camera = image file, got {plates!r}")
+
+    def files(v):
+        return [v] if isinstance(v, str) else v if isinstance(v, list) and len(v) == 2 else None
+
+    if not isinstance(plates, dict) or not all(
+            files(v) is not None and all(isinstance(f, str) for f in files(v)) for v in plates.values()):  # fmt: skip
+        raise d.error("plates", "expected a table of camera = image file (or [earlier field's, later field's]), "
+                                f"got {plates!r}")  # fmt: skip
     root = Path(d.file).parent
-    for cam, rel in plates.items():
+    for cam, value in plates.items():
         if cam not in cams:
             raise d.error("plates", f"camera {cam!r} is not one of the dataset's cameras ({', '.join(cams)})")
-        path = root / rel
-        if not path.is_file():
-            raise d.error(f"plates.{cam}", f"{path}: file does not exist")
-        try:
-            size = check_image(path)
-        except InputError as exc:
-            raise d.error(f"plates.{cam}", str(exc)) from None
-        if list(size[:2]) != list(sizes[cams.index(cam)]):
-            raise d.error(f"plates.{cam}", f"{path}: is {size[0]}x{size[1]}, the camera's images are "
-                                           f"{sizes[cams.index(cam)][0]}x{sizes[cams.index(cam)][1]}")  # fmt: skip
+        for rel in files(value):
+            path = root / rel
+            if not path.is_file():
+                raise d.error(f"plates.{cam}", f"{path}: file does not exist")
+            try:
+                size = check_image(path)
+            except InputError as exc:
+                raise d.error(f"plates.{cam}", str(exc)) from None
+            if list(size[:2]) != list(sizes[cams.index(cam)]):
+                raise d.error(f"plates.{cam}", f"{path}: is {size[0]}x{size[1]}, the camera's images are "
+                                               f"{sizes[cams.index(cam)][0]}x{sizes[cams.index(cam)][1]}")  # fmt: skip
     return dict(plates)
 
 

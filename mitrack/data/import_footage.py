@@ -323,8 +323,9 @@ def import_footage(settings: ImportSettings, progress: bool = False) -> Dataset:
     root.mkdir(parents=True, exist_ok=True)
     (root / UNFINISHED).write_text("mitrack import writes this folder; run it again if it was interrupted\n")
     write_images(plan, progress)
+    parities = None if settings.fields == "none" else field_parities(settings.fields)
     plate_files = write_plates(plan.plates, {s.camera: u for s, u in zip(plan.sources, plan.undistorters)}, root,
-                               _write_image)  # fmt: skip
+                               _write_image, parities)  # fmt: skip
     header = "# Written by mitrack import (docs/footage.md); format: docs/formats.md, scene files.\n"
     atomic_write_text(root / SCENE_FILE, header + tomli_w.dumps(plan.scene))
     if plan.body_doc is not None:

@@ -6,7 +6,8 @@ themselves: the per-pixel median over up to :data:`MEDIAN_FRAMES` frames spread 
 trial, which shows the room wherever the performer left a pixel free in more than half of
 them (a performer who stays in one place for most of the trial stays in the plate: give a
 clean frame instead). Plates are undistorted with their camera's maps and written
-``plates/camCAM.png`` in the footage's encoding; how the tracker uses them:
+``plates/camCAM.png`` in the footage's encoding (interlaced footage: one plate per field,
+line-doubled like the fields, ``plates/camCAM-field0.png`` and ``-field1.png``); how the tracker uses them:
 :mod:`mitrack.score.plate`.
 """
 
@@ -113,18 +114,32 @@ def plate_image(plate: PlateSource) -> np.ndarray:
     return np.median(stack, axis=0).round().astype(stack.dtype)
 
 
-def write_plates(plates: list[PlateSource], undistorters: dict, root: Path, write_image) -> dict:
+def write_plates(plates: list[PlateSource], undistorters: dict, root: Path, write_image, parities=None) -> dict:
     """Undistort and write every plate; returns camera name -> file relative to ``root``.
 
     ``undistorters``: camera name -> its :class:`~mitrack.calibration.undistort.Undistorter`;
-    ``write_image(path, rgb)`` writes one image atomically.
+    ``write_image(path, rgb)`` writes one image atomically. With ``parities`` (interlaced
+    footage: the row parities of the earlier and the later field) each plate is written
+    twice, line-doubled from each field's rows as the frames are (before undistortion), and
+    the camera's entry is the list of the two files, earlier field first: a field's target
+    and its plate then show the room's fine detail alike.
     """
+    from .footage import line_double
+
     out = {}
     for plate in plates:
-        rel = PLATE_PATTERN.format(camera=plate.camera)
-        (root / rel).parent.mkdir(parents=True, exist_ok=True)
-        write_image(root / rel, undistorters[plate.camera].apply(plate_image(plate)))
-        out[plate.camera] = rel
+        image, und = plate_image(plate), undistorters[plate.camera]
+        (root / PLATE_PATTERN.format(camera=plate.camera)).parent.mkdir(parents=True, exist_ok=True)
+        if parities is None:
+            rel = PLATE_PATTERN.format(camera=plate.camera)
+            write_image(root / rel, und.apply(image))
+            out[plate.camera] = rel
+            continue
+        out[plate.camera] = []
+        for k, parity in enumerate(parities):
+            rel = PLATE_PATTERN.format(camera=plate.camera).replace(".png", f"-field{k}.png")
+            write_image(root / rel, und.apply(line_double(image, parity)))
+            out[plate.camera].append(rel)
     return out
 
 

@@ -150,17 +150,18 @@ class Tracker:
             sc = self.scene(scale)
             targets = [self.dataset.target(frame, c, size=cam.size) for c, cam in enumerate(sc.cameras)]
             if self.dataset.plates:
-                real, rendered = self.real_plates(scale), self.plate(scale)
+                real, rendered = self.real_plates(frame, scale), self.plate(scale)
                 targets = [t if p is None else into_rendered_room(t, p, e) for t, p, e in zip(targets, real, rendered)]
             self._targets[key] = targets
         return self._targets[key]
 
-    def real_plates(self, scale: float) -> list:
-        """The dataset's background plates at ``scale``, linear RGB, per camera (None for a
-        camera without one)."""
-        key = ("real plate", scale)
+    def real_plates(self, frame: int, scale: float) -> list:
+        """The dataset's background plates of ``frame`` (interlaced: of its field) at ``scale``,
+        linear RGB, per camera (None for a camera without one)."""
+        key = ("real plate", scale, int(frame) % 2)
         if key not in self._scenes:
-            self._scenes[key] = [self.dataset.plate(c, cam.size) for c, cam in enumerate(self.scene(scale).cameras)]
+            cams = self.scene(scale).cameras
+            self._scenes[key] = [self.dataset.plate(c, cam.size, frame) for c, cam in enumerate(cams)]
         return self._scenes[key]
 
     def bake(self, q: np.ndarray) -> None:
