@@ -39,7 +39,8 @@ def _import(tool, work, out, fields="none", suffix=""):
     argv = ["import", "--calib", f"{work}/Calib.toml", "--room", f"{work}/room.toml", "--landmarks",
             f"{work}/landmarks.trc", "--out", str(out), "--fields", fields, "--no-progress"]  # fmt: skip
     for cam in tool.CAMERAS:
-        argv += ["--video", f"{cam}={work}/{cam}{suffix}", "--plate", f"{cam}={work}/{cam}-empty.mp4"]
+        plate = "-empty.mp4" if fields == "none" else "-empty.avi"  # the plates in the footage's own codec
+        argv += ["--video", f"{cam}={work}/{cam}{suffix}", "--plate", f"{cam}={work}/{cam}{plate}"]
     if fields != "none":
         argv += ["--frames", "0:1"]
     assert main(argv) == 0

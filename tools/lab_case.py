@@ -305,7 +305,24 @@ def _interlaced(work: Path, foot: Footage, body, rng, n_pairs: int) -> dict:
                 frame[p0::2], frame[p1::2] = fields[2 * k][p0::2], fields[2 * k + 1][p1::2]
                 vw.write(frame)
             vw.release()
+    _interlaced_plates(work, foot, rng)
     return {"fields": 2 * n_pairs, "truth": "truth-50hz.csv"}
+
+
+def _interlaced_plates(work: Path, foot: Footage, rng) -> None:
+    """``camX-empty.avi``: the empty room in the interlaced variant's own codec (FFV1), as
+    its camera records it. A plate must come through the footage's own codec: mp4v's
+    colour conversion left its plate 8 % darker than the FFV1 fields, and the loss check
+    then lost the dim tights in the difference (docs/results.md)."""
+    import cv2
+
+    for c, cam in enumerate(CAMERAS):
+        empty = foot.linear(None, c, seed=999)
+        vw = cv2.VideoWriter(str(work / f"{cam}-empty.avi"), cv2.VideoWriter_fourcc(*"FFV1"), 25.0,
+                             tuple(foot.cams[c].size))  # fmt: skip
+        for _ in range(4):
+            vw.write(_encode(empty, rng))
+        vw.release()
 
 
 # ---------------------------------------------------------------------------- the pipeline
@@ -441,13 +458,14 @@ def track_figures(run: Path, ds_path: Path, truth_csv: Path, truth_body: Path) -
 
 
 def pipeline(work: Path, name: str, videos: dict, truth_csv: Path, fields: str = "none",
-             frames: str | None = None) -> dict:  # fmt: skip
-    """import -> colours -> track -> figures of one variant of the footage."""
+             frames: str | None = None, plate: str = "-empty.mp4") -> dict:  # fmt: skip
+    """import -> colours -> track -> figures of one variant of the footage (its plates:
+    ``camX`` + ``plate``)."""
     ds, run = work / f"ds-{name}", work / f"run-{name}"
     args = ["import", "--calib", work / "Calib.toml", "--room", work / "room.toml", "--landmarks",
             work / "landmarks.trc", "--out", ds, "--fields", fields, "--no-progress"]  # fmt: skip
     for cam, video in videos.items():
-        args += ["--video", f"{cam}={video}", "--plate", f"{cam}={work / (cam + '-empty.mp4')}"]
+        args += ["--video", f"{cam}={video}", "--plate", f"{cam}={work / (cam + plate)}"]
     if frames:
         args += ["--frames", frames]
     sec = {}  # steps whose output is there already are not run again (a rerun resumes)
@@ -494,10 +512,15 @@ def main(argv=None) -> int:
     doc["progressive"] = pipeline(work, "progressive", videos, work / "truth.csv")
     Path(args.out).write_text(json.dumps(doc, indent=1))
     if "interlaced" in doc["footage"]:
+        if not (work / f"{CAMERAS[-1]}-empty.avi").is_file():  # footage built before the FFV1 plates
+            from mitrack.body.model import load_body
+
+            foot = Footage(work, args.scale, args.spp, load_body(work / "truth-body.toml"))
+            _interlaced_plates(work, foot, np.random.default_rng(2))
         for order in ("top", "bottom"):
             vids = {c: work / f"{c}-{order}.avi" for c in CAMERAS}
             doc[f"interlaced_{order}"] = pipeline(work, f"interlaced-{order}", vids, work / "truth-50hz.csv", order,
-                                                  f"0:{INTERLACED_TRACKED}")  # fmt: skip
+                                                  f"0:{INTERLACED_TRACKED}", "-empty.avi")  # fmt: skip
             Path(args.out).write_text(json.dumps(doc, indent=1))
     p = doc["progressive"]
     print(
