@@ -5,6 +5,22 @@ import pytest
 
 
 @pytest.fixture(scope="session")
+def load_tool():
+    """``load_tool(name)``: the script ``tools/NAME.py`` loaded as a module (tools are not a package)."""
+    import importlib.util
+    from pathlib import Path
+
+    def load(name: str):
+        path = Path(__file__).resolve().parents[1] / "tools" / f"{name}.py"
+        spec = importlib.util.spec_from_file_location(name, path)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod
+
+    return load
+
+
+@pytest.fixture(scope="session")
 def mi():
     from mitrack.render import backend
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -135,30 +134,22 @@ def test_missing_bvh_file(tmp_path):
         read_bvh(tmp_path / "nope.bvh")
 
 
-def _tool():
-    path = Path(__file__).resolve().parents[1] / "tools" / "convert_bvh.py"
-    spec = importlib.util.spec_from_file_location("convert_bvh", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 @pytest.mark.parametrize("args, message", [
     (["--frames", "5:2"], r"--frames: expected FIRST:STOP with integers FIRST < STOP, got '5:2'"),
     (["--frames", "0:99"], r"frames must lie in 0\.\.2"),
     (["--centre", "1"], r"--centre: expected X,Y"),
     (["--map", "NOPE.toml"], r"NOPE\.toml"),
 ])  # fmt: skip
-def test_converter_bad_input_exits_2_with_one_line(three, tmp_path, capsys, args, message):
+def test_converter_bad_input_exits_2_with_one_line(three, tmp_path, capsys, load_tool, args, message):
     out = tmp_path / "m.csv"
-    assert _tool().main([str(three), "--out", str(out), *args]) == 2
+    assert load_tool("convert_bvh").main([str(three), "--out", str(out), *args]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("convert_bvh: ")
     assert pytest.importorskip("re").search(message, err), err
     assert not out.exists()
 
 
-def test_converter_refuses_a_skeleton_the_map_does_not_name(three, tmp_path, capsys):
-    assert _tool().main([str(three), "--out", str(tmp_path / "m.csv")]) == 2
+def test_converter_refuses_a_skeleton_the_map_does_not_name(three, tmp_path, capsys, load_tool):
+    assert load_tool("convert_bvh").main([str(three), "--out", str(tmp_path / "m.csv")]) == 2
     err = capsys.readouterr().err
     assert "built-in map CMU_BVH" in err and "LeftUpLeg" in err

@@ -9,9 +9,6 @@ videos whose two fields come back as their own times in both orders.
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import cv2
 import numpy as np
 import pytest
@@ -19,17 +16,9 @@ import pytest
 from mitrack.cli import main
 
 
-def _tool():
-    path = Path(__file__).resolve().parents[1] / "tools" / "lab_case.py"
-    spec = importlib.util.spec_from_file_location("lab_case", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 @pytest.fixture(scope="module")
-def lab(tmp_path_factory, mi):
-    tool = _tool()
+def lab(tmp_path_factory, mi, load_tool):
+    tool = load_tool("lab_case")
     work = tmp_path_factory.mktemp("lab")
     info = tool.build(work, 2, 4, 0.1, interlaced=True)
     return tool, work, info
