@@ -8,11 +8,11 @@ import pytest
 
 from mitrack.body.kinematics import Kinematics
 from mitrack.body.model import default_body_path, load_body
-from mitrack.data.motion import generate, read_motion_csv
+from mitrack.data.motion import generate, read_motion_csv, resample
 from mitrack.data.presets import PRESETS
 from mitrack.io.toml import InputError
 from mitrack.report.joints import LOST_MM, field_summary, joint_centre_errors, joint_summary, judge, variable_class
-from mitrack.report.suite import Case, case_motion, load_cases, resample, run_suite
+from mitrack.report.suite import Case, case_motion, load_cases, run_suite
 from mitrack.track.run import TrackConfig
 
 

@@ -177,9 +177,8 @@ def _truth_body(out: Path) -> Path:
 
 
 def _motion(body, rate: float):
-    from mitrack.data.motion import generate
+    from mitrack.data.motion import generate, resample
     from mitrack.data.presets import PRESETS
-    from mitrack.report.suite import resample
 
     spec = PRESETS["star-jump"]()
     return resample(generate(spec, body), rate, body, spec)
@@ -433,28 +432,50 @@ def colour_figures(work: Path, ds_path: Path) -> dict:
 
 
 def track_figures(run: Path, ds_path: Path, truth_csv: Path, truth_body: Path) -> dict:
-    """Variables and joint centres of a run against the truth motion (the suite's measures)."""
+    """Variables and joint centres of a run against the truth motion: the suite's measures
+    (:func:`mitrack.report.suite.measure`), with the worst variable RMS per judged class."""
     from mitrack.body.model import load_body
     from mitrack.data.dataset import Dataset
-    from mitrack.data.motion import read_motion_csv
-    from mitrack.report.evaluate import evaluate
-    from mitrack.report.joints import field_summary, joint_centre_errors, joint_summary, variable_class
-    from mitrack.report.suite import _tracked_poses
+    from mitrack.report.suite import measure
 
-    body_track = Dataset.load(ds_path, check_images=False).load_body()
-    body_truth = load_body(truth_body)
-    ev = evaluate(run, truth_csv, common_frames=True)
-    frames, q_track, flags = _tracked_poses(run / "track.csv", body_track.variables)
-    truth = read_motion_csv(truth_csv, body_truth)
-    row = {int(f): i for i, f in enumerate(truth.frames)}
-    errors = joint_centre_errors(truth.q[[row[int(f)] for f in frames]], q_track, body_truth, body_track)
-    joints = joint_summary(errors, [s.name for s in body_track.segments])
-    classes = {n: variable_class(body_track.variables[n]) for n in ev["variables"]}
-    worst = {c: max((v["rms_error"] for n, v in ev["variables"].items() if classes[n] == c), default=None)
+    ds = Dataset.load(ds_path, check_images=False)
+    m = measure(run, ds, load_body(truth_body), ds.load_body(), truth_csv, common_frames=True)
+    worst = {c: max((v["rms_error"] for v in m["variables"].values() if v["class"] == c), default=None)
              for c in ("orientation", "pelvis", "limb_angle")}  # fmt: skip
-    return {"fields": field_summary(errors, flags, frames), "joint_centres": joints,
-            "worst_rms_by_class": worst, "seconds_per_field": ev["seconds_per_frame"],
-            "renders_per_field": ev["renders_per_frame"], "variables": ev["variables"]}  # fmt: skip
+    return {"fields": m["fields"], "joint_centres": m["joint_centres"], "worst_rms_by_class": worst,
+            "seconds_per_field": m["seconds_per_field"], "renders_per_field": m["renders_per_field"],
+            "variables": m["variables"]}  # fmt: skip
+
+
+def colour_diagnosis(work: Path, scale: float = 0.25) -> dict:
+    """Where the colour error comes from: ``mitrack colours``' sampling
+    (:func:`mitrack.score.photometric.sample_colours`) with the *truth* body at its truth pose
+    of the first frame, against noise-free truth renders, in the truth's own room and in the
+    modelled room (``room.md``: panels and ambient, no walls). CIEDE2000 against the truth's
+    garment colours, per loft; small here and large with the tracking body means the
+    tracking body's shape, not the room model or the estimator."""
+    from mitrack.body.model import load_body
+    from mitrack.data.motion import read_motion_csv
+    from mitrack.render.renderer import Renderer
+    from mitrack.render.scene import Scene, load_scene
+    from mitrack.score.photometric import delta_e_2000, sample_colours
+
+    body = load_body(work / "truth-body.toml")
+    q = read_motion_csv(work / "truth.csv", body).q[0]
+    truth = load_scene(work / "truth-scene.toml")
+    room = load_scene(_with_cameras(work / "room.toml", truth.cameras, work / "room-pinhole.toml"))
+    st = Scene(replace(truth, channel_gains=gains()), body, scale=scale)
+    st.set_pose(q)
+    rt = Renderer(st)
+    targets = [rt.image(c, spp=64, seed=11 + c) for c in range(len(st.cameras))]
+    garment = np.array([COLOURS[_group(body.segments[p.segment].name)] for p in body.lofts])
+    out = {}
+    for name, spec in (("truth_room", truth), ("modelled_room", room)):
+        scene = Scene(replace(spec, channel_gains=gains()), body, scale=scale)
+        res = sample_colours(Renderer(scene), [(q, targets)], spp=64, seed=3, gains=gains())
+        de = delta_e_2000(res.reflectance, garment)
+        out[name] = {"delta_e_median": float(np.median(de)), "delta_e_max": float(de.max())}
+    return out
 
 
 def pipeline(work: Path, name: str, videos: dict, truth_csv: Path, fields: str = "none",
@@ -510,6 +531,7 @@ def main(argv=None) -> int:
     doc["machine"] = machine()
     videos = {c: work / f"{c}.mp4" for c in CAMERAS}
     doc["progressive"] = pipeline(work, "progressive", videos, work / "truth.csv")
+    doc["colour_diagnosis_truth_body"] = colour_diagnosis(work)
     Path(args.out).write_text(json.dumps(doc, indent=1))
     if "interlaced" in doc["footage"]:
         if not (work / f"{CAMERAS[-1]}-empty.avi").is_file():  # footage built before the FFV1 plates

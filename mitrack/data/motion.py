@@ -271,3 +271,58 @@ def load_motion(source: str, body) -> Motion:
             raise InputError(f"--motion: {p}: file does not exist")
         return read_motion_csv(p, body)
     return generate(preset(source), body)  # raises: unknown preset
+
+
+def resample(motion, rate_hz: float, body, spec=None):
+    """The motion at another field rate, over the same span of time.
+
+    Angles come from the preset's profiles when ``spec`` is given (exact), else from a cubic
+    spline through the frames. A motion with a mass-centre path (a generated flight) keeps
+    it on its parabola (a quadratic fit, exact for a parabola) and its pelvis is solved from
+    it as :func:`mitrack.data.motion.generate` does; otherwise the translations are splined
+    too. At times the two rates share, the poses are the original ones.
+
+    Parameters
+    ----------
+    motion : Motion
+    rate_hz : float
+        Fields per second (0, or the motion's own rate: the motion unchanged).
+    body : BodyModel
+        The motion's body (for the mass centre).
+    spec : FlightSpec, optional
+
+    Returns
+    -------
+    Motion
+        Frames numbered from the first frame of ``motion``, ``floor(span * rate) + 1`` of them.
+    """
+    from scipy.interpolate import CubicSpline
+
+    from ..body.kinematics import Kinematics
+    from .profiles import TRANSLATIONS
+
+    if rate_hz <= 0 or len(motion.times) < 2 or abs(rate_hz - motion.fps) <= 1e-9 * rate_hz:
+        return motion
+    t0, span = float(motion.times[0]), float(motion.times[-1] - motion.times[0])
+    n = int(math.floor(span * rate_hz + 1e-6)) + 1
+    t = t0 + np.arange(n) / rate_hz
+    var = motion.variables
+    trans = [var.index[v.name] for v in var if v.kind == "translation"]
+    if spec is not None:
+        q = np.zeros((n, len(var)))
+        u = (t - t0) / span
+        for name, prof in spec.profiles.items():
+            q[:, var.index[name]] = np.radians(prof(u))
+    else:
+        q = CubicSpline(motion.times, motion.q, axis=0)(t)
+    com = None
+    if motion.com is not None:
+        coef = [np.polyfit(motion.times - t0, motion.com[:, a], 2) for a in range(3)]
+        com = np.stack([np.polyval(c, t - t0) for c in coef], axis=1)
+        q[:, trans] = 0.0  # the pelvis at the lab origin: the mass centre is the offset
+        kin = Kinematics(body)
+        pelvis = com - np.array([kin.mass_centre(row) for row in q])
+        for axis, name in enumerate(TRANSLATIONS):
+            q[:, var.index[name]] = pelvis[:, axis]
+    return replace(motion, name=f"{motion.name}-{rate_hz:g}hz", frames=motion.frames[0] + np.arange(n),
+                   times=t, q=q, com=com)  # fmt: skip

@@ -15,14 +15,13 @@ a ``full`` and a ``quick`` list). Datasets and runs live in a work folder: a rer
 dataset (the synth resumes or finds it complete), resumes a killed run and skips a case
 whose result is written, so a killed suite loses at most the field in progress.
 
-(Over 400 lines: the case list, its motions, one case and the suite are one instrument, read
-and changed together; the measures themselves are in :mod:`mitrack.report.joints`.)
+(The measures themselves are in :mod:`mitrack.report.joints`; resampling a motion to a
+case's rate in :func:`mitrack.data.motion.resample`.)
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
 import platform
 import subprocess
@@ -129,66 +128,9 @@ def load_cases(path: str | os.PathLike | None = None, which: str = "full") -> li
 
 
 # ---------------------------------------------------------------------------- motions
-def resample(motion, rate_hz: float, body, spec=None):
-    """The motion at another field rate, over the same span of time.
-
-    Angles come from the preset's profiles when ``spec`` is given (exact), else from a cubic
-    spline through the frames. A motion with a mass-centre path (a generated flight) keeps
-    it on its parabola (a quadratic fit, exact for a parabola) and its pelvis is solved from
-    it as :func:`mitrack.data.motion.generate` does; otherwise the translations are splined
-    too. At times the two rates share, the poses are the original ones.
-
-    Parameters
-    ----------
-    motion : Motion
-    rate_hz : float
-        Fields per second (0, or the motion's own rate: the motion unchanged).
-    body : BodyModel
-        The motion's body (for the mass centre).
-    spec : FlightSpec, optional
-
-    Returns
-    -------
-    Motion
-        Frames numbered from the first frame of ``motion``, ``floor(span * rate) + 1`` of them.
-    """
-    from dataclasses import replace
-
-    from scipy.interpolate import CubicSpline
-
-    from ..body.kinematics import Kinematics
-    from ..data.profiles import TRANSLATIONS
-
-    if rate_hz <= 0 or len(motion.times) < 2 or abs(rate_hz - motion.fps) <= 1e-9 * rate_hz:
-        return motion
-    t0, span = float(motion.times[0]), float(motion.times[-1] - motion.times[0])
-    n = int(math.floor(span * rate_hz + 1e-6)) + 1
-    t = t0 + np.arange(n) / rate_hz
-    var = motion.variables
-    trans = [var.index[v.name] for v in var if v.kind == "translation"]
-    if spec is not None:
-        q = np.zeros((n, len(var)))
-        u = (t - t0) / span
-        for name, prof in spec.profiles.items():
-            q[:, var.index[name]] = np.radians(prof(u))
-    else:
-        q = CubicSpline(motion.times, motion.q, axis=0)(t)
-    com = None
-    if motion.com is not None:
-        coef = [np.polyfit(motion.times - t0, motion.com[:, a], 2) for a in range(3)]
-        com = np.stack([np.polyval(c, t - t0) for c in coef], axis=1)
-        q[:, trans] = 0.0  # the pelvis at the lab origin: the mass centre is the offset
-        kin = Kinematics(body)
-        pelvis = com - np.array([kin.mass_centre(row) for row in q])
-        for axis, name in enumerate(TRANSLATIONS):
-            q[:, var.index[name]] = pelvis[:, axis]
-    return replace(motion, name=f"{motion.name}-{rate_hz:g}hz", frames=motion.frames[0] + np.arange(n),
-                   times=t, q=q, com=com)  # fmt: skip
-
-
 def case_motion(case: Case, body):
     """The truth motion of a case: the movement at the case's rate and frames."""
-    from ..data.motion import generate, read_motion_csv
+    from ..data.motion import generate, read_motion_csv, resample
     from ..data.presets import PRESETS
 
     if case.movement in PRESETS:
@@ -206,7 +148,7 @@ def case_motion(case: Case, body):
 
 
 # ---------------------------------------------------------------------------- one case
-def _tracked_poses(track_csv: Path, var) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def tracked_poses(track_csv: Path, var) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Frames (F,), poses (F, n_variables; metres, radians) and flags (F,) of a ``track.csv``."""
     from ..io.files import read_csv_rows
     from ..io.validate import parse_integer, parse_number
@@ -222,8 +164,11 @@ def _tracked_poses(track_csv: Path, var) -> tuple[np.ndarray, np.ndarray, np.nda
     return frames, var.from_display(disp), flags
 
 
-def measure(run_dir: str | os.PathLike, dataset, body_truth, body_track) -> dict:
-    """The suite's figures of one tracked run against its dataset's truth.
+def measure(run_dir: str | os.PathLike, dataset, body_truth, body_track, truth_csv=None,
+            common_frames: bool = False) -> dict:  # fmt: skip
+    """The suite's figures of one tracked run against its dataset's truth (or ``truth_csv``:
+    a truth motion the dataset does not name, e.g. imported footage's; ``common_frames``:
+    compare the frames both hold, :func:`mitrack.report.evaluate.evaluate`).
 
     Returns
     -------
@@ -238,15 +183,15 @@ def measure(run_dir: str | os.PathLike, dataset, body_truth, body_track) -> dict
     from .evaluate import evaluate
 
     run_dir = Path(run_dir)
-    truth_csv = dataset.root / dataset.truth_file
-    ev = evaluate(run_dir, truth_csv)
+    truth_csv = Path(truth_csv) if truth_csv is not None else dataset.root / dataset.truth_file
+    ev = evaluate(run_dir, truth_csv, common_frames=common_frames)
     backend = json.loads((run_dir / "run.json").read_text()).get("backend")
     var = body_track.variables
     classes = {n: variable_class(var[n]) for n in ev["variables"]}
     for n, v in ev["variables"].items():
         v["class"] = classes[n]
         v["judged"] = classes[n] in ("orientation", "pelvis", "limb_angle")
-    frames, q_track, flags = _tracked_poses(run_dir / "track.csv", var)
+    frames, q_track, flags = tracked_poses(run_dir / "track.csv", var)
     truth = read_motion_csv(truth_csv, body_truth)
     row = {int(f): i for i, f in enumerate(truth.frames)}
     q_truth = truth.q[[row[int(f)] for f in frames]]
