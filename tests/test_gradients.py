@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from mitrack.score.gradcheck import tiny_gradient_table, tiny_objective
-from mitrack.score.objective import AD_RATIO_BAND, GRADIENT_QUANTUM_BITS, quantise_gradient
+from mitrack.score.gradcheck import AD_RATIO_BAND, tiny_gradient_table, tiny_objective
+from mitrack.score.objective import GRADIENT_QUANTUM_BITS, quantise_gradient
 
 
 @pytest.mark.slow

@@ -123,8 +123,7 @@ def test_bad_area_lights_are_errors(tmp_path, old, new, match):
 
 
 def test_gradients_reach_the_pose_under_an_area_light(mi):
-    from mitrack.score.gradcheck import FD_STEPS, tiny_objective
-    from mitrack.score.objective import AD_RATIO_BAND, gradient_table
+    from mitrack.score.gradcheck import AD_RATIO_BAND, FD_STEPS, gradient_table, tiny_objective
 
     obj, q = tiny_objective("full", "studio_projective", scene=ROOM)
     (row,) = gradient_table(obj, q, ["pelvis_vertical"], FD_STEPS)

@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ from mitrack.data.dataset import Dataset
 from mitrack.data.stages import StagePlan
 from mitrack.io.toml import InputError
 from mitrack.report.evaluate import evaluate, table
+from mitrack.track.config import StartSettings
 from mitrack.track.run import TrackConfig, Tracker, failure_flags, track
 
 #: Three fields of a slow drift with a twist, inside the tiny-test cameras.
@@ -817,3 +819,33 @@ def test_a_coarse_plate_is_the_block_mean_of_the_fine_one(data):
         # as close to a 256-spp coarse render as another one is (the block mean has 4 x 64)
         assert np.abs(p - ref).mean() < 1.25 * np.abs(other - ref).mean()
         assert abs((p - ref).mean()) < 0.1 * np.abs(other - ref).mean()  # no bias
+
+
+def test_passes_minimise_the_prior_with_the_score_and_record_the_image_score(data):
+    """From the second field on a pass's objective holds the motion prior (``objective`` in
+    its record); its ``score`` is the image score that the checks compare, the objective is
+    left without the prior afterwards, and a zero weight gives no prior."""
+    tr = Tracker(Dataset.load(data / "ds"), _config(data), log=lambda *a: None)
+    first = tr.track_field(0, 0, [])
+    assert all("objective" not in h or h["objective"] == h["score"] for h in first.history)
+    seen, starts = [], []
+    run = tr.passes.run
+
+    def spy(state, obj, q, plan, seed, stage="all", **extra):
+        out = run(state, obj, q, plan, seed, stage, **extra)
+        seen.append((state.prior, obj.prior, state.history[-1], obj.image_value(out, seed), out))
+        starts.append(state.q_start)
+        return out
+
+    tr.passes.run = spy
+    tr.track_field(1, 1, [first])
+    assert seen
+    for prior, left, record, image, q in seen:
+        assert prior is not None and prior.weight == pytest.approx(tr.config.start.prior_weight * first.score)
+        assert np.array_equal(prior.ref, starts[0])  # the field's start estimate, in every pass
+        assert left is None  # the checks after the pass see the image score only
+        assert record["score"] == image
+        assert record["objective"] == pytest.approx(image + prior.value(q), rel=1e-12)
+    off = Tracker(Dataset.load(data / "ds"), replace(_config(data), start=StartSettings(prior_weight=0.0)),
+                  log=lambda *a: None)  # fmt: skip
+    assert off.motion_prior(1, [first], np.array(first.q)) is None

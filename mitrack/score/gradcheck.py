@@ -4,15 +4,17 @@
 rendered at :data:`REFERENCE` on ``scenes/tiny-test.toml`` (2 views, 120 x 90 px), and the
 derivatives are taken at that pose moved by :data:`OFFSET`, with one AD integrator for the
 target, the AD pass and the finite differences alike. :func:`tiny_gradient_table` gives the
-per-variable table of :func:`mitrack.score.objective.gradient_table` for it, with
+per-variable table of :func:`gradient_table` for it, with
 :data:`FD_STEPS`; ``tools/check_gradients.py`` prints it, and the tests hold it to
-:data:`mitrack.score.objective.AD_RATIO_BAND`. The backend must be initialised first
+:data:`AD_RATIO_BAND`. The backend must be initialised first
 (:func:`mitrack.render.backend.init`).
 """
 
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 #: Variables of the check's table, one or more of each kind.
 NAMES = ["pelvis_vertical", "pelvis_ap", "somersault", "twist", "l_arm_abduction", "r_thigh_elevation"]
@@ -24,6 +26,12 @@ OFFSET = {"pelvis_vertical": 0.02, "pelvis_ap": -0.015, "somersault": 4.0, "twis
           "l_arm_abduction": 6.0, "r_thigh_elevation": -5.0}  # fmt: skip
 #: Central finite-difference steps by variable kind, internal units (2 mm, 1 deg).
 FD_STEPS = {"translation": 2e-3, "orientation": math.radians(1.0), "joint": math.radians(1.0)}
+
+#: Band of AD/FD ratios within which AD is used as a search direction (full-image score,
+#: signs from a high-spp render). Measured on the tiny scene with tools/check_gradients.py
+#: (0.55-1.5; docs/gradients.md); outside it, or for the masked score (whose mask is held
+#: fixed, so silhouette terms are missing: ratios 0.4-12), finite differences stand in.
+AD_RATIO_BAND = {"translation": (0.4, 2.0), "orientation": (0.4, 2.0), "joint": (0.4, 2.0)}
 
 
 def tiny_objective(region: str = "full", ad_integrator: str = "direct_projective", edge_spp: int = 0,
@@ -76,8 +84,36 @@ def tiny_objective(region: str = "full", ad_integrator: str = "direct_projective
 
 def tiny_gradient_table(region: str = "full", ad_integrator: str = "direct_projective", names=NAMES) -> list[dict]:
     """AD against finite differences for ``names`` on :func:`tiny_objective` (rows of
-    :func:`mitrack.score.objective.gradient_table`, steps :data:`FD_STEPS`)."""
-    from .objective import gradient_table
-
+    :func:`gradient_table`, steps :data:`FD_STEPS`)."""
     obj, q = tiny_objective(region, ad_integrator)
     return gradient_table(obj, q, names, FD_STEPS)
+
+
+def gradient_table(objective, q: np.ndarray, names, steps: dict,
+                   seed: int = 5, spp: int = 32, sign_spp: int = 256, fd_spp: int = 128):  # fmt: skip
+    """AD and finite-difference derivatives of the score, one row per variable.
+
+    Parameters
+    ----------
+    names : list of str
+        Pose variables to check.
+    steps : dict
+        Finite-difference step per variable kind (internal units).
+
+    Returns
+    -------
+    list of dict
+        ``name``, ``kind``, ``ad`` (plain), ``ad_sign`` (signs from ``sign_spp``), ``fd``,
+        ``ratio`` (= ad_sign / fd) per variable; derivatives per internal unit (m, rad).
+    """
+    V = objective.scene.body.variables
+    idx = V.indices(names)
+    _, ad = objective.gradient_ad(q, idx, seed=seed, spp=spp)
+    _, ad_sign = objective.gradient_ad(q, idx, seed=seed, spp=spp, sign_spp=sign_spp)
+    rows = []
+    for k, (name, i) in enumerate(zip(names, idx)):
+        kind = V.variables[i].kind
+        fd = objective.gradient_fd(q, [i], steps[kind], seed=seed, spp=fd_spp)[0]
+        rows.append({"name": name, "kind": kind, "ad": float(ad[k]), "ad_sign": float(ad_sign[k]),
+                     "fd": float(fd), "ratio": float(ad_sign[k] / fd) if fd else float("nan")})  # fmt: skip
+    return rows

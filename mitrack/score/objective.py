@@ -16,6 +16,9 @@ One :class:`Objective` binds a scene, its renderer, the target images of one fie
 * :meth:`Objective.gradient_fd`: central finite differences at a common seed (common
   random numbers), the stand-in where AD is unreliable.
 
+With a :class:`mitrack.score.prior.PosePrior` in ``prior`` the forward score and the AD
+gradient include it; :meth:`Objective.image_value` is the score without it.
+
 Only segments in ``segments`` are drawn (the stage's variables plus their parents).
 """
 
@@ -61,13 +64,16 @@ class Objective:
         whole window's.
     ad_renderer : Renderer, optional
         Renderer of the ``ad_boxes`` (made here if not given; a view shares one).
+    prior : mitrack.score.prior.PosePrior, optional
+        Added to :meth:`value` and :meth:`gradient_ad` (and so to :meth:`gradient_fd`).
     """
 
     def __init__(self, scene: Scene, targets, settings: ScoreSettings = ScoreSettings(),
                  spp: int = 16, segments=None, cameras=None, renderer: Renderer | None = None,
                  windows=None, integrator: str | None = None, window_pixels: bool = True,
-                 ad_boxes=None, ad_renderer: Renderer | None = None):  # fmt: skip
+                 ad_boxes=None, ad_renderer: Renderer | None = None, prior=None):  # fmt: skip
         self.scene = scene
+        self.prior = prior
         self.renderer = renderer or Renderer(scene)
         self.targets = [np.asarray(t, np.float32) for t in targets]
         self.settings = settings
@@ -110,7 +116,12 @@ class Objective:
         return self.renderer.renders + extra
 
     def value(self, q: np.ndarray, seed: int = 0, spp: int | None = None) -> float:
-        """Forward score of pose ``q`` (mean over cameras).
+        """Forward score of pose ``q``: :meth:`image_value`, plus the prior if there is one."""
+        v = self.image_value(q, seed, spp)
+        return v if self.prior is None else v + self.prior.value(q)
+
+    def image_value(self, q: np.ndarray, seed: int = 0, spp: int | None = None) -> float:
+        """Forward image score of pose ``q`` (mean over cameras).
 
         Renders are deterministic for a seed, so the last pose's score is remembered: asking
         again for the same ``(q, seed, spp)`` renders nothing and counts no evaluation.
@@ -203,9 +214,10 @@ class Objective:
         Returns
         -------
         value : float
-            The (differentiable render's) score.
+            The (differentiable render's) score, with the prior if there is one.
         grad : ndarray, shape (len(indices),)
-            Rounded by :func:`quantise_gradient` (reproducible from run to run).
+            The image term rounded by :func:`quantise_gradient` (reproducible from run to
+            run), plus the prior's.
         """
         import drjit as dr
         import mitsuba as mi
@@ -234,6 +246,9 @@ class Objective:
         self.evaluations += 1
         # leave the scene in a plain (non-AD) state
         self.scene.set_pose(q, self.segments)
+        if self.prior is not None:
+            value += self.prior.value(q)
+            grad = grad + self.prior.gradient(q, indices)
         return value, grad
 
     def _targets_tensors(self) -> list:
@@ -358,40 +373,3 @@ def quantise_gradient(g: np.ndarray, bits: int = GRADIENT_QUANTUM_BITS) -> np.nd
         return g
     quantum = 2.0 ** (np.floor(np.log2(top)) - bits)
     return np.round(g / quantum) * quantum
-
-
-#: Band of AD/FD ratios within which AD is used as a search direction (full-image score,
-#: signs from a high-spp render). Measured on the tiny scene with tools/check_gradients.py
-#: (0.55-1.5; docs/gradients.md); outside it, or for the masked score (whose mask is held
-#: fixed, so silhouette terms are missing: ratios 0.4-12), finite differences stand in.
-AD_RATIO_BAND = {"translation": (0.4, 2.0), "orientation": (0.4, 2.0), "joint": (0.4, 2.0)}
-
-
-def gradient_table(objective: Objective, q: np.ndarray, names, steps: dict,
-                   seed: int = 5, spp: int = 32, sign_spp: int = 256, fd_spp: int = 128):  # fmt: skip
-    """AD and finite-difference derivatives of the score, one row per variable.
-
-    Parameters
-    ----------
-    names : list of str
-        Pose variables to check.
-    steps : dict
-        Finite-difference step per variable kind (internal units).
-
-    Returns
-    -------
-    list of dict
-        ``name``, ``kind``, ``ad`` (plain), ``ad_sign`` (signs from ``sign_spp``), ``fd``,
-        ``ratio`` (= ad_sign / fd) per variable; derivatives per internal unit (m, rad).
-    """
-    V = objective.scene.body.variables
-    idx = V.indices(names)
-    _, ad = objective.gradient_ad(q, idx, seed=seed, spp=spp)
-    _, ad_sign = objective.gradient_ad(q, idx, seed=seed, spp=spp, sign_spp=sign_spp)
-    rows = []
-    for k, (name, i) in enumerate(zip(names, idx)):
-        kind = V.variables[i].kind
-        fd = objective.gradient_fd(q, [i], steps[kind], seed=seed, spp=fd_spp)[0]
-        rows.append({"name": name, "kind": kind, "ad": float(ad[k]), "ad_sign": float(ad_sign[k]),
-                     "fd": float(fd), "ratio": float(ad_sign[k] / fd) if fd else float("nan")})  # fmt: skip
-    return rows

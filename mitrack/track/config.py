@@ -4,7 +4,7 @@ The settings are frozen dataclasses grouped by the tracker's phases (:mod:`mitra
 
 =====================  ==========================================================================
 ``[track]``            the method, the flight model, the render seed, image output
-``[track.start]``      the start estimate's bound, the search bounds and pass 0's increments
+``[track.start]``      the start estimate's bound, the motion prior, the search bounds, pass 0's increments
 ``[track.hierarchy]``  pass 0: the stages placed on the part-colour silhouettes
 ``[track.coarse]``     the coarse joint pass (and pass 0's render scale)
 ``[track.fine]``       the fine joint passes and their valley step
@@ -45,7 +45,8 @@ PROJECTIVE = tuple(k for k in INTEGRATORS if k.endswith("_projective"))
 
 @dataclass(frozen=True)
 class StartSettings:
-    """``[track.start]``: the start estimate's bound, the search bounds, pass 0's increments."""
+    """``[track.start]``: the start estimate's bound, the motion prior, the search bounds, pass 0's
+    increments."""
 
     max_angle_change_deg: float = setting(8.0, "Largest change of an angle of the start estimate from the previous "
                                           "field's value (deg; the paper's 8).", minimum=0)  # fmt: skip
@@ -55,6 +56,10 @@ class StartSettings:
     search_position_m: float = setting(0.5, "The same for positions (m).", minimum=0)
     step_deg: float = setting(2.0, "Increment of angles in pass 0 (deg); joint pass p uses 0.5**p of it.", minimum=0)
     step_m: float = setting(0.01, "Increment of positions in pass 0 (m); joint pass p uses 0.5**p of it.", minimum=0)
+    prior_weight: float = setting(0.003, "Weight of the motion prior in the joint passes (mitrack.score.prior): each "
+                                  "tracked variable's distance from the start estimate, max_*_change of it costing "
+                                  "this fraction of the previous field's score times log 2 (0: none).",
+                                  minimum=0)  # fmt: skip
     start: str = setting("extrapolate", "extrapolate: the previous fields extrapolated; ik: where the dataset's "
                          "landmarks hold the field's frame, inverse kinematics of them (bounded by the search "
                          "bounds only), else the extrapolation.", choices=("extrapolate", "ik"))  # fmt: skip

@@ -93,6 +93,10 @@ class PassRunner:
         Appends the pass's record to ``state.history`` (``pass``, ``stage``, ``scale``, the
         ``extra`` keys, then how its phases ended), updates ``state.se`` from the refinement
         and ``state.hinv`` with the pass's BFGS estimate. Returns the pose it ends at.
+
+        The descent and the refinement minimise the score plus the field's motion prior
+        (``state.prior``); the record's ``score`` is the image score alone, which the checks
+        compare between passes, candidates and fields.
         """
         cfg = self.config
         t0 = time.perf_counter()
@@ -100,13 +104,20 @@ class PassRunner:
         idx = self.tracked
         steps = self.base_steps[idx] * plan.shrink
         f = obj.value
-        if cfg.optimizer == "gradient":
-            res = self._descend(state, obj, q, idx, steps, plan, seed)
-            fin = (quadratic_refine(f, res.q, idx, steps, state.lo, state.hi, seed, f0=res.score, rounds=plan.rounds,
-                                    settle=cfg.refine.settle) if plan.rounds else res)  # fmt: skip
-        else:
-            res = fin = search.downhill_stepping(f, q, idx, steps, state.lo, state.hi, seed)
-        self._record(state, obj, idx, res, fin, record, t0)
+        obj.prior = state.prior
+        try:
+            if cfg.optimizer == "gradient":
+                res = self._descend(state, obj, q, idx, steps, plan, seed)
+                fin = res
+                if plan.rounds:
+                    fin = quadratic_refine(f, res.q, idx, steps, state.lo, state.hi, seed, f0=res.score,
+                                           rounds=plan.rounds, settle=cfg.refine.settle)  # fmt: skip
+            else:
+                res = fin = search.downhill_stepping(f, q, idx, steps, state.lo, state.hi, seed)
+        finally:
+            obj.prior = None
+        image = obj.value(fin.q, seed) if state.prior is not None else fin.score
+        self._record(state, obj, idx, res, fin, record, t0, image)
         return fin.q
 
     def _descend(self, state: FieldState, obj, q, idx, steps, plan: JointPass, seed: int):
@@ -131,8 +142,9 @@ class PassRunner:
             res = self.valley(obj, res, idx, steps, state.lo, state.hi, seed)
         return res
 
-    def _record(self, state: FieldState, obj, idx, res, fin, record: dict, t0: float) -> None:
-        """The pass's standard errors, its history record and its log line."""
+    def _record(self, state: FieldState, obj, idx, res, fin, record: dict, t0: float, image: float) -> None:
+        """The pass's standard errors, its history record (``score``: ``image``, the end's image
+        score; ``objective``: with the prior) and its log line."""
         if getattr(fin, "se", None) is not None:
             for i, e in zip(idx, fin.se):
                 v = self.V.variables[i]
@@ -145,12 +157,12 @@ class PassRunner:
             record = dict(record, line_searches=len(steps_taken),
                           fallbacks=sum(h.get("fallback", False) for h in steps_taken),
                           stop=steps_taken[-1].get("reason", "iterations"))  # fmt: skip
-        state.history.append(dict(record, score=float(fin.score), multi_score=float(res.score),
+        state.history.append(dict(record, score=float(image), objective=float(fin.score), multi_score=float(res.score),
                                   evaluations=obj.evaluations, seconds=time.perf_counter() - t0,
                                   q_multi=[float(x) for x in res.q[idx]],
                                   q=[float(x) for x in fin.q[idx]]))  # fmt: skip
         fallback = f", {record['fallbacks']} step(s) along finite differences" if record.get("fallbacks") else ""
-        self.log(f"  field pass {record['pass'] + 1} {record['stage']:6s} score {fin.score:.5f}{fallback}")
+        self.log(f"  field pass {record['pass'] + 1} {record['stage']:6s} score {image:.5f}{fallback}")
 
     def valley(self, obj, res, idx, steps, lo, hi, seed: int):
         """:func:`mitrack.track.valley.valley_search` with this run's settings; the variables

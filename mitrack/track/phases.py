@@ -60,6 +60,9 @@ class FieldState:
         tracked variables (None: the next pass starts from the metric or the increments).
     q_final : ndarray or None
         The pose entering the fine passes, where their window is made (None before them).
+    prior : mitrack.score.prior.PosePrior or None
+        The field's motion prior, added to the score inside the joint passes' descents and
+        refinements only (:meth:`mitrack.track.passes.PassRunner.run`).
     """
 
     k: int
@@ -75,6 +78,7 @@ class FieldState:
     candidates: list = field(default_factory=list)
     hinv: np.ndarray | None = None
     q_final: np.ndarray | None = None
+    prior: object = None
 
 
 def ik_starts(dataset, body, log=print) -> dict:
@@ -185,7 +189,8 @@ def _start_state(tracker, k, frame, previous, q, lo, hi, source: str | None = No
     """The field's :class:`FieldState` at start estimate ``q`` (indirect light baked there)."""
     q_start = q.copy()
     tracker.bake(q_start)
-    state = FieldState(k, frame, previous, tracker.config.seed + 1009 * frame, q_start, lo, hi)
+    state = FieldState(k, frame, previous, tracker.config.seed + 1009 * frame, q_start, lo, hi,
+                       prior=tracker.motion_prior(k, previous, q_start))  # fmt: skip
     record = {"pass": 0, "stage": "start", "phase": "start", "q": [float(x) for x in q_start[tracker.tracked]]}
     if source is not None:
         record["source"] = source

@@ -33,6 +33,7 @@ from ..render.scene import Scene
 from ..score.fieldview import FieldView
 from ..score.objective import Objective
 from ..score.plate import into_rendered_room
+from ..score.prior import PosePrior
 from .checks import CoarseChecks
 from .config import TrackConfig
 from .hierarchy import Hierarchy
@@ -225,6 +226,17 @@ class Tracker:
         return self.view(frame, scale, q_start, final).objective(cfg.score_settings, cfg.render.spp, segments,
                                                                  cfg.render.integrator,
                                                                  cfg.render.window_pixels)  # fmt: skip
+
+    def motion_prior(self, k: int, previous: list, q_start) -> PosePrior | None:
+        """The motion prior of the run's ``k``-th field: the tracked variables' change from its
+        start estimate ``q_start`` (the motion model's prediction: the previous fields
+        extrapolated, the mass centre on its parabola in flight), ``start.max_*_change`` as
+        scale, ``start.prior_weight`` times the previous field's score as weight (None for the
+        first field, a zero weight or a previous score that is not finite)."""
+        w = self.config.start.prior_weight
+        if k == 0 or not previous or w == 0 or not np.isfinite(previous[-1].score):
+            return None
+        return PosePrior(q_start, self.tracked, self.max_change, w * previous[-1].score)
 
     # ------------------------------------------------------------------ one field
     def track_field(self, k: int, frame: int, previous: list) -> FieldResult:
