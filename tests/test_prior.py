@@ -91,7 +91,7 @@ def test_an_objective_adds_its_prior_to_the_score_and_the_ad_gradient(tiny_objec
     assert np.all(obj.prior.gradient(q, idx) != 0)
 
 
-def test_the_tracker_holds_each_field_to_its_start_estimate_weighted_by_the_last_score():
+def test_the_tracker_holds_each_field_to_the_previous_one_weighted_by_its_score():
     from types import SimpleNamespace
 
     from mitrack.track.config import StartSettings, TrackConfig
@@ -102,12 +102,11 @@ def test_the_tracker_holds_each_field_to_its_start_estimate_weighted_by_the_last
     tr.tracked = np.array([0, 2])
     tr.max_change = np.array([0.1, 0.1, math.radians(8.0)])
     prev = [SimpleNamespace(q=[1.0, 2.0, 0.3], score=0.01)]
-    start = np.array([1.05, 2.0, 0.35])
-    assert tr.motion_prior(0, [], start) is None  # the first field has no previous one
-    p = tr.motion_prior(1, prev, start)
+    assert tr.motion_prior(0, []) is None  # the first field has no previous one
+    p = tr.motion_prior(1, prev)
     assert p.weight == pytest.approx(tr.config.start.prior_weight * 0.01)
-    assert p.ref.tolist() == start.tolist() and p.idx.tolist() == [0, 2]
-    assert p.value([1.15, 9.0, 0.35]) == pytest.approx(p.weight * math.log(2))
-    assert tr.motion_prior(1, [SimpleNamespace(q=[0, 0, 0], score=float("inf"))], start) is None
+    assert p.ref.tolist() == [1.0, 2.0, 0.3] and p.idx.tolist() == [0, 2]
+    assert p.value([1.1, 9.0, 0.3]) == pytest.approx(p.weight * math.log(2))
+    assert tr.motion_prior(1, [SimpleNamespace(q=[0, 0, 0], score=float("inf"))]) is None
     tr.config = replace(tr.config, start=StartSettings(prior_weight=0.0))
-    assert tr.motion_prior(1, prev, start) is None
+    assert tr.motion_prior(1, prev) is None

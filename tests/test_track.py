@@ -828,13 +828,12 @@ def test_passes_minimise_the_prior_with_the_score_and_record_the_image_score(dat
     tr = Tracker(Dataset.load(data / "ds"), _config(data), log=lambda *a: None)
     first = tr.track_field(0, 0, [])
     assert all("objective" not in h or h["objective"] == h["score"] for h in first.history)
-    seen, starts = [], []
+    seen = []
     run = tr.passes.run
 
     def spy(state, obj, q, plan, seed, stage="all", **extra):
         out = run(state, obj, q, plan, seed, stage, **extra)
         seen.append((state.prior, obj.prior, state.history[-1], obj.image_value(out, seed), out))
-        starts.append(state.q_start)
         return out
 
     tr.passes.run = spy
@@ -842,10 +841,10 @@ def test_passes_minimise_the_prior_with_the_score_and_record_the_image_score(dat
     assert seen
     for prior, left, record, image, q in seen:
         assert prior is not None and prior.weight == pytest.approx(tr.config.start.prior_weight * first.score)
-        assert np.array_equal(prior.ref, starts[0])  # the field's start estimate, in every pass
+        assert prior.ref.tolist() == first.q  # the previous field's pose, in every pass
         assert left is None  # the checks after the pass see the image score only
         assert record["score"] == image
         assert record["objective"] == pytest.approx(image + prior.value(q), rel=1e-12)
     off = Tracker(Dataset.load(data / "ds"), replace(_config(data), start=StartSettings(prior_weight=0.0)),
                   log=lambda *a: None)  # fmt: skip
-    assert off.motion_prior(1, [first], np.array(first.q)) is None
+    assert off.motion_prior(1, [first]) is None

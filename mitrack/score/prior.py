@@ -4,9 +4,8 @@ The image score does not see every combination of the body's variables: rotating
 about its long axis while the forearm turns the other way, or twisting the abdomen against
 the thorax, changes the images by less than their noise. Left to the image score alone such
 combinations wander from field to field, and the start estimates extrapolate the wander.
-The prior asks for the pose nearest the motion model's prediction that explains the images:
-a penalty on each tracked variable's distance from a reference pose (the tracker's: the
-field's start estimate),
+The prior asks for the smallest change that explains the images: a penalty on each tracked
+variable's distance from a reference pose (the tracker's: the previous field's result),
 
     prior(q) = weight * sum_i log(1 + ((q[i] - ref[i]) / scale[i]) ** 2),
 
@@ -15,7 +14,7 @@ with ``scale`` the start estimate's largest change per field (8 deg, 0.1 m by de
 prior means the same on every dataset). Near the reference it is quadratic: a variable the
 images determine moves as before, its score's curvature exceeding the prior's many times
 over. Far from it the penalty grows only logarithmically (a Cauchy penalty), so that a limb
-that really moved far from the prediction pays little more for 90 deg than for 30.
+that really moved far pays little more for 90 deg than for 30.
 """
 
 from __future__ import annotations

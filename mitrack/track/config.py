@@ -57,7 +57,7 @@ class StartSettings:
     step_deg: float = setting(2.0, "Increment of angles in pass 0 (deg); joint pass p uses 0.5**p of it.", minimum=0)
     step_m: float = setting(0.01, "Increment of positions in pass 0 (m); joint pass p uses 0.5**p of it.", minimum=0)
     prior_weight: float = setting(0.003, "Weight of the motion prior in the joint passes (mitrack.score.prior): each "
-                                  "tracked variable's distance from the start estimate, max_*_change of it costing "
+                                  "tracked variable's change from the previous field, max_*_change of it costing "
                                   "this fraction of the previous field's score times log 2 (0: none).",
                                   minimum=0)  # fmt: skip
     start: str = setting("extrapolate", "extrapolate: the previous fields extrapolated; ik: where the dataset's "

@@ -190,7 +190,7 @@ def _start_state(tracker, k, frame, previous, q, lo, hi, source: str | None = No
     q_start = q.copy()
     tracker.bake(q_start)
     state = FieldState(k, frame, previous, tracker.config.seed + 1009 * frame, q_start, lo, hi,
-                       prior=tracker.motion_prior(k, previous, q_start))  # fmt: skip
+                       prior=tracker.motion_prior(k, previous))  # fmt: skip
     record = {"pass": 0, "stage": "start", "phase": "start", "q": [float(x) for x in q_start[tracker.tracked]]}
     if source is not None:
         record["source"] = source

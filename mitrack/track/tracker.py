@@ -227,16 +227,19 @@ class Tracker:
                                                                  cfg.render.integrator,
                                                                  cfg.render.window_pixels)  # fmt: skip
 
-    def motion_prior(self, k: int, previous: list, q_start) -> PosePrior | None:
-        """The motion prior of the run's ``k``-th field: the tracked variables' change from its
-        start estimate ``q_start`` (the motion model's prediction: the previous fields
-        extrapolated, the mass centre on its parabola in flight), ``start.max_*_change`` as
-        scale, ``start.prior_weight`` times the previous field's score as weight (None for the
-        first field, a zero weight or a previous score that is not finite)."""
+    def motion_prior(self, k: int, previous: list) -> PosePrior | None:
+        """The motion prior of the run's ``k``-th field: the tracked variables' change from the
+        previous field's pose, ``start.max_*_change`` as scale, ``start.prior_weight`` times
+        the previous field's score as weight (None for the first field, a zero weight or a
+        previous score that is not finite).
+
+        The reference is the previous pose, not the start estimate: a combination the images
+        do not see has no velocity worth extrapolating, and the extrapolation of one that
+        wandered carries the wander on (docs/results.md, *The motion prior*)."""
         w = self.config.start.prior_weight
         if k == 0 or not previous or w == 0 or not np.isfinite(previous[-1].score):
             return None
-        return PosePrior(q_start, self.tracked, self.max_change, w * previous[-1].score)
+        return PosePrior(previous[-1].q, self.tracked, self.max_change, w * previous[-1].score)
 
     # ------------------------------------------------------------------ one field
     def track_field(self, k: int, frame: int, previous: list) -> FieldResult:
