@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from mitrack.body.model import default_body_path, load_body
-from mitrack.data.dataset import Dataset, png_size
+from mitrack.data.dataset import Dataset
 from mitrack.data.stages import StagePlan
 from mitrack.io.colour import decode, encode
 from mitrack.io.files import write_png
+from mitrack.io.images import png_size
 from mitrack.io.toml import InputError, load_toml
 
 HAND_WRITTEN = """\
@@ -165,8 +166,7 @@ def test_flight_frames_round_trip(tmp_path):
 
 
 def test_scenes_prefix_means_the_shipped_scenes_only(tmp_path, monkeypatch):
-    from mitrack.data.dataset import portable_path
-    from mitrack.io.toml import resolve_path, scenes_dir
+    from mitrack.io.toml import portable_path, resolve_path, scenes_dir
 
     (tmp_path / "scenes").mkdir()
     (tmp_path / "scenes" / "tiny-test.toml").write_text("[scene]\n")  # a look-alike in the cwd

@@ -843,8 +843,9 @@ def test_passes_minimise_the_prior_with_the_score_and_record_the_image_score(dat
         assert prior is not None and prior.weight == pytest.approx(tr.config.start.prior_weight * first.score)
         assert prior.ref.tolist() == first.q  # the previous field's pose, in every pass
         assert left is None  # the checks after the pass see the image score only
-        assert record["score"] == image
+        assert record["score"] == pytest.approx(image, rel=1e-12)  # the image score, not rendered again
         assert record["objective"] == pytest.approx(image + prior.value(q), rel=1e-12)
+        assert record["objective"] > record["score"] or prior.value(q) == 0
     off = Tracker(Dataset.load(data / "ds"), replace(_config(data), start=StartSettings(prior_weight=0.0)),
                   log=lambda *a: None)  # fmt: skip
     assert off.motion_prior(1, [first]) is None

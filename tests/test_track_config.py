@@ -125,6 +125,9 @@ def test_joint_passes_follow_the_tables():
     ("[track.descent]\nextra_iterations = -1", r"t.toml: track.descent.extra_iterations: must be >= 0, got -1"),
     ("[track.descent]\nextra_gain = -0.001", r"t.toml: track.descent.extra_gain: must be >= 0, got -0.001"),
     ("[track.refine]\nsettle = -1.0", r"t.toml: track.refine.settle: must be >= 0, got -1.0"),
+    ("[track.start]\nprior_weight = -0.1", r"t.toml: track.start.prior_weight: must be >= 0, got -0.1"),
+    ("[track.start]\nprior_weight = inf", r"t.toml: track.start.prior_weight: must be <= 1, got inf"),
+    ("[track.start]\nprior_weight = nan", r"t.toml: track.start.prior_weight: must be >= 0, got nan"),
     ("[track.checks]\ncoarse_retry = -1.0", r"t.toml: track.checks.coarse_retry: must be >= 0, got -1.0"),
     ('[track.checks]\nlimb_scan_deg = "40"', r"t.toml: track.checks.limb_scan_deg: expected a number, got '40'"),
 ])  # fmt: skip

@@ -22,7 +22,7 @@ truth's reflectances) and gains (against the truth's, both scaled to a geometric
 
 ``--scale`` shrinks the cameras (a quick look: 0.2 gives 216x384 footage). A rerun with the
 same ``--work`` keeps the footage and every step whose output is there, so it resumes a
-killed run and recomputes the figures. One file of about 500 lines: the footage and the
+killed run and recomputes the figures. One file of about 550 lines: the footage and the
 pipeline that measures it are the two halves of one case, and share its constants.
 """
 

@@ -10,8 +10,7 @@ The tracker reads a dataset with :meth:`Dataset.load` and asks it for
 :meth:`Dataset.target` images (linear RGB at render resolution), :meth:`Dataset.initial_q`
 and :attr:`Dataset.stages` (a :class:`~mitrack.data.stages.StagePlan`).
 
-(About 400 lines: one class whose reading, access and writing belong together; the checks
-of ``dataset.toml``'s field groups live in :mod:`mitrack.data.dataset_fields`.)
+The checks of ``dataset.toml``'s field groups live in :mod:`mitrack.data.dataset_fields`.
 """
 
 from __future__ import annotations
@@ -50,33 +49,6 @@ _SYNTH_KEYS = ("motion", "body_truth", "spp", "scale", "noise", "noise_space", "
 
 
 # ---------------------------------------------------------------------------- dataset
-def png_size(path: Path) -> tuple[int, int] | None:
-    """``(width, height)`` of a whole, undamaged PNG (:func:`mitrack.io.images.check_png`),
-    None otherwise."""
-    from ..io.images import check_png
-
-    try:
-        return check_png(path)[:2]
-    except InputError:
-        return None
-
-
-def portable_path(path: Path, root: Path) -> str:
-    """How a dataset refers to a file: ``scenes/...`` for shipped files, relative inside
-    the dataset folder, absolute otherwise (all readable by :func:`resolve_path`)."""
-    from ..io.toml import scenes_dir
-
-    path = Path(path).resolve()
-    for base, prefix in ((Path(root).resolve(), ""), (scenes_dir().resolve(), "scenes/")):
-        try:
-            rel = prefix + path.relative_to(base).as_posix()
-        except ValueError:
-            continue
-        # a folder called scenes/ inside the dataset must not read as the shipped scenes
-        return "./" + rel if not prefix and rel.split("/", 1)[0] == "scenes" else rel
-    return str(path)
-
-
 @dataclass(frozen=True)
 class Dataset:
     """A dataset folder (see the module notes and ``docs/formats.md``).

@@ -315,7 +315,7 @@ def import_footage(settings: ImportSettings, progress: bool = False) -> Dataset:
 
     from ..body.from_landmarks import write_body
     from ..io.files import atomic_write_text
-    from .dataset import portable_path
+    from ..io.toml import portable_path
     from .stages import StagePlan
 
     plan = plan_import(settings)

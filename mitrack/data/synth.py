@@ -29,8 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.toml import InputError, load_toml
-from .dataset import DATASET_FILE, DEFAULT_PATTERN, Dataset, png_size, portable_path
+from ..io.images import png_size
+from ..io.toml import InputError, load_toml, portable_path
+from .dataset import DATASET_FILE, DEFAULT_PATTERN, Dataset
 from .stages import StagePlan
 from .synth_checks import check_motion, contact_sheet, silhouette_iou
 

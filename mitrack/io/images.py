@@ -120,6 +120,15 @@ def check_png(path: str | os.PathLike) -> tuple[int, int, int]:
     return int(width), int(height), _PNG_CHANNELS[colour]
 
 
+def png_size(path: str | os.PathLike) -> tuple[int, int] | None:
+    """``(width, height)`` of a whole, undamaged PNG (:func:`check_png`),
+    None otherwise."""
+    try:
+        return check_png(path)[:2]
+    except InputError:
+        return None
+
+
 @contextlib.contextmanager
 def captured_stderr():
     """Redirect file descriptor 2 (C libraries' stderr) for a block; yields a list that

@@ -60,6 +60,20 @@ def resolve_path(path: str | os.PathLike, relative_to: str | os.PathLike | None 
     return out
 
 
+def portable_path(path: str | os.PathLike, root: str | os.PathLike) -> str:
+    """How a dataset refers to a file: ``scenes/...`` for shipped files, relative inside
+    the dataset folder, absolute otherwise (all readable by :func:`resolve_path`)."""
+    path = Path(path).resolve()
+    for base, prefix in ((Path(root).resolve(), ""), (scenes_dir().resolve(), "scenes/")):
+        try:
+            rel = prefix + path.relative_to(base).as_posix()
+        except ValueError:
+            continue
+        # a folder called scenes/ inside the dataset must not read as the shipped scenes
+        return "./" + rel if not prefix and rel.split("/", 1)[0] == "scenes" else rel
+    return str(path)
+
+
 def _is_under(path: Path, folder: Path) -> bool:
     try:
         return path.resolve().is_relative_to(folder.resolve())

@@ -64,16 +64,20 @@ class Objective:
         whole window's.
     ad_renderer : Renderer, optional
         Renderer of the ``ad_boxes`` (made here if not given; a view shares one).
-    prior : mitrack.score.prior.PosePrior, optional
-        Added to :meth:`value` and :meth:`gradient_ad` (and so to :meth:`gradient_fd`).
+
+    Attributes
+    ----------
+    prior : mitrack.score.prior.PosePrior or None
+        Added to :meth:`value` and :meth:`gradient_ad` (and so to :meth:`gradient_fd`);
+        None when made (the tracker sets it for the joint passes).
     """
 
     def __init__(self, scene: Scene, targets, settings: ScoreSettings = ScoreSettings(),
                  spp: int = 16, segments=None, cameras=None, renderer: Renderer | None = None,
                  windows=None, integrator: str | None = None, window_pixels: bool = True,
-                 ad_boxes=None, ad_renderer: Renderer | None = None, prior=None):  # fmt: skip
+                 ad_boxes=None, ad_renderer: Renderer | None = None):  # fmt: skip
         self.scene = scene
-        self.prior = prior
+        self.prior = None
         self.renderer = renderer or Renderer(scene)
         self.targets = [np.asarray(t, np.float32) for t in targets]
         self.settings = settings

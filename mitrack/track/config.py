@@ -59,7 +59,7 @@ class StartSettings:
     prior_weight: float = setting(0.003, "Weight of the motion prior in the joint passes (mitrack.score.prior): each "
                                   "tracked variable's change from the previous field, max_*_change of it costing "
                                   "this fraction of the previous field's score times log 2 (0: none).",
-                                  minimum=0)  # fmt: skip
+                                  minimum=0, maximum=1)  # fmt: skip
     start: str = setting("extrapolate", "extrapolate: the previous fields extrapolated; ik: where the dataset's "
                          "landmarks hold the field's frame, inverse kinematics of them (bounded by the search "
                          "bounds only), else the extrapolation.", choices=("extrapolate", "ik"))  # fmt: skip

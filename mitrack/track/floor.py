@@ -54,7 +54,8 @@ def read_run_poses(run, variables) -> dict:
 def floor_pass(tracker, frame: int, q_truth: np.ndarray):
     """The tracker's last fine pass (its number's increments, ``fine.iterations``,
     ``refine.rounds``, its seed) from ``q_truth`` in ``frame``'s view made there, without the
-    field's start estimate or pass 0.
+    field's start estimate or pass 0, and without the motion prior (its reference would be
+    the truth itself).
 
     Returns the end pose (shape (n,), internal units) and the pass's objective.
     """

@@ -116,7 +116,8 @@ class PassRunner:
                 res = fin = search.downhill_stepping(f, q, idx, steps, state.lo, state.hi, seed)
         finally:
             obj.prior = None
-        image = obj.value(fin.q, seed) if state.prior is not None else fin.score
+        # the end's image score, without rendering it again (the pass's score is image + prior)
+        image = fin.score - state.prior.value(fin.q) if state.prior is not None else fin.score
         self._record(state, obj, idx, res, fin, record, t0, image)
         return fin.q
 
