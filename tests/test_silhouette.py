@@ -118,6 +118,36 @@ def test_the_truth_passes_and_an_arm_40_deg_off_is_lost_with_its_reason(tiny):
     assert names and set(names) <= {"l_arm_abduction", "l_forearm_elevation"}, names
 
 
+def test_the_field_images_are_the_checks_renders(tiny, tmp_path):
+    import cv2
+
+    from mitrack.io.files import encode_srgb8
+    from mitrack.render.renderer import Renderer
+    from mitrack.track.tracker import FieldResult
+
+    cfg = TrackConfig.from_file(Path(__file__).parent / "data" / "tiny-track.toml")
+    tr = Tracker(tiny, cfg, log=lambda s: None)
+    q = tiny.truth(tr.body).q[0]
+    tr.loss.check(0, q, seed=5)
+    images, labels = tr.loss.renders_of(0, list(q))
+    res = FieldResult(0, [float(x) for x in q], 0.0, {}, 0.0, 0, 0, [], {})
+    n = Renderer.total_renders
+    tr.save_images(tmp_path, res)
+    assert Renderer.total_renders == n  # nothing rendered again
+    cams = tr.scene(cfg.render.scale).cameras
+    for c, cam in enumerate(cams):
+        png = cv2.imread(str(tmp_path / "images" / cam.name / "0000_model.png"))[..., ::-1]
+        assert np.array_equal(png, encode_srgb8(images[c]))
+        through = cv2.imread(str(tmp_path / "images" / cam.name / "0000_through_mask.png"))
+        assert (through.sum(axis=2) > 0).sum() <= (labels[c] >= 0).sum()
+    # another pose is rendered, not taken from the check
+    q2 = q.copy()
+    q2[tr.V.index["l_arm_abduction"]] += 0.3
+    assert tr.loss.renders_of(0, q2) is None
+    tr.save_images(tmp_path, FieldResult(0, [float(x) for x in q2], 0.0, {}, 0.0, 0, 0, [], {}))
+    assert Renderer.total_renders == n + len(cams)
+
+
 def test_a_field_lost_at_the_arm_is_recovered_by_the_wide_scan(tiny):
     from mitrack.optimise import bound_around
     from mitrack.track.phases import FieldState, final_score

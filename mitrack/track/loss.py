@@ -46,6 +46,9 @@ class LossCheck:
         self.config = tracker.config
         self._renderer = None
         self._part_segment = self._limb_parts = None
+        #: (frame, pose bytes) -> the check's renders of that pose: (images, label maps) per
+        #: camera, kept for the field's output images (:meth:`renders_of`); one frame at a time
+        self._renders: dict = {}
 
     @property
     def enabled(self) -> bool:
@@ -81,12 +84,15 @@ class LossCheck:
         plates = self.tracker.plate(self.config.render.scale)
         names = [s.name for s in scene.body.segments]
         views, worst, reason = [], 0.0, ""
+        renders = ([], [])
         for k, cam in enumerate(scene.cameras):
             mpp = max(float(np.median(cam.depth(verts))), 0.5) / cam.fx
             # the model's foreground is thresholded like the target's: its noise must be no higher
-            image = r.image(k, spp=max(CHECK_SPP, self.config.render.spp), seed=seed + k)
+            image, labels = r.image(k, spp=max(CHECK_SPP, self.config.render.spp), seed=seed + k), r.labels(k)
+            renders[0].append(image)
+            renders[1].append(labels)
             limbs = self._limb_parts if self._limb_parts.any() else None
-            vm = view_mismatch(cam.name, targets[k], plates[k], image, r.labels(k), self._part_segment, mpp,
+            vm = view_mismatch(cam.name, targets[k], plates[k], image, labels, self._part_segment, mpp,
                                c.lost_opening_mm / 1000.0, limbs)  # fmt: skip
             seg_o, seg_u = vm.outside_segment, vm.unexplained_segment
             rec = {"camera": cam.name, "outside_cm2": round(vm.outside_m2 * 1e4, 1),
@@ -102,8 +108,17 @@ class LossCheck:
                             else "target body the model does not explain")  # fmt: skip
                     reason = (f"camera {cam.name}: {rec[f'{what}_cm2']:.0f} cm2 of {text} at "
                               f"{rec[f'{what}_segment']} (limit {c.lost_cm2:g})")  # fmt: skip
+        if any(f != frame for f, _ in self._renders):
+            self._renders.clear()
+        self._renders[(frame, np.asarray(q, float).tobytes())] = renders
         lost = worst > 1.0
         return {"lost": bool(lost), "reason": reason if lost else "", "excess": round(worst, 3), "views": views}
+
+    def renders_of(self, frame: int, q) -> tuple | None:
+        """The check's renders of pose ``q`` (m, rad) in ``frame``, if it checked that very pose
+        last: (model images, label maps), one per camera of ``render.scale``'s scene (linear
+        RGB (H, W, 3) float32; part index, -1 off the body). Else None."""
+        return self._renders.get((frame, np.asarray(q, float).tobytes()))
 
     @staticmethod
     def better(a: dict, b: dict, score_a: float, score_b: float) -> bool:

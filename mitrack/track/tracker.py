@@ -288,15 +288,22 @@ class Tracker:
     # ------------------------------------------------------------------ outputs
     def save_images(self, out: Path, res: FieldResult) -> None:
         """Write the model's and the target-through-mask images of a field, per camera
-        (``images/<camera>/<frame>_{model,through_mask}.png`` under ``out``)."""
+        (``images/<camera>/<frame>_{model,through_mask}.png`` under ``out``).
+
+        The loss check has rendered the field's pose in every camera, whole frames at the final
+        scale and 16 spp at least: those renders are written. A pose the check did not see (the
+        check off) is rendered here alike."""
         scale = self.config.render.scale
         sc = self.scene(scale)
-        r = Renderer(sc)
-        sc.set_pose(np.array(res.q))
         tg = self.targets(res.frame, scale)
+        renders = self.loss.renders_of(res.frame, res.q)
+        if renders is None:
+            r = Renderer(sc)
+            sc.set_pose(np.array(res.q))
+            renders = ([r.image(c, spp=max(16, self.config.render.spp), seed=1) for c in range(len(sc.cameras))],
+                       [r.labels(c) for c in range(len(sc.cameras))])  # fmt: skip
         for c, cam in enumerate(sc.cameras):
-            img = r.image(c, spp=max(16, self.config.render.spp), seed=1)
-            mask = r.mask(c)
+            img, mask = renders[0][c], renders[1][c] >= 0
             write_png(out / "images" / cam.name / f"{res.frame:04d}_model.png", encode_srgb8(img))
             write_png(out / "images" / cam.name / f"{res.frame:04d}_through_mask.png",
                       encode_srgb8(through_mask(tg[c], mask)))  # fmt: skip
