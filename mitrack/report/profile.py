@@ -3,11 +3,12 @@
 :func:`profile_fields` tracks the first fields of a dataset under :mod:`cProfile` with Dr.Jit's
 kernel history on, and splits each field's wall time three ways:
 
-* by **phase** of the tracker (start estimate, pass 0, joint passes, final score) and by the
-  **operations** inside them (forward scores, AD gradients, posing the body and rebuilding the
-  scene's acceleration structure, the baked indirect light, the part silhouettes, the
-  outline-motion metric, background plates and field views), each the cumulative time of the
-  functions named in :data:`OPERATIONS`;
+* by **phase** of the tracker (start estimate, pass 0, joint passes, final score, the loss
+  check; a recovery's passes count as joint passes) and by the **operations** inside them
+  (forward scores, AD gradients, posing the body and rebuilding the scene's acceleration
+  structure, the baked indirect light, the part silhouettes, the outline-motion metric,
+  background plates, field views, the coarse pass's checks and the loss check's whole-frame
+  renders), each the cumulative time of the functions named in :data:`OPERATIONS`;
 * by what **Dr.Jit** did: executing kernels, generating their IR (``codegen``, every launch)
   and compiling them with LLVM (``backend``, only kernels missing from the in-memory and disk
   caches), from :func:`drjit.kernel_history`;
@@ -32,6 +33,7 @@ PHASES = {
     "pass 0 (hierarchy)": ("track/hierarchy.py", "run"),
     "joint passes": ("track/phases.py", "joint_passes"),
     "final score": ("track/phases.py", "final_score"),
+    "loss check": ("track/loss.py", "check"),
 }
 
 #: Operations: label -> (file suffix, function) whose cumulative time is reported.
@@ -48,6 +50,8 @@ OPERATIONS = {
     "field views (targets, windows)": ("score/fieldview.py", "__init__"),
     "quadratic refinement": ("optimise/refine.py", "quadratic_refine"),
     "valley step": ("track/valley.py", "valley_search"),
+    "coarse checks (retry, vetting, limb scan)": ("track/checks.py", "after_coarse"),
+    "whole-frame renders (loss check)": ("render/renderer.py", "image"),
 }
 
 
