@@ -719,6 +719,19 @@ def test_track_floor_starts_the_fine_pass_at_the_truth(data, tmp_path):
         track_floor(tr, [1], bad, check_spp=4, seeds=1, log=lines.append)
     with pytest.raises(InputError, match="no track.csv there"):
         track_floor(tr, [1], tmp_path / "none", check_spp=4, seeds=1, log=lines.append)
+    # a run 12 deg off in twist: the line from it to the truth descends to the truth's score
+    rows = (data / "ds" / "truth.csv").read_text().splitlines()
+    head = rows[0].split(",")
+    k = head.index("twist_deg")
+    off = [rows[0]] + [",".join(f"{float(c) + 12:.6f}" if j == k else c for j, c in enumerate(r.split(",")))
+                       for r in rows[1:]]  # fmt: skip
+    run = tmp_path / "off"
+    run.mkdir()
+    (run / "track.csv").write_text("\n".join(off) + "\n")
+    r = track_floor(tr, [1], run, check_spp=4, seeds=1, log=lines.append, line=True)
+    scores = r["line"]["scores"][0]
+    assert r["line"]["t"][0] == 0.0 and r["line"]["t"][4] == 1.0 and len(scores) == len(r["line"]["t"])
+    assert all(np.isfinite(scores)) and scores[0] > scores[4] and "line" in lines[-1]
 
 
 def test_joint_passes_run_at_their_scales_with_their_steps(data):

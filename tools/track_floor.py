@@ -11,12 +11,18 @@ scored at ``--check-spp`` (averaged over ``--seeds`` render seeds), and with ``-
 that run's result for the field, which tells a search that stopped short (the run's score
 higher than the floor's) from a flat or biased score (the truth scoring higher than both).
 
-    python tools/track_floor.py --dataset DIR [--run RUN] [--out track_floor.json]
+    python tools/track_floor.py --dataset DIR [--run RUN [--line]] [--out track_floor.json]
         [--config TRACK.toml] [--frames 0,1,...] [--check-spp 32] [--seeds 2]
+
+With ``--line`` the run's pose is also scored along the straight line to the truth (t = 0,
+0.25, ..., 1.25 of the way) in a window made at the run's pose
+(:func:`mitrack.track.floor.line_scores`): a line that descends all the way says the search
+stopped in a flat valley; one that climbs first, that a barrier parts two minima.
 
 JSON: ``{"frames": [...], "variables": {NAME: {"unit", "error": [per frame], "mean", "rms",
 "max_error"}}, "scores": {"truth": [...], "floor": [...], "run": [...]}}`` (errors in mm or
-deg, end point minus truth).
+deg, end point minus truth), with ``--line`` also ``"line": {"t": [...], "scores": [per frame,
+one per t]}``.
 """
 
 from __future__ import annotations
@@ -36,7 +42,10 @@ def main(argv=None):
     ap.add_argument("--frames", default=None, help="comma-separated frames (default: all)")
     ap.add_argument("--check-spp", type=int, default=32, help="samples per pixel of the scores compared")
     ap.add_argument("--seeds", type=int, default=2, help="render seeds averaged in the scores compared")
+    ap.add_argument("--line", action="store_true", help="with --run: scores on the line from its pose to the truth")
     args = ap.parse_args(argv)
+    if args.line and not args.run:
+        ap.error("--line needs --run (the line goes from the run's pose to the truth)")
     from mitrack.render import backend
 
     backend.init()
@@ -51,7 +60,7 @@ def main(argv=None):
         tr = Tracker(ds, cfg, log=lambda *a: None)
         frames = [int(f) for f in args.frames.split(",")] if args.frames else None
         result = track_floor(tr, frames, args.run, check_spp=args.check_spp, seeds=args.seeds,
-                             log=lambda line: print(line, flush=True))  # fmt: skip
+                             log=lambda line: print(line, flush=True), line=args.line)  # fmt: skip
     except InputError as e:
         print(f"track_floor.py: {e}", file=sys.stderr)
         return 2

@@ -7,7 +7,10 @@ the score, the body model and the search's noise leave a perfect tracker. :func:
 also scores the end point and the truth at a check sample count (averaged over render
 seeds), and a run's result for the field, which tells a search that stopped short (the run
 scoring higher than the floor) from a flat or biased score (the truth scoring higher than
-both). ``tools/track_floor.py`` writes the result as JSON.
+both). Where the run scores higher, :func:`line_scores` tells the two kinds of search failure
+apart: a line from the run's pose to the truth that descends all the way (the search stopped
+in a flat valley) from one that climbs first (a barrier between two minima).
+``tools/track_floor.py`` writes the result as JSON.
 """
 
 from __future__ import annotations
@@ -24,7 +27,10 @@ from ..io.toml import InputError
 from .config import JointPass
 from .phases import FieldState
 
-__all__ = ["floor_pass", "read_run_poses", "track_floor"]
+__all__ = ["floor_pass", "line_scores", "read_run_poses", "track_floor"]
+
+#: Points of :func:`line_scores`' line, as fractions of the way from the run's pose to the truth.
+LINE_STEPS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25)
 
 
 def read_run_poses(run, variables) -> dict:
@@ -69,7 +75,24 @@ def floor_pass(tracker, frame: int, q_truth: np.ndarray):
     return tracker.passes.run(state, obj, q_truth.copy(), last, state.seed + 101 * p, stage="floor"), obj
 
 
-def track_floor(tracker, frames=None, run=None, check_spp: int = 32, seeds: int = 2, log=print) -> dict:
+def line_scores(tracker, frame: int, q_from: np.ndarray, q_to: np.ndarray, ts=LINE_STEPS, check_spp: int = 32,
+                seeds: int = 2) -> list:  # fmt: skip
+    """Scores along the straight line ``q_from + t (q_to - q_from)`` for each ``t`` of ``ts``,
+    in ``frame``'s window at ``render.scale`` made (and its indirect light baked) at
+    ``q_from``, as a field's fine pass would see it started there; each the mean over
+    ``seeds`` render seeds at ``check_spp``. Only the tracked variables move (the others keep
+    ``q_from``'s values)."""
+    cfg = tracker.config
+    q_from = np.asarray(q_from, float)
+    d = np.zeros_like(q_from)
+    d[tracker.tracked] = (np.asarray(q_to, float) - q_from)[tracker.tracked]
+    tracker.bake(q_from)
+    obj = tracker.objective(frame, cfg.render.scale, None, q_from)
+    return [float(np.mean([obj.value(q_from + t * d, 7000 + s, check_spp) for s in range(seeds)])) for t in ts]
+
+
+def track_floor(tracker, frames=None, run=None, check_spp: int = 32, seeds: int = 2, log=print,
+                line: bool = False) -> dict:  # fmt: skip
     """:func:`floor_pass` for each frame of ``tracker``'s dataset, with the checks' scores.
 
     Parameters
@@ -84,13 +107,16 @@ def track_floor(tracker, frames=None, run=None, check_spp: int = 32, seeds: int 
         Samples per pixel and render seeds (averaged) of the scores compared.
     log : callable
         Takes one line per frame.
+    line : bool
+        With ``run``: also :func:`line_scores` from the run's pose to the truth, per frame.
 
     Returns
     -------
     dict
         ``frames``; ``variables``: name -> ``unit`` (mm or deg), ``error`` (per frame, end
         point minus truth), ``mean``, ``rms``, ``max_error``; ``scores``: ``truth``,
-        ``floor`` and ``run`` (per frame); ``check_spp``, ``seeds``, ``seconds``.
+        ``floor`` and ``run`` (per frame); ``check_spp``, ``seeds``, ``seconds``; with
+        ``line``, ``line``: ``t`` (:data:`LINE_STEPS`) and ``scores`` (per frame, one per ``t``).
 
     Raises
     ------
@@ -109,7 +135,7 @@ def track_floor(tracker, frames=None, run=None, check_spp: int = 32, seeds: int 
     V = tracker.V.variables
     names = [V[i].name for i in idx]
     to_unit = np.array([math.degrees(1.0) if V[i].is_angle else 1000.0 for i in idx])
-    errors, scores = [], {"truth": [], "floor": [], "run": []}
+    errors, scores, lines = [], {"truth": [], "floor": [], "run": []}, []
     t0 = time.perf_counter()
     for frame in frames:
         qt = truth.q[truth_frames.index(frame)]
@@ -123,13 +149,19 @@ def track_floor(tracker, frames=None, run=None, check_spp: int = 32, seeds: int 
         scores["floor"].append(check(q))
         if frame in run_q:
             scores["run"].append(check(run_q[frame]))
-        line = " ".join(f"{n} {e:+.2f}" for n, e in zip(names, errors[-1]))
-        log(f"frame {frame}: {line}; score truth {scores['truth'][-1]:.5f} floor {scores['floor'][-1]:.5f}"
-            + (f" run {scores['run'][-1]:.5f}" if frame in run_q else ""))  # fmt: skip
+        if line and frame in run_q:
+            lines.append(line_scores(tracker, frame, run_q[frame], qt, LINE_STEPS, check_spp, seeds))
+        text = " ".join(f"{n} {e:+.2f}" for n, e in zip(names, errors[-1]))
+        log(f"frame {frame}: {text}; score truth {scores['truth'][-1]:.5f} floor {scores['floor'][-1]:.5f}"
+            + (f" run {scores['run'][-1]:.5f}" if frame in run_q else "")
+            + (" line " + " ".join(f"{x:.5f}" for x in lines[-1]) if line and frame in run_q else ""))  # fmt: skip
     E = np.array(errors)
     variables = {n: {"unit": "deg" if V[i].is_angle else "mm", "error": E[:, k].tolist(),
                      "mean": float(E[:, k].mean()), "rms": float(np.sqrt((E[:, k] ** 2).mean())),
                      "max_error": float(np.abs(E[:, k]).max())}
                  for k, (n, i) in enumerate(zip(names, idx))}  # fmt: skip
-    return {"frames": frames, "check_spp": check_spp, "seeds": seeds, "seconds": time.perf_counter() - t0,
-            "variables": variables, "scores": scores}  # fmt: skip
+    out = {"frames": frames, "check_spp": check_spp, "seeds": seeds, "seconds": time.perf_counter() - t0,
+           "variables": variables, "scores": scores}  # fmt: skip
+    if line:
+        out["line"] = {"t": list(LINE_STEPS), "scores": lines}
+    return out
