@@ -122,7 +122,7 @@ def test_the_field_images_are_the_checks_renders(tiny, tmp_path):
     import cv2
 
     from mitrack.io.files import encode_srgb8
-    from mitrack.render.renderer import Renderer
+    from mitrack.render.renderer import Renderer, through_mask
     from mitrack.track.tracker import FieldResult
 
     cfg = TrackConfig.from_file(Path(__file__).parent / "data" / "tiny-track.toml")
@@ -138,8 +138,9 @@ def test_the_field_images_are_the_checks_renders(tiny, tmp_path):
     for c, cam in enumerate(cams):
         png = cv2.imread(str(tmp_path / "images" / cam.name / "0000_model.png"))[..., ::-1]
         assert np.array_equal(png, encode_srgb8(images[c]))
-        through = cv2.imread(str(tmp_path / "images" / cam.name / "0000_through_mask.png"))
-        assert (through.sum(axis=2) > 0).sum() <= (labels[c] >= 0).sum()
+        through = cv2.imread(str(tmp_path / "images" / cam.name / "0000_through_mask.png"))[..., ::-1]
+        target = tr.targets(0, cfg.render.scale)[c]
+        assert np.array_equal(through, encode_srgb8(through_mask(target, labels[c] >= 0)))
     # another pose is rendered, not taken from the check
     q2 = q.copy()
     q2[tr.V.index["l_arm_abduction"]] += 0.3

@@ -732,6 +732,14 @@ def test_track_floor_starts_the_fine_pass_at_the_truth(data, tmp_path):
     scores = r["line"]["scores"][0]
     assert r["line"]["t"][0] == 0.0 and r["line"]["t"][4] == 1.0 and len(scores) == len(r["line"]["t"])
     assert all(np.isfinite(scores)) and scores[0] > scores[4] and "line" in lines[-1]
+    # scored in windows made at the run's pose (not the truth's, which the floor pass cached)
+    from mitrack.track.floor import read_run_poses
+
+    q_run = read_run_poses(run, tr.V)[1]
+    fresh = Tracker(Dataset.load(data / "ds"), _config(data), log=lambda *a: None)
+    fresh.bake(q_run)
+    obj = fresh.objective(1, fresh.config.render.scale, None, q_run)
+    assert scores[0] == pytest.approx(obj.value(q_run, 7000, 4), rel=1e-9)
 
 
 def test_joint_passes_run_at_their_scales_with_their_steps(data):

@@ -87,8 +87,11 @@ def line_scores(tracker, frame: int, q_from: np.ndarray, q_to: np.ndarray, ts=LI
     d = np.zeros_like(q_from)
     d[tracker.tracked] = (np.asarray(q_to, float) - q_from)[tracker.tracked]
     tracker.bake(q_from)
+    tracker.forget_view(frame, cfg.render.scale)  # a view cached for the field (at the truth) has other windows
     obj = tracker.objective(frame, cfg.render.scale, None, q_from)
-    return [float(np.mean([obj.value(q_from + t * d, 7000 + s, check_spp) for s in range(seeds)])) for t in ts]
+    out = [float(np.mean([obj.value(q_from + t * d, 7000 + s, check_spp) for s in range(seeds)])) for t in ts]
+    tracker.forget_view(frame, cfg.render.scale)  # nothing after it is scored in the run pose's windows
+    return out
 
 
 def track_floor(tracker, frames=None, run=None, check_spp: int = 32, seeds: int = 2, log=print,

@@ -116,8 +116,9 @@ class LossCheck:
 
     def renders_of(self, frame: int, q) -> tuple | None:
         """The check's renders of pose ``q`` (m, rad) in ``frame``, if it checked that very pose
-        last: (model images, label maps), one per camera of ``render.scale``'s scene (linear
-        RGB (H, W, 3) float32; part index, -1 off the body). Else None."""
+        in the frame it checked last: (model images, label maps), one per camera of
+        ``render.scale``'s scene (linear RGB (H, W, 3) float32; part index, -1 off the body).
+        Else None."""
         return self._renders.get((frame, np.asarray(q, float).tobytes()))
 
     @staticmethod

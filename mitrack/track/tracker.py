@@ -216,9 +216,9 @@ class Tracker:
         return self._targets[key]
 
     def forget_view(self, frame: int, scale: float) -> None:
-        """Drop the cached view of ``frame`` at ``scale`` made at the start estimate (its
-        windows are made again at the next :meth:`view`)."""
-        self._targets.pop((frame, scale, "view"))
+        """Drop the cached view of ``frame`` at ``scale`` made at the start estimate, if there
+        is one (its windows are made again at the next :meth:`view`)."""
+        self._targets.pop((frame, scale, "view"), None)
 
     def objective(self, frame: int, scale: float, segments, q_start, final: bool = False) -> Objective:
         """The colour score of poses in ``frame``'s view at ``scale`` (:meth:`view`; a fresh
