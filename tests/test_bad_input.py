@@ -113,6 +113,16 @@ def write(rel, text):
     return apply
 
 
+def both(*changes):
+    """Several changes, in order."""
+
+    def apply(w: Path):
+        for change in changes:
+            change(w)
+
+    return apply
+
+
 def _png_chunk(data: bytes, kind: bytes) -> int:
     """Offset of the first chunk ``kind`` in PNG bytes."""
     pos = 8
@@ -221,6 +231,13 @@ CASES = [
      r"dataset\.toml: dataset\.image_size: expected \[width, height\]"),
     ("track-dataset-camera-not-in-scene", TRACK_CMD, edit("ds/dataset.toml", '"side"]', '"back"]'), [],
      r"dataset\.toml: dataset\.cameras: camera 'back' is not in the scene .*tiny-test\.toml"),
+    ("track-dataset-shading-body-missing", TRACK_CMD,
+     edit("ds/dataset.toml", 'body = "scenes', 'shading_body = "../none.toml"\nbody = "scenes'), [],
+     r"dataset\.toml: dataset\.shading_body: .*none\.toml: file does not exist"),
+    ("track-dataset-shading-body-other-variables", TRACK_CMD, both(
+        edit("body.toml", 'name = "twist"', 'name = "turn"'),
+        edit("ds/dataset.toml", 'body = "scenes', 'shading_body = "../body.toml"\nbody = "scenes')), [],
+     r"dataset\.toml: dataset\.shading_body: .*body\.toml: its variables differ from the tracking body's"),
     ("track-dataset-pose-nan", TRACK_CMD, edit("ds/dataset.toml", "pelvis_vertical = 1.05", "pelvis_vertical = nan"),
      [], r"dataset\.toml: initial_pose\.pelvis_vertical: must be a finite number, got nan"),
     ("track-dataset-stage-variable", TRACK_CMD, edit("ds/dataset.toml", '"twist"]', '"twirl"]'), [],

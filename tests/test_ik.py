@@ -159,9 +159,12 @@ def test_ik_and_body_commands(truth, tmp_path, capsys):
     xyz[1, 5:] = np.nan  # a frame with too few landmarks
     src = tmp_path / "star.csv"
     write_landmarks_csv(Landmarks(lm.names, lm.frames, lm.times, xyz, 50.0), src)
-    assert _run(body_cmd, ["body", "--landmarks", str(src), "--mass", "65", "--out", str(tmp_path / "me.toml")]) == 0
-    me = load_body(tmp_path / "me.toml")
-    assert me.mass == pytest.approx(65.0, abs=1e-3)
+    argv = ["body", "--landmarks", str(src), "--mass", "65", "--out", str(tmp_path / "me.toml"),
+            "--smooth-out", str(tmp_path / "me-smooth.toml")]  # fmt: skip
+    assert _run(body_cmd, argv) == 0
+    me, twin = load_body(tmp_path / "me.toml"), load_body(tmp_path / "me-smooth.toml")
+    assert me.mass == pytest.approx(65.0, abs=1e-3) and twin.mass == pytest.approx(65.0, abs=1e-3)
+    assert twin.lofts and np.array_equal([s.origin for s in twin.segments], [s.origin for s in me.segments])
     out = tmp_path / "pose.csv"
     argv = ["ik", str(src), "--body", str(tmp_path / "me.toml"), "--out", str(out), "--frames", f"0:{frames[4]}"]
     assert _run(ik_cmd, argv) == 0

@@ -182,6 +182,9 @@ def _landmark_file(w: Path) -> Path:
 
 def _check_landmark_pose(ds):
     assert ds.body == "body.toml" and ds.load_body().name == "imported"
+    twin = ds.load_shading_body()  # the smooth twin, scaled alike: the shading of mitrack colours
+    assert ds.shading_body == "body-smooth.toml" and twin.lofts and not twin.ellipsoids
+    assert np.array_equal([s.origin for s in twin.segments], [s.origin for s in ds.load_body().segments])
     assert ds.initial_pose["pelvis_vertical"] == pytest.approx(1.1, abs=0.01)
     assert ds.initial_pose["twist"] == pytest.approx(20.0, abs=1.0)
 

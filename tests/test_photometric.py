@@ -105,7 +105,7 @@ def test_channel_gains_are_recorded_in_the_scene(tmp_path):
 
 
 def test_colours_command_writes_a_body_and_a_scene(mi, tmp_path, capsys):
-    from mitrack.body.model import load_body
+    from mitrack.body.model import default_body_path, load_body
     from mitrack.cli import main
 
     (tmp_path / "motion.csv").write_text(
@@ -123,3 +123,53 @@ def test_colours_command_writes_a_body_and_a_scene(mi, tmp_path, capsys):
     assert load_scene(tmp_path / "scene.toml").channel_gains.shape == (2, 3)
     assert main(["colours", str(tmp_path / "ds"), "--out", str(tmp_path / "b.toml"), "--fields", "5"]) == 2
     assert "--fields: must be in 1..1" in capsys.readouterr().err
+    smooth = default_body_path(smooth=True)
+    assert main(["colours", str(tmp_path / "ds"), "--out", str(tmp_path / "c.toml"), "--spp", "2",
+                 "--min-pixels", "10", "--no-gains", "--shading-body", str(smooth)]) == 0  # fmt: skip
+    assert f"shading from {smooth}" in capsys.readouterr().out
+    (tmp_path / "other.toml").write_text(smooth.read_text().replace('name = "twist"', 'name = "turn"'))
+    assert main(["colours", str(tmp_path / "ds"), "--out", str(tmp_path / "d.toml"),
+                 "--shading-body", str(tmp_path / "other.toml")]) == 2  # fmt: skip
+    assert "--shading-body: " in (err := capsys.readouterr().err) and "its variables differ" in err
+
+
+@pytest.fixture(scope="module")
+def smooth_targets(mi, body):
+    """Images of the smooth twin (lofts) at :data:`POSE`, each segment one colour (seeded),
+    and the colour each of the tracking body's ellipsoids should get: its segment's."""
+    from mitrack.body.model import default_body_path, load_body
+
+    smooth = load_body(default_body_path(smooth=True))
+    rng = np.random.default_rng(11)
+    by_segment = {s.name: rng.uniform(0.15, 0.8, 3) for s in smooth.segments}
+    names = [s.name for s in smooth.segments]
+    smooth = replace(smooth, lofts=[replace(lo, colour=by_segment[names[lo.segment]]) for lo in smooth.lofts])
+    scene = Scene(load_scene(ROOM), smooth, scale=SCALE)
+    scene.set_pose(scene.body.variables.pack(POSE, display=True))
+    r = Renderer(scene)
+    images = [r.image(c, spp=32, seed=5 + c, integrator="path") for c in range(len(scene.cameras))]
+    truth = np.array([by_segment[body.segments[e.segment].name] for e in body.ellipsoids])
+    return smooth, images, truth
+
+
+def test_a_smooth_twin_gives_the_shading_of_a_smooth_performer(mi, body, smooth_targets, tmp_path):
+    """A smooth performer's colours, sampled through the ellipsoids' parts: the ellipsoids'
+    own shading (bands between stacked ellipsoids) misses them, the twin's does not."""
+    from mitrack.body.model import load_body
+
+    smooth, images, truth = smooth_targets
+    q = body.variables.pack(POSE, display=True)
+    renderer = Renderer(Scene(load_scene(ROOM), body, scale=SCALE))
+    twin = Renderer(Scene(load_scene(ROOM), smooth, scale=SCALE))
+    own = sample_colours(renderer, [(q, images)], spp=16)
+    shaded = sample_colours(renderer, [(q, images)], spp=16, shading_renderer=twin)
+    seen = own.seen(30) & shaded.seen(30)
+    assert seen.sum() >= 10, shaded.pixels.sum(0)
+    de_own, de_twin = (delta_e_2000(s.reflectance[seen], truth[seen]) for s in (own, shaded))
+    # parts over two segments' colours (the hips' ellipsoid over the thighs) miss either way
+    assert np.median(de_twin) < min(1.5, 0.6 * np.median(de_own)), (de_twin.round(1), de_own.round(1))
+    assert np.sum(de_twin > 3.0) <= 0.5 * np.sum(de_own > 3.0), (de_twin.round(1), de_own.round(1))
+    (tmp_path / "other.toml").write_text(Path(smooth.path).read_text().replace('name = "twist"', 'name = "turn"'))
+    other = Renderer(Scene(load_scene(ROOM), load_body(tmp_path / "other.toml"), scale=SCALE))
+    with pytest.raises(ValueError, match="shading body's variables differ"):
+        sample_colours(renderer, [(q, images)], spp=1, shading_renderer=other)

@@ -2,13 +2,14 @@
 """The lab-shaped end-to-end case: synthetic footage that looks like a lab recording, imported,
 coloured, tracked and evaluated with mitrack's commands; figures as JSON.
 
-The footage (``build``): a star jump (the preset, 60 frames per second) by the smooth truth
-body in colours unlike the shipped body's, seen by 4 portrait cameras (1080x1920, radial
-distortion) in a room of cluttered textured walls and floor, lit by six ceiling panels and an
-ambient term (no spots); path traced, the cameras' per-channel gains differing by up to 20 %,
-encoded sRGB with noise and written as lossy MPEG-4 videos; a clean plate video per camera (the
-empty room); the first frame's joint centres with 10 mm noise as a Pose2Sim-style TRC; the
-modelled room the user would write (the panels and an ambient term; a plain floor; no walls).
+The footage (``build``): a star jump (the preset, 60 frames per second) by a smooth performer
+whose proportions and colours are unlike the shipped body's (:data:`PROPORTIONS`), seen by 4
+portrait cameras (1080x1920, radial distortion) in a room of cluttered textured walls and
+floor, lit by six ceiling panels and an ambient term (no spots); path traced, the cameras'
+per-channel gains differing by up to 20 %, encoded sRGB with noise and written as lossy MPEG-4
+videos; a clean plate video per camera (the empty room); the first frame's joint centres with
+10 mm noise as a Pose2Sim-style TRC; the modelled room the user would write (the panels and an
+ambient term; a plain floor; no walls).
 With ``--interlaced`` also 50 Hz fields woven into 25 fps interlaced videos in both field orders.
 
 The pipeline (``run``), the commands a user types (docs/footage.md):
@@ -46,6 +47,11 @@ FOCAL = 2800.0  # pixels at SIZE
 DISTORTION = (-0.09, 0.015, 0.0, 0.0)  # OpenCV k1 k2 p1 p2: barrel
 AZIMUTHS = (35.0, 125.0, 215.0, 305.0)  # degrees about z, from +x
 RADIUS, HEIGHT, AIM = 5.6, 1.3, (0.15, 0.0, 1.1)
+#: The performer: the shipped body's measurements (``scenes/bodies/measurements``) with
+#: lengths and girths (perimeters, widths, depths) scaled per part: a heavier trunk, slimmer
+#: arms, longer and thicker legs (70 kg against the template's 58), so that neither the
+#: tracking body scaled to landmarks nor its smooth twin has the performer's shape.
+PROPORTIONS = {"s": (1.0, 1.12), "a": (0.97, 0.90), "b": (0.97, 0.90), "j": (1.04, 1.08), "k": (1.04, 1.08)}
 #: Per-camera, per-channel gains before scaling to a geometric mean of 1 per channel.
 GAINS = ((1.10, 0.95, 1.00), (0.92, 1.06, 1.10), (1.05, 0.90, 0.94), (0.96, 1.09, 0.98))
 #: Truth reflectances (linear RGB) by segment group: unlike the shipped body's blue and grey.
@@ -163,11 +169,20 @@ def _with_cameras(room: Path, cams, out: Path) -> Path:
 
 
 def _truth_body(out: Path) -> Path:
+    """The performer's smooth body (:data:`PROPORTIONS`) in the garments' colours."""
     import tomli_w
 
+    from mitrack.body.derive import write_bodies
     from mitrack.io.toml import load_toml, scenes_dir
 
-    doc = load_toml(scenes_dir() / "bodies" / "reference-male-smooth.toml")
+    meas = load_toml(scenes_dir() / "bodies" / "measurements" / "reference-male.toml")
+    for key, value in meas["measurements"].items():  # L<part><level><L|p|w|d>
+        if key[0] == "L" and key[1] in PROPORTIONS:
+            meas["measurements"][key] = round(value * PROPORTIONS[key[1]][0 if key[-1] == "L" else 1], 4)
+    meas["subject"]["name"] = "lab-performer"
+    (out / "performer-measurements.toml").write_text(tomli_w.dumps(meas))
+    smooth = write_bodies(out / "performer-measurements.toml", out / "performer.toml")["smooth_path"]
+    doc = load_toml(smooth)
     doc["body"]["name"] = "lab-performer"
     for loft in doc["loft"]:
         loft["colour"] = list(COLOURS[_group(loft["segment"])])
@@ -471,8 +486,8 @@ def colour_diagnosis(work: Path, scale: float = 0.25) -> dict:
     garment = np.array([COLOURS[_group(body.segments[p.segment].name)] for p in body.lofts])
     out = {}
     for name, spec in (("truth_room", truth), ("modelled_room", room)):
-        scene = Scene(replace(spec, channel_gains=gains()), body, scale=scale)
-        res = sample_colours(Renderer(scene), [(q, targets)], spp=64, seed=3, gains=gains())
+        scene = Scene(replace(spec, channel_gains=gains()), body, scale=scale)  # its shading has the gains
+        res = sample_colours(Renderer(scene), [(q, targets)], spp=64, seed=3)
         de = delta_e_2000(res.reflectance, garment)
         out[name] = {"delta_e_median": float(np.median(de)), "delta_e_max": float(de.max())}
     return out

@@ -19,6 +19,9 @@ def add_parser(sub):
     p.add_argument("--template", default=None, help="body to scale (default scenes/bodies/reference-male.toml)")
     p.add_argument("--frames", default=None, metavar="FIRST:STOP", help="frames to measure, STOP excluded")
     p.add_argument("--name", default=None, help="the new body's name (default: the output file's stem)")
+    p.add_argument("--smooth-out", default=None,
+                   help="also write the template's smooth twin (<template>-smooth.toml) scaled alike: a "
+                        "dataset's shading_body for mitrack colours")  # fmt: skip
     return p
 
 
@@ -38,13 +41,34 @@ def run(args) -> int:
         rows = np.isin(lm.frames, chosen)
         lm = Landmarks(lm.names, lm.frames[rows], lm.times[rows], np.asarray(lm.xyz)[rows], lm.rate_hz, lm.source)
     template = load_body(args.template) if args.template else None
+    twin = _smooth_twin(args.template) if args.smooth_out else None
     out = Path(args.out)
     doc, info = scale_body(lm, template, args.mass, args.name or out.stem)
     write_body(doc, out)
     load_body(out)  # what was written must read back
     print(f"mitrack body: {len(info['lengths'])} lengths measured over {len(lm.frames)} frames, "
           f"{info['mass']:.2f} kg; wrote {out}")  # fmt: skip
+    if twin is not None:
+        smooth = Path(args.smooth_out)
+        write_body(scale_body(lm, twin, args.mass, smooth.stem)[0], smooth)
+        load_body(smooth)
+        print(f"  and its smooth twin (scaled from {twin.path}): wrote {smooth}")
     if info["unmeasured"]:
         print(f"  not measured (scaled by the median ratio {info['ratio']:.3f} or the shoulder width): "
               f"{', '.join(info['unmeasured'])}")  # fmt: skip
     return 0
+
+
+def _smooth_twin(template):
+    """The smooth twin of the template (``tools/derive_body.py`` writes ``<stem>-smooth.toml``
+    beside a tracking body), loaded."""
+    from pathlib import Path
+
+    from ..body.model import default_body_path, load_body
+    from ..io.toml import InputError
+
+    path = default_body_path(smooth=True) if template is None else Path(template).with_name(
+        Path(template).stem + "-smooth.toml")  # fmt: skip
+    if not path.is_file():
+        raise InputError(f"--smooth-out: the template has no smooth twin {path}")
+    return load_body(path)

@@ -2,7 +2,9 @@
 
 At the dataset's initial pose, over its first fields and every camera, each part's
 reflectance is the robust median of the target over a white-body render of the scene's
-lights through the part's label mask (:mod:`mitrack.score.photometric`). Writes a body file
+lights through the part's label mask (:mod:`mitrack.score.photometric`). The white body is
+the dataset's ``shading_body`` (a smooth twin of the tracking body) where it names one, or
+``--shading-body``; else the tracking body itself. Writes a body file
 with those colours, prints the cameras' disagreement per part as CIEDE2000 and, unless
 ``--no-gains``, fits per-camera, per-channel gains first and can write them into a copy of
 the scene (``--scene-out``). See ``docs/room.md``.
@@ -21,6 +23,9 @@ def add_parser(sub):
     p.add_argument("--min-pixels", type=int, default=30,
                    help="fewest pixels over all cameras for a part's colour; others keep the file's")  # fmt: skip
     p.add_argument("--no-gains", action="store_true", help="keep the scene's camera gains (fit none)")
+    p.add_argument("--shading-body", default=None,
+                   help="smooth body posed like the tracking body whose renders give the shading "
+                        "(default: the dataset's shading_body, else the tracking body)")  # fmt: skip
     p.add_argument("--scene-out", default=None, help="write the scene with the fitted channel_gains here")
     return p
 
@@ -36,6 +41,33 @@ def _check(args, n_frames: int) -> None:
         raise InputError(f"--spp and --min-pixels: must be integers >= 1, got {args.spp} and {args.min_pixels}")
     if args.scene_out and args.no_gains:
         raise InputError("--scene-out: there are no gains to write with --no-gains")
+
+
+def _shading_body(args, ds, body):
+    """The body of ``--shading-body`` (checked to pose like ``body``), else the dataset's
+    ``shading_body``; None: the tracking body shades."""
+    from ..body.model import load_body
+    from ..data.dataset_fields import check_shading_body
+
+    if args.shading_body is None:
+        return ds.load_shading_body()
+    shading = load_body(args.shading_body)
+    check_shading_body(shading, body, "--shading-body")
+    return shading
+
+
+def _foreground(ds, scene, fields):
+    """Per field and camera, the target's performer pixels against the camera's plate (None
+    where it has none); None for a dataset without plates."""
+    from ..score.plate import body_mask
+
+    if not ds.plates:
+        return None
+    out = []
+    for f, (_, targets) in zip(ds.frames, fields):
+        plates = [ds.plate(c, cam.size, int(f)) for c, cam in enumerate(scene.cameras)]
+        out.append([None if p is None else body_mask(t, p) for t, p in zip(targets, plates)])
+    return out
 
 
 def report(sample, camera_names, min_pixels: int) -> str:
@@ -69,11 +101,17 @@ def run(args) -> int:
     fields = [(q0, [ds.target(int(f), c, size=cam.size) for c, cam in enumerate(scene.cameras)])
               for f in ds.frames[: args.fields]]  # fmt: skip
     renderer = Renderer(scene)
+    shading_body = _shading_body(args, ds, body)
+    shader = None if shading_body is None else Renderer(Scene(spec, shading_body, scale=args.scale))
+    foreground = _foreground(ds, scene, fields)
+    pixels = "pixels of the performer only (plates)" if foreground else "no plates: every pixel of a part"
+    print(f"shading from {(shading_body or body).path}; {pixels}")
     names = [c.name for c in spec.cameras]
+    kw = dict(spp=args.spp, min_pixels=args.min_pixels, shading_renderer=shader, foreground=foreground)
     if args.no_gains:
-        sample = sample_colours(renderer, fields, spp=args.spp, min_pixels=args.min_pixels)
+        sample = sample_colours(renderer, fields, **kw)
     else:
-        fit = fit_photometry(renderer, fields, spp=args.spp, min_pixels=args.min_pixels)
+        fit = fit_photometry(renderer, fields, **kw)
         sample = fit.after
         print("camera gains (relative, per channel R G B; multiply the scene's channel_gains):")
         for name, g in zip(names, fit.gains):

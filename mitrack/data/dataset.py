@@ -32,6 +32,7 @@ from .dataset_fields import (
     read_flight,
     read_landmark_ref,
     read_plates,
+    read_shading_body,
     scene_camera_sizes,
 )
 from .stages import STAGE_GROUPS, Stage, StagePlan  # noqa: F401  (also importable from here)
@@ -42,7 +43,7 @@ TRANSFERS = ("sRGB", "BT.709", "linear")
 _DATASET_KEYS = ("name", "description", "format_version", "fps", "frames", "first_frame",
                  "image_pattern", "cameras", "image_size", "transfer", "scene", "body", "truth", "flight",
                  "initial_pose_from", "initial_pose_from_map", "initial_pose_from_up",
-                 "landmarks", "landmarks_map", "landmarks_up", "plates")  # fmt: skip
+                 "landmarks", "landmarks_map", "landmarks_up", "plates", "shading_body")  # fmt: skip
 _SYNTH_KEYS = ("motion", "body_truth", "spp", "scale", "noise", "noise_space", "seed",
                "integrator", "max_depth", "iou_mean", "iou_min", "seconds_per_frame",
                "mitrack_version")  # fmt: skip
@@ -98,6 +99,9 @@ class Dataset:
     plates : dict of str to str (or list of two str)
         Camera name -> background plate (key ``plates``; interlaced: the two fields', for even
         and odd frames): the room without the performer (:meth:`plate`, :mod:`mitrack.score.plate`).
+    shading_body : str or None
+        Key ``shading_body``: a smooth body posed like the tracking body, whose renders give
+        the shading ``mitrack colours`` divides out (:mod:`mitrack.score.photometric`).
     """
 
     root: Path
@@ -121,6 +125,7 @@ class Dataset:
     initial_pose_from: tuple | None = None
     landmarks: tuple | None = None
     plates: dict = field(default_factory=dict)
+    shading_body: str | None = None
 
     # ------------------------------------------------------------------ reading
     @classmethod
@@ -159,6 +164,7 @@ class Dataset:
 
         spec = load_scene(resolve_path(scene_ref, file))
         body = load_body(resolve_path(body_ref, file))
+        shading_ref = read_shading_body(d, file, body)
         camera_sizes = scene_camera_sizes(d, spec, cams, sizes)
         init = top.sub("initial_pose", required=False)
         init.check_keys(body.variables.names)
@@ -181,7 +187,8 @@ class Dataset:
                  first, tuple(cams), tuple(tuple(s) for s in sizes), pattern,
                  d.str("transfer", "sRGB", choices=TRANSFERS), scene_ref, body_ref, truth,
                  initial, stages, d.str("description", ""), dict(synth.data),
-                 tuple(camera_sizes), flight, pose_from, landmarks, read_plates(d, cams, sizes))  # fmt: skip
+                 tuple(camera_sizes), flight, pose_from, landmarks, read_plates(d, cams, sizes),
+                 shading_ref)  # fmt: skip
         if check_images:
             ds.check_images()
         return ds
@@ -236,6 +243,14 @@ class Dataset:
         from ..body.model import load_body
 
         return load_body(self.body_path)
+
+    def load_shading_body(self):
+        """The :class:`~mitrack.body.model.BodyModel` of key ``shading_body``, or None."""
+        from ..body.model import load_body
+
+        if self.shading_body is None:
+            return None
+        return load_body(resolve_path(self.shading_body, self.root / DATASET_FILE))
 
     def camera_index(self, cam: int | str) -> int:
         if isinstance(cam, str):
@@ -365,6 +380,8 @@ class Dataset:
                 d.update({k: v for k, v in zip((key, f"{key}_map", f"{key}_up"), ref) if v is not None})
         if self.plates:
             d["plates"] = dict(self.plates)
+        if self.shading_body is not None:
+            d["shading_body"] = self.shading_body
         out = {"dataset": d}
         if self.initial_pose_from is None:
             out["initial_pose"] = {k: float(v) for k, v in self.initial_pose.items()}

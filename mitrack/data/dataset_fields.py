@@ -200,6 +200,32 @@ def read_plates(d: Table, cams: list[str], sizes: list[list[int]]) -> dict:
     return dict(plates)
 
 
+def read_shading_body(d: Table, file, body) -> str | None:
+    """``shading_body`` as written (None: none), its file checked to exist and to pose like
+    the tracking ``body`` (:func:`check_shading_body`)."""
+    from ..body.model import load_body
+    from ..io.toml import resolve_path
+
+    ref = d.str("shading_body", "") or None
+    if ref is not None:
+        path = resolve_path(ref, file)
+        if not path.is_file():
+            raise d.error("shading_body", f"{path}: file does not exist")
+        check_shading_body(load_body(path), body, d.loc("shading_body"))
+    return ref
+
+
+def check_shading_body(shading, body, where: str) -> None:
+    """A shading body (loaded) must pose like the tracking ``body``: the same segments and
+    variables, in the same order; else an error starting with ``where`` (file and field)."""
+    from ..io.toml import InputError
+
+    for what, a, b in (("segments", [g.name for g in shading.segments], [g.name for g in body.segments]),
+                       ("variables", list(shading.variables.names), list(body.variables.names))):  # fmt: skip
+        if a != b:
+            raise InputError(f"{where}: {shading.path}: its {what} differ from the tracking body's ({body.path})")
+
+
 def check_dataset_images(items, sizes) -> None:
     """Every image of ``items`` ``(frame, camera index, camera name, path)`` exists, is whole
     and RGB, and has its camera's size (``sizes``, ``(width, height)`` per camera index);

@@ -35,6 +35,7 @@ from .plates import plan_plates, write_plates
 
 SCENE_FILE = "scene.toml"
 BODY_FILE = "body.toml"
+SHADING_BODY_FILE = "body-smooth.toml"  # the tracking body's smooth twin: the shading of mitrack colours
 FOOTAGE_FILE = "footage.toml"
 #: Written first and removed last: a folder holding it is an unfinished import, which a new
 #: import may overwrite.
@@ -68,7 +69,8 @@ class Plan:
         The scene document to write (room plus the undistorted cameras).
     body : object
         The tracking :class:`~mitrack.body.model.BodyModel`; ``body_doc`` the scaled body to
-        write (None: ``settings.body`` or the shipped body is referenced).
+        write (None: ``settings.body`` or the shipped body is referenced), ``shading_doc``
+        the shipped smooth twin scaled alike (the dataset's ``shading_body``) or None.
     initial_pose : dict
         Pose of the first dataset frame, metres and degrees.
     plates : list of PlateSource
@@ -84,6 +86,7 @@ class Plan:
     scene: dict
     body: object
     body_doc: dict | None
+    shading_doc: dict | None
     initial_pose: dict
     plates: list
 
@@ -167,12 +170,13 @@ def _room(settings: ImportSettings, name: str, cameras) -> dict:
     return room
 
 
-def _body_and_pose(settings: ImportSettings, first: int) -> tuple[object, dict | None, dict]:
-    """The tracking body (and the document of a body scaled to landmarks) and the pose of
-    common frame ``first``, metres and degrees."""
+def _body_and_pose(settings: ImportSettings, first: int) -> tuple[object, dict | None, dict | None, dict]:
+    """The tracking body, the documents of a body scaled to landmarks and of its smooth twin
+    scaled alike (None unless the shipped body is scaled), and the pose of common frame
+    ``first``, metres and degrees."""
     from ..body.model import default_body_path, load_body
 
-    body, doc = None, None
+    body, doc, smooth = None, None, None
     if settings.body:
         body = load_body(settings.body)
     if settings.landmarks:
@@ -183,6 +187,7 @@ def _body_and_pose(settings: ImportSettings, first: int) -> tuple[object, dict |
         lm = read_body_landmarks(settings.landmarks, settings.landmarks_map, settings.landmarks_up)
         if body is None:
             doc, _ = scale_body(lm, None, None, "imported")
+            smooth, _ = scale_body(lm, load_body(default_body_path(smooth=True)), None, "imported-smooth")
             body = _load_doc(doc)
         if first not in [int(f) for f in lm.frames]:
             raise InputError(f"--landmarks {settings.landmarks}: no frame {first} (the first imported frame; "
@@ -191,9 +196,9 @@ def _body_and_pose(settings: ImportSettings, first: int) -> tuple[object, dict |
         if not r.ok[0]:
             raise InputError(f"--landmarks {settings.landmarks}: frame {first}: inverse kinematics failed: "
                              f"{r.reason[0]}")  # fmt: skip
-        return body, doc, dict(zip(body.variables.names, body.variables.to_display(r.q[0]).tolist()))
+        return body, doc, smooth, dict(zip(body.variables.names, body.variables.to_display(r.q[0]).tolist()))
     body = body or load_body(default_body_path())
-    return body, None, _pose_row(settings.initial_pose, body, first)
+    return body, None, None, _pose_row(settings.initial_pose, body, first)
 
 
 def _load_doc(doc: dict):
@@ -244,10 +249,10 @@ def plan_import(settings: ImportSettings) -> Plan:
     numbers, rate = _numbering(settings, common, fps)
     undistorters = [Undistorter.for_camera(c) for c in cameras]
     scene = _room(settings, settings.name or out.name, [u.camera for u in undistorters])
-    body, doc, pose = _body_and_pose(settings, common[0])
+    body, doc, smooth, pose = _body_and_pose(settings, common[0])
     plates = plan_plates(settings, sources, {s.camera: [t + settings.offset.get(s.camera, 0) for t in common]
                                              for s in sources})  # fmt: skip
-    return Plan(settings, sources, undistorters, common, numbers, rate, scene, body, doc, pose, plates)
+    return Plan(settings, sources, undistorters, common, numbers, rate, scene, body, doc, smooth, pose, plates)
 
 
 # ---------------------------------------------------------------------------- writing
@@ -333,6 +338,8 @@ def import_footage(settings: ImportSettings, progress: bool = False) -> Dataset:
         body_ref = BODY_FILE
     else:
         body_ref = portable_path(plan.body.path, root)
+    if plan.shading_doc is not None:
+        write_body(plan.shading_doc, root / SHADING_BODY_FILE)
     pose_from = landmarks = None
     if settings.landmarks:
         copied = root / ("landmarks" + Path(settings.landmarks).suffix.lower())
@@ -350,7 +357,8 @@ def import_footage(settings: ImportSettings, progress: bool = False) -> Dataset:
                  StagePlan.default(plan.body.variables.names, plan.body),
                  description=f"mitrack import of {len(plan.sources)} cameras, " + (
                      "progressive" if settings.fields == "none" else f"interlaced, {settings.fields} field first"),
-                 camera_sizes=sizes, initial_pose_from=pose_from, landmarks=landmarks, plates=plate_files)  # fmt: skip
+                 camera_sizes=sizes, initial_pose_from=pose_from, landmarks=landmarks, plates=plate_files,
+                 shading_body=SHADING_BODY_FILE if plan.shading_doc is not None else None)  # fmt: skip
     ds.save()
     (root / UNFINISHED).unlink()
     return Dataset.load(root / DATASET_FILE)

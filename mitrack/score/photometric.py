@@ -12,8 +12,17 @@ field(s) at the initial pose (``docs/room.md``):
   :func:`mitrack.render.scene_file.write_channel_gains`).
 * :func:`sample_colours`: the reflectance of every body part (ellipsoid or loft), sampled
   through the part's label mask with the shading divided out (the target over a render of
-  the same body with white reflectance under the scene's lights), a robust median per
-  camera and over all cameras, and the cameras' disagreement as CIEDE2000.
+  a body with white reflectance under the scene's lights), a robust median per camera and
+  over all cameras, and the cameras' disagreement as CIEDE2000.
+
+The shading divided out is the light a surface of the body's shape receives, so the body
+that renders it should have the performer's surface normals. The tracking body's stacked
+ellipsoids do not: between two ellipsoids of the trunk, a limb or the head, their surfaces
+turn towards and away from the ceiling lights in bands a smooth body does not have, and a
+part's shading is off by tens of per cent (docs/results.md, *The lab-shaped case*). So
+``sample_colours`` can take the shading from a second renderer of a smooth body with the
+same segments and variables (the tracking body's smooth twin, ``shading_body`` of a
+dataset), posed alike, while the pixels are still assigned to the tracking body's parts.
 
 All images are linear RGB (H, W, 3); masks and label maps are those of
 :class:`mitrack.render.renderer.Renderer` at the same resolution.
@@ -138,12 +147,15 @@ def shading(renderer, cam: int, spp: int, seed: int, integrator: str = "path") -
         scene.set_colours(None)
 
 
-def _part_ratios(target, white, labels, n_parts: int, erode: int, min_shading: float) -> list:
+def _part_ratios(target, white, labels, n_parts: int, erode: int, min_shading: float, covered=None) -> list:
     """Per part, the (n, 3) ratios target / white at its label pixels, eroded by ``erode``
-    pixels (mixed pixels on the part's outline left out) where the shading is lit."""
+    pixels (mixed pixels on the part's outline left out) where the shading is lit (and,
+    given ``covered`` (H, W) bool, where the shading's body covers the pixel too)."""
     from scipy.ndimage import binary_erosion
 
     lit = white.min(-1) > min_shading
+    if covered is not None:
+        lit &= binary_erosion(covered, iterations=max(int(erode), 1))
     ratio = np.asarray(target, float) / np.where(white > 0, white, 1.0)
     out = []
     for p in range(n_parts):
@@ -155,12 +167,17 @@ def _part_ratios(target, white, labels, n_parts: int, erode: int, min_shading: f
 
 
 def sample_colours(renderer, fields, spp: int = 64, seed: int = 0, integrator: str = "path", erode: int = 1,
-                   min_pixels: int = 5, min_shading: float = 1e-4, gains=None) -> ColourSample:  # fmt: skip
+                   min_pixels: int = 5, min_shading: float = 1e-4, gains=None,
+                   shading_renderer=None, foreground=None) -> ColourSample:  # fmt: skip
     """Reflectance of every body part from target images at known poses.
 
     For each field's pose and each camera, the shading (:func:`shading`) is rendered and
     the target divided by it, pixel by pixel, inside each part's label mask (eroded by
     ``erode`` pixels). The median of those ratios, per channel, is the part's reflectance.
+    With ``shading_renderer`` the shading is that renderer's body's (module notes) and only
+    pixels that both bodies cover are sampled; with ``foreground``, only the performer's
+    pixels of each target (a limb of the initial pose a few pixels beside the performer's
+    would otherwise sample the room behind it).
 
     Parameters
     ----------
@@ -176,22 +193,41 @@ def sample_colours(renderer, fields, spp: int = 64, seed: int = 0, integrator: s
         (image units) divided by.
     gains : ndarray, shape (n_cameras, 3), optional
         Fitted gains (:func:`fit_gains`) the targets are divided by first.
+    shading_renderer : mitrack.render.renderer.Renderer, optional
+        The same cameras and lights with the body whose shading is divided out: a body of
+        the same variables (posed at each field's ``q`` too); default ``renderer``.
+    foreground : sequence of sequences of ndarray, optional
+        Per field, per camera, the target's performer pixels (H, W) bool
+        (:func:`mitrack.score.plate.body_mask`) or None (every pixel).
 
     Returns
     -------
     ColourSample
+
+    Raises
+    ------
+    ValueError
+        A field without a target (or a foreground) per camera; a shading renderer of other
+        cameras or of a body with other variables.
     """
     scene = renderer.scene
     n_cams, n_parts = len(scene.cameras), len(scene.mesh.part_names)
+    shader = _check_shader(renderer, shading_renderer)
     pooled = [[[] for _ in range(n_parts)] for _ in range(n_cams)]
     for f, (q, targets) in enumerate(fields):
-        if len(targets) != n_cams:
-            raise ValueError(f"sample_colours(): field {f} has {len(targets)} targets for {n_cams} cameras")
+        if len(targets) != n_cams or (foreground is not None and len(foreground[f]) != n_cams):
+            raise ValueError(f"sample_colours(): field {f} needs a target (and a foreground) for each of the "
+                             f"{n_cams} cameras")  # fmt: skip
         scene.set_pose(q)
+        if shader is not renderer:
+            shader.scene.set_pose(q)
         for c in range(n_cams):
             t = np.asarray(targets[c], float) / (1.0 if gains is None else np.asarray(gains, float)[c])
-            white = shading(renderer, c, spp, seed + 7 * f + c, integrator)
-            for p, r in enumerate(_part_ratios(t, white, renderer.labels(c), n_parts, erode, min_shading)):
+            white = shading(shader, c, spp, seed + 7 * f + c, integrator)
+            covered = _covered(None if shader is renderer else shader.mask(c),
+                               None if foreground is None else foreground[f][c])  # fmt: skip
+            ratios = _part_ratios(t, white, renderer.labels(c), n_parts, erode, min_shading, covered)
+            for p, r in enumerate(ratios):
                 pooled[c][p].append(r)
     pixels = np.zeros((n_cams, n_parts), int)
     per_camera = np.full((n_cams, n_parts, 3), np.nan)
@@ -208,6 +244,26 @@ def sample_colours(renderer, fields, spp: int = 64, seed: int = 0, integrator: s
         if len(every):
             reflectance[p] = np.median(every, 0)
     return ColourSample(list(scene.mesh.part_names), reflectance, per_camera, pixels, _camera_spread(per_camera))
+
+
+def _covered(*masks):
+    """The pixels every given (H, W) bool mask holds (None: no mask given)."""
+    given = [np.asarray(m, bool) for m in masks if m is not None]
+    return np.logical_and.reduce(given) if given else None
+
+
+def _check_shader(renderer, shading_renderer):
+    """``shading_renderer`` (or ``renderer``), checked to render the same views of a body
+    posed by the same variables."""
+    if shading_renderer is None or shading_renderer is renderer:
+        return renderer
+    a, b = renderer.scene, shading_renderer.scene
+    if [c.size for c in a.cameras] != [c.size for c in b.cameras]:
+        raise ValueError("sample_colours(): the shading renderer's cameras differ from the renderer's "
+                         f"({[c.size for c in b.cameras]} against {[c.size for c in a.cameras]})")  # fmt: skip
+    if b.body is None or list(b.body.variables.names) != list(a.body.variables.names):
+        raise ValueError("sample_colours(): the shading body's variables differ from the tracking body's")
+    return shading_renderer
 
 
 def _camera_spread(per_camera: np.ndarray) -> np.ndarray:
@@ -243,7 +299,8 @@ class Photometry:
 
 
 def fit_photometry(renderer, fields, spp: int = 64, seed: int = 0, integrator: str = "path",
-                   min_pixels: int = 20, iterations: int = 20) -> Photometry:  # fmt: skip
+                   min_pixels: int = 20, iterations: int = 20, shading_renderer=None,
+                   foreground=None) -> Photometry:  # fmt: skip
     """Gains and colours together, for footage whose body colours are unknown.
 
     Colours and gains are only known up to a common factor per channel: a brighter camera and
@@ -259,7 +316,8 @@ def fit_photometry(renderer, fields, spp: int = 64, seed: int = 0, integrator: s
 
     Parameters are those of :func:`sample_colours`; the renderer's body keeps its colours.
     """
-    before = sample_colours(renderer, fields, spp, seed, integrator, min_pixels=min_pixels)
+    kw = dict(min_pixels=min_pixels, shading_renderer=shading_renderer, foreground=foreground)
+    before = sample_colours(renderer, fields, spp, seed, integrator, **kw)
     log_r = np.log(np.clip(before.per_camera, 1e-9, None))  # (n_cameras, n_parts, 3), NaN: unseen
     log_g = np.zeros((log_r.shape[0], 3))
     for _ in range(iterations):
@@ -270,7 +328,7 @@ def fit_photometry(renderer, fields, spp: int = 64, seed: int = 0, integrator: s
         new = np.where(np.isfinite(new), new, 0.0)  # a camera that saw no part keeps its gains
         log_g = new - new.mean(0)
     gains = np.exp(log_g)
-    after = sample_colours(renderer, fields, spp, seed, integrator, min_pixels=min_pixels, gains=gains)
+    after = sample_colours(renderer, fields, spp, seed, integrator, gains=gains, **kw)
     return Photometry(gains, before, after)
 
 
