@@ -169,6 +169,11 @@ def test_a_smooth_twin_gives_the_shading_of_a_smooth_performer(mi, body, smooth_
     # parts over two segments' colours (the hips' ellipsoid over the thighs) miss either way
     assert np.median(de_twin) < min(1.5, 0.6 * np.median(de_own)), (de_twin.round(1), de_own.round(1))
     assert np.sum(de_twin > 3.0) <= 0.5 * np.sum(de_own > 3.0), (de_twin.round(1), de_own.round(1))
+    # the target's foreground: a camera whose performer pixels are none samples nothing
+    h, w = images[0].shape[:2]
+    fg = [[np.zeros((h, w), bool), np.ones((h, w), bool)]]
+    only = sample_colours(renderer, [(q, images)], spp=16, shading_renderer=twin, foreground=fg)
+    assert only.pixels[0].sum() == 0 and np.array_equal(only.pixels[1], shaded.pixels[1])
     (tmp_path / "other.toml").write_text(Path(smooth.path).read_text().replace('name = "twist"', 'name = "turn"'))
     other = Renderer(Scene(load_scene(ROOM), load_body(tmp_path / "other.toml"), scale=SCALE))
     with pytest.raises(ValueError, match="shading body's variables differ"):

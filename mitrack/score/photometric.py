@@ -149,8 +149,9 @@ def shading(renderer, cam: int, spp: int, seed: int, integrator: str = "path") -
 
 def _part_ratios(target, white, labels, n_parts: int, erode: int, min_shading: float, covered=None) -> list:
     """Per part, the (n, 3) ratios target / white at its label pixels, eroded by ``erode``
-    pixels (mixed pixels on the part's outline left out) where the shading is lit (and,
-    given ``covered`` (H, W) bool, where the shading's body covers the pixel too)."""
+    pixels (mixed pixels on the part's outline left out) where the shading is lit and, given
+    ``covered`` (H, W) bool (the shading body's pixels, the target's foreground), within it,
+    eroded alike."""
     from scipy.ndimage import binary_erosion
 
     lit = white.min(-1) > min_shading
