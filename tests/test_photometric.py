@@ -131,6 +131,44 @@ def test_colours_command_writes_a_body_and_a_scene(mi, tmp_path, capsys):
     assert main(["colours", str(tmp_path / "ds"), "--out", str(tmp_path / "d.toml"),
                  "--shading-body", str(tmp_path / "other.toml")]) == 2  # fmt: skip
     assert "--shading-body: " in (err := capsys.readouterr().err) and "its variables differ" in err
+    _colours_with_plates(main, tmp_path, capsys)
+
+
+def _pixels_and_colours(out: str, body_path) -> tuple[dict, dict]:
+    """Per part, the pixels per camera that ``mitrack colours`` printed, and the written colours."""
+    from mitrack.body.model import load_body
+
+    rows = [ln.split() for ln in out.splitlines()]
+    pixels = {r[0]: (int(r[1]), int(r[2])) for r in rows if len(r) > 3 and r[1].isdigit() and r[2].isdigit()}
+    return pixels, {e.name: np.asarray(e.colour) for e in load_body(body_path).ellipsoids}
+
+
+def _colours_with_plates(main, tmp_path, capsys):
+    """With a plate per camera (the empty room, rendered), only the performer's pixels are
+    sampled: no part gains pixels, some lose them, and the colours stay those without."""
+    from mitrack.data.dataset import Dataset
+    from mitrack.io.files import encode_srgb8, write_png
+
+    argv = ["colours", str(tmp_path / "ds"), "--spp", "8", "--min-pixels", "10", "--no-gains"]
+    assert main(argv + ["--out", str(tmp_path / "no-plates.toml")]) == 0
+    before = _pixels_and_colours(capsys.readouterr().out, tmp_path / "no-plates.toml")
+    ds = Dataset.load(tmp_path / "ds")
+    scene = Scene(ds.load_scene(), None, scale=ds.image_sizes[0][0] / ds.load_scene().cameras[0].size[0])
+    plates = {}
+    for c, cam in enumerate(ds.cameras):
+        write_png(tmp_path / "ds" / "plates" / f"{cam}.png", encode_srgb8(Renderer(scene).image(c, spp=32, seed=3)))
+        plates[cam] = f"plates/{cam}.png"
+    replace(ds, plates=plates).save()
+    assert main(argv + ["--out", str(tmp_path / "plates.toml")]) == 0
+    out = capsys.readouterr().out
+    assert "pixels of the performer only (plates)" in out
+    after = _pixels_and_colours(out, tmp_path / "plates.toml")
+    common = [n for n in before[0] if n in after[0] and min(sum(before[0][n]), sum(after[0][n])) >= 10]
+    assert len(common) >= 6
+    assert all(a <= b for n in common for a, b in zip(after[0][n], before[0][n]))
+    assert sum(sum(after[0][n]) for n in common) < sum(sum(before[0][n]) for n in common)
+    de = delta_e_2000(np.array([after[1][n] for n in common]), np.array([before[1][n] for n in common]))
+    assert np.median(de) < 1.0, dict(zip(common, de.round(2)))
 
 
 @pytest.fixture(scope="module")

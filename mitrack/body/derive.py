@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .layout import HAIR, JOINTS, LEOTARD, OVERLAP_LIMB, ROOT_VARIABLES, SEGMENTS, SKIN, SOCKS, TIGHTS
+from .model import smooth_twin_path
 from .stadium import StadiumProfile, chain_stations, fit_chain, outline_error, volume_chain
 
 
@@ -373,7 +374,7 @@ def write_bodies(measurements: Path, out: Path, method: str = "volume") -> dict:
         "segment": segments, "loft": L, "variable": variables,
     }  # fmt: skip
     atomic_write_text(out, header + tomli_w.dumps(track))
-    smooth_path = out.with_name(out.stem + "-smooth.toml")
+    smooth_path = smooth_twin_path(out)
     atomic_write_text(smooth_path, header + tomli_w.dumps(smooth))
     return {"smooth_path": smooth_path, "segments": len(segments), "ellipsoids": len(E),
             "variables": len(variables), "mass": total, "errors": errors}  # fmt: skip

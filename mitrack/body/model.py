@@ -358,5 +358,12 @@ def default_body_path(smooth: bool = False) -> Path:
     """The shipped default body (``reference-male``), or its smooth truth twin."""
     from ..io.toml import scenes_dir
 
-    name = "reference-male-smooth.toml" if smooth else "reference-male.toml"
-    return scenes_dir() / "bodies" / name
+    path = scenes_dir() / "bodies" / "reference-male.toml"
+    return smooth_twin_path(path) if smooth else path
+
+
+def smooth_twin_path(path: str | os.PathLike) -> Path:
+    """Where the smooth twin of the tracking body file ``path`` is: ``<stem>-smooth.toml``
+    beside it, as :func:`mitrack.body.derive.write_bodies` writes the two (it may not exist)."""
+    path = Path(path)
+    return path.with_name(path.stem + "-smooth.toml")

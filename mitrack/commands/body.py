@@ -60,15 +60,11 @@ def run(args) -> int:
 
 
 def _smooth_twin(template):
-    """The smooth twin of the template (``tools/derive_body.py`` writes ``<stem>-smooth.toml``
-    beside a tracking body), loaded."""
-    from pathlib import Path
-
-    from ..body.model import default_body_path, load_body
+    """The template's smooth twin (:func:`mitrack.body.model.smooth_twin_path`), loaded."""
+    from ..body.model import default_body_path, load_body, smooth_twin_path
     from ..io.toml import InputError
 
-    path = default_body_path(smooth=True) if template is None else Path(template).with_name(
-        Path(template).stem + "-smooth.toml")  # fmt: skip
+    path = default_body_path(smooth=True) if template is None else smooth_twin_path(template)
     if not path.is_file():
         raise InputError(f"--smooth-out: the template has no smooth twin {path}")
     return load_body(path)

@@ -248,9 +248,8 @@ class Dataset:
         """The :class:`~mitrack.body.model.BodyModel` of key ``shading_body``, or None."""
         from ..body.model import load_body
 
-        if self.shading_body is None:
-            return None
-        return load_body(resolve_path(self.shading_body, self.root / DATASET_FILE))
+        ref = self.shading_body
+        return None if ref is None else load_body(resolve_path(ref, self.root / DATASET_FILE))
 
     def camera_index(self, cam: int | str) -> int:
         if isinstance(cam, str):
