@@ -770,7 +770,7 @@ def test_joint_passes_run_at_their_scales_with_their_steps(data):
     for h in joint[1:]:  # one step (a failed one may hand its step to the fallback), then refinement
         assert h.get("line_searches", 0) <= 1 and h["score"] <= h["multi_score"]
     assert res.history[0]["stage"] == "start" and {h["phase"] for h in res.history if h["pass"] == 0} - {
-        "recover"} == {"start", "parts"}  # fmt: skip
+        "recover", "hypotheses"} == {"start", "parts"}  # fmt: skip
     none = replace(cfg, fine=FineSettings(passes=0), coarse=CoarseSettings(scale=0.5, iterations=2))
     assert none.joint_passes == [] and none.first_scale == 1.0
     res = Tracker(ds, none, log=lambda *a: None).track_field(0, int(ds.frames[0]), [])
@@ -904,3 +904,170 @@ def test_start_estimate_goes_where_the_silhouettes_put_a_body_that_jumped(data):
     assert moved < 0.09 and np.array_equal(q, state.q_start)  # 224 mm off before; 1 px is 60 mm here
     state, q = start_estimate(tr, 1, 1, [FieldResult(0, list(truth.q[1]), 0.0, {}, 0.0, 0, 0)])
     assert "source" not in state.history[0] and np.array_equal(q, truth.q[1])
+
+
+#: The tracking body's colour in the colour update's tests: unlike every part of the truth's.
+WRONG = (0.9, 0.1, 0.6)
+
+
+def _recoloured_dataset(data, tmp_path):
+    """A copy of the tiny dataset whose tracking body is all :data:`WRONG` and whose colours' shading comes
+    from the body's smooth twin (the truth's body); returns its folder and the true colours."""
+    import shutil
+
+    from mitrack.body.model import smooth_twin_path
+    from mitrack.score.photometric import write_body_colours
+
+    ds_dir = tmp_path / "ds"
+    shutil.copytree(data / "ds", ds_dir)
+    ds = Dataset.load(ds_dir)
+    true = np.array([e.colour for e in ds.load_body().ellipsoids], float)
+    write_body_colours(ds.body_path, np.tile(WRONG, (len(true), 1)), ds_dir / "recoloured.toml")
+    text = (ds_dir / "dataset.toml").read_text()
+    old = next(line for line in text.splitlines() if line.startswith("body = "))
+    twin = smooth_twin_path(ds.body_path).as_posix()
+    (ds_dir / "dataset.toml").write_text(text.replace(old, f'body = "recoloured.toml"\nshading_body = "{twin}"'))
+    return ds_dir, true
+
+
+def test_the_colour_update_samples_a_field_and_paints_the_next(data, tmp_path):
+    from mitrack.score.photometric import delta_e_2000
+    from mitrack.track.config import ColourSettings
+    from mitrack.track.tracker import FieldResult
+
+    ds_dir, true = _recoloured_dataset(data, tmp_path)
+    cfg = _config(data)  # at twice the images' size: a few dozen pixels per part
+    cfg = replace(cfg, colours=ColourSettings(update=True, fields=2), render=replace(cfg.render, scale=2.0))
+    tr = Tracker(Dataset.load(ds_dir), cfg, log=lambda line: None)
+    q0 = tr.dataset.truth(tr.body).q[0]
+    history = []
+    s = tr.colours.sample(0, q0, {}, 0, history)
+    seen = [p for p, c in enumerate(s) if c is not None]
+    assert len(s) == len(true) and len(seen) >= 5 and history[-1]["sampled"] == len(seen)
+    got = np.array([s[p] for p in seen])
+    de, de_wrong = delta_e_2000(got, true[seen]), delta_e_2000(np.tile(WRONG, (len(got), 1)), true[seen])
+    assert np.median(de) < 3.0 and np.median(de) < 0.1 * np.median(de_wrong), (np.median(de), np.median(de_wrong))
+    assert tr.colours.sample(0, q0, {"lost": True}, 0, history) is None
+    assert history[-1]["sampled"] == 0 and "lost" in history[-1]["reason"]
+
+    # the next field renders the samples' median: a part seen once takes that sample, one
+    # seen in both the mean of the two (the median of two), one never seen keeps the file's
+    other = [None if c is None else [0.2, 0.3, 0.4] for c in s]
+    other[seen[0]] = None
+    results = [FieldResult(f, list(q0), 0.0, {}, 0.0, 0, 0, colours=c) for f, c in ((0, s), (1, other))]
+    tr.colours.apply(results)
+    expect = np.tile(WRONG, (len(true), 1))
+    expect[seen] = (np.array([s[p] for p in seen]) + 0.2 + np.arange(3) / 10) / 2
+    expect[seen[0]] = s[seen[0]]
+    for scale in (cfg.render.scale, 1.0):  # a scene made before the update and one made after it
+        mesh = tr.scene(scale).mesh
+        np.testing.assert_allclose(mesh.colours, np.clip(expect, 0, 1)[mesh.part], atol=1e-12)
+    assert np.allclose(tr.scene(1.0).measured_mesh.colours, WRONG)  # the body file's colours are kept
+    tr.colours.apply(results[:0] + [results[1]] * 3)  # only the last colours.fields samples count
+    np.testing.assert_allclose(tr.colours.current[seen[1]], [0.2, 0.3, 0.4])
+
+
+@pytest.mark.slow
+def test_a_run_with_the_colour_update_writes_its_colours_and_resumes_alike(data, tmp_path):
+    from mitrack.body.model import load_body
+    from mitrack.track.colour_update import COLOURS_FILE
+    from mitrack.track.config import ColourSettings
+
+    ds_dir, true = _recoloured_dataset(data, tmp_path)
+    cfg = _config(data)  # no loss check: the tiny case's untracked feet are off in every field
+    cfg = replace(cfg, colours=ColourSettings(update=True, fields=5), render=replace(cfg.render, scale=2.0),
+                  checks=replace(cfg.checks, lost_cm2=0.0))  # fmt: skip
+    ds = Dataset.load(ds_dir)
+    ref = track(ds, tmp_path / "ref", cfg, progress=False)
+    assert all(r.colours is not None for r in ref)
+    written = np.array([e.colour for e in load_body(tmp_path / "ref" / COLOURS_FILE).ellipsoids])
+    seen = [p for p, c in enumerate(ref[0].colours) if c is not None]
+    assert np.median(np.abs(written[seen] - true[seen])) < 0.2 * np.median(np.abs(np.subtract(WRONG, true[seen])))
+    track(ds, tmp_path / "resumed", cfg, progress=False, stop_after=2)
+    track(ds, tmp_path / "resumed", cfg, progress=False, resume=True)  # the third field from the checkpoint
+    assert (tmp_path / "resumed" / "track.csv").read_text() == (tmp_path / "ref" / "track.csv").read_text()
+
+
+def _displaced(tr, cfg, frame: int, reach_deg: float):
+    """The truth of ``frame`` moved along the outline's softest direction by ``reach_deg`` on
+    the variable moving most; returns it, the truth, the direction and the increments."""
+    from mitrack.score.metric import motion_metric
+
+    truth = tr.dataset.truth(tr.body).q[frame]
+    idx = np.asarray(tr.tracked)
+    last = cfg.joint_passes[-1]
+    steps = tr.base_steps[idx] * last.shrink
+    H = motion_metric(tr.scene(cfg.render.scale), truth, idx, steps)
+    d = np.linalg.eigh(H * np.outer(steps, steps))[1][:, 0]
+    lost = truth.copy()
+    lost[idx] += reach_deg / (cfg.start.step_deg * last.shrink) * steps * d / np.abs(d).max()
+    return lost, truth, d, steps
+
+
+def test_soft_hypotheses_find_the_truth_along_a_soft_direction(data):
+    """A pose displaced from the truth along the outline's softest direction by the starts'
+    reach: one start of the opposite sense lands on the truth, and the end scoring lowest is
+    there, below the displaced pose's score; the field's own records stay untouched."""
+    from mitrack import optimise as opt
+    from mitrack.track.hypotheses import soft_hypotheses
+    from mitrack.track.phases import FieldState
+
+    cfg = _config(data)
+    cfg = replace(cfg, checks=replace(cfg.checks, recover_directions=2, recover_reach_deg=6.0))
+    tr = Tracker(Dataset.load(data / "ds"), cfg, log=lambda line: None)
+    lost, truth, d, steps = _displaced(tr, cfg, 1, 6.0)
+    idx = np.asarray(tr.tracked)
+    lo, hi = opt.bound_around(lost, tr.search, tr.lower, tr.upper)
+    state = FieldState(1, 1, [], 1009, lost, lo, hi, history=[{"phase": "start"}], se={"twist": 1.0})
+    q, se, record = soft_hypotheses(tr, state, lost)
+    assert record["phase"] == "hypotheses" and len(record["starts"]) == 4
+    assert q is not None and min(s["score"] for s in record["starts"]) < record["score"]
+    along = lambda x: float(((x - truth)[idx] / steps) @ d / (d @ d))  # noqa: E731 (increments along d)
+    assert abs(along(q)) < 0.2 * abs(along(lost)), (along(q), along(lost))
+    ang = np.array([tr.V.variables[i].is_angle for i in idx])
+    err = np.abs(q - truth)[idx]
+    assert np.degrees(err[ang]).max() < 1.5 and err[~ang].max() < 0.010, err  # 1 px = 25 mm in these views
+    assert se and state.history == [{"phase": "start"}] and state.se == {"twist": 1.0} and state.evaluations > 0
+
+
+def test_a_field_still_lost_keeps_a_hypothesis_that_the_check_passes(data, monkeypatch):
+    from mitrack import optimise as opt
+    from mitrack.track.phases import FieldState, final_score
+
+    cfg = _config(data)
+    cfg = replace(cfg, checks=replace(cfg.checks, recover=False, recover_directions=1, recover_reach_deg=6.0))
+    tr = Tracker(Dataset.load(data / "ds"), cfg, log=lambda line: None)
+    lost, truth, _, _ = _displaced(tr, cfg, 1, 6.0)
+
+    def check(frame, q, seed):  # the displaced pose is lost, any other not
+        bad = np.allclose(q, lost)
+        return {"lost": bad, "reason": "camera front: 90 cm2 (limit 70)" if bad else "", "excess": 1.3 * bad,
+                "views": []}  # fmt: skip
+
+    monkeypatch.setattr(tr.loss, "check", check)
+    lo, hi = opt.bound_around(lost, tr.search, tr.lower, tr.upper)
+    state = FieldState(1, 1, [], 1009, lost, lo, hi, q_final=lost.copy())
+    score = final_score(tr, state, lost)
+    q, score2, chk = tr.check_field(state, lost, score)
+    record = state.history[-1]
+    assert record["phase"] == "hypotheses" and record["kept"] and record["after"] == "not lost"
+    assert not chk["lost"] and chk["recovered"] and not np.allclose(q, lost) and state.se
+    assert score2 == record["final_score"] < score and np.allclose(state.q_final, q)
+
+    # an end the check still calls lost is not kept: the lost pose, its score and its window stay
+    monkeypatch.setattr(tr.loss, "check", lambda frame, q, seed: {"lost": True, "reason": "r", "excess": 1.3,
+                                                                   "views": []})  # fmt: skip
+    state = FieldState(1, 1, [], 1009, lost, lo, hi, q_final=lost.copy())
+    q, score3, chk = tr.check_field(state, lost, score)
+    assert np.array_equal(q, lost) and score3 == score and chk["lost"] and not chk["recovered"]
+    assert not state.history[-1]["kept"] and state.history[-1]["after"] == "r" and "q" in state.history[-1]
+    assert np.array_equal(state.q_final, lost)
+
+    # without an end scoring lower the lost pose, its score and its fine window stay
+    import mitrack.track.tracker as tracker_module
+
+    monkeypatch.setattr(tracker_module, "soft_hypotheses", lambda tr, state, q: (None, {}, {"starts": []}))
+    state = FieldState(1, 1, [], 1009, lost, lo, hi, q_final=lost.copy())
+    q, score3, chk = tr.check_field(state, lost, score)
+    assert np.array_equal(q, lost) and score3 == score and chk["lost"] and not chk["recovered"]
+    assert not state.history[-1]["kept"] and np.array_equal(state.q_final, lost)

@@ -12,6 +12,8 @@ and validates it (:func:`load_scene`, :class:`SceneSpec`, also importable from h
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from ..body.kinematics import Kinematics
@@ -152,6 +154,17 @@ class Scene:
             raise ValueError(f"Scene.set_colours(): expected shape ({n}, 3), got {colours.shape}")
         self.params[f"{self.BODY_KEY}.vertex_color"] = mi.Float(colours.astype(np.float32).ravel())
         self.params.update()
+
+    def set_body_colours(self, colours: np.ndarray) -> None:
+        """Make ``colours``, linear RGB (n_vertices, 3) in [0, 1], the body's own reflectances:
+        rendered now and restored by ``set_colours(None)`` (the online colour update,
+        :mod:`mitrack.track.colour_update`). The geometry is kept."""
+        colours = np.asarray(colours, float)
+        if colours.shape != (self.mesh.n_vertices, 3):
+            raise ValueError(f"Scene.set_body_colours(): expected shape ({self.mesh.n_vertices}, 3), "
+                             f"got {colours.shape}")  # fmt: skip
+        self.mesh = replace(self.mesh, colours=colours)
+        self.set_colours(None)
 
     def set_mesh(self, mesh: BodyMesh) -> None:
         """Replace the body's segment-local geometry by a mesh of the same topology.

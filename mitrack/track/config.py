@@ -13,6 +13,7 @@ The settings are frozen dataclasses grouped by the tracker's phases (:mod:`mitra
 ``[track.fd]``         finite-difference gradients
 ``[track.render]``     render scale, samples, integrators, windows, indirect light, score
 ``[track.checks]``     coarse retry, candidate pick, stage vetting, limb scan, the loss check
+``[track.colours]``    the online update of the body's part colours from the tracked fields
 =====================  ==========================================================================
 
 All defaults live here, once: each field's metadata holds its one- or two-line ``doc`` and
@@ -37,7 +38,7 @@ from .settings import check_settings, commented_toml, group, read_table, setting
 
 __all__ = ["TrackConfig", "StartSettings", "HierarchySettings", "CoarseSettings", "FineSettings",
            "RefineSettings", "DescentSettings", "FiniteDifferenceSettings", "RenderSettings", "CheckSettings",
-           "JointPass", "MOVED", "check_settings", "example_config_path", "example_toml"]  # fmt: skip
+           "ColourSettings", "JointPass", "MOVED", "check_settings", "example_config_path", "example_toml"]  # fmt: skip
 
 KINDS = ("translation", "orientation", "joint")
 PROJECTIVE = tuple(k for k in INTEGRATORS if k.endswith("_projective"))
@@ -197,6 +198,20 @@ class CheckSettings:
                             "whose check is better is kept.")  # fmt: skip
     recover_scan_deg: float = setting(90.0, "How far either side that scan goes (deg; at hierarchy.scan_step_deg "
                                       "spacing).", minimum=0)  # fmt: skip
+    recover_directions: int = setting(3, "A field still lost is searched again from starts along this many of the "
+                                      "outline's softest directions, both ways (0: none).", minimum=0)  # fmt: skip
+    recover_reach_deg: float = setting(25.0, "How far those starts go: the change of the variable moving most (deg; "
+                                       "positions in proportion to their increments).", above=0)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class ColourSettings:
+    """``[track.colours]``: the body's part colours updated from the tracked fields
+    (:mod:`mitrack.track.colour_update`; off by default)."""
+
+    update: bool = setting(False, "After every field not lost, sample the parts' colours at its tracked pose; the next "
+                           "field's colours are the median of the last colours.fields samples.")  # fmt: skip
+    fields: int = setting(5, "How many of the last fields' samples that median takes.", minimum=1)
 
 
 class JointPass(NamedTuple):
@@ -240,6 +255,7 @@ class TrackConfig:
     fd: FiniteDifferenceSettings = group(FiniteDifferenceSettings, "Finite-difference gradients.")
     render: RenderSettings = group(RenderSettings, "Rendering and the score.")
     checks: CheckSettings = group(CheckSettings, "Checks of pass 0 and of the coarse pass; the loss check of a field.")
+    colours: ColourSettings = group(ColourSettings, "The online update of the body's part colours.")
 
     @property
     def score_settings(self) -> ScoreSettings:

@@ -10,8 +10,9 @@ and the body segment it lies on as the reason.
 A lost field is searched again (``checks.recover``): the variables of the implicated segments'
 limb chains are scanned wide on the part-colour silhouettes with the whole body drawn, and the
 joint passes run again from the scan's result; the pose whose check is better is kept (fewer
-square centimetres off; the colour score between equals). A field still lost afterwards stays
-flagged, with its reason, in ``track.csv``.
+square centimetres off; the colour score between equals). A field still lost afterwards is
+searched from hypotheses along the outline's soft directions (:mod:`mitrack.track.hypotheses`),
+and if still lost stays flagged, with its reason, in ``track.csv``.
 """
 
 from __future__ import annotations

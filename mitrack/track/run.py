@@ -191,6 +191,10 @@ def track(
                         score=f"{res.score:.4f}")  # fmt: skip
         bar.update(1)
     bar.close()
+    if tracker.colours.enabled:
+        tracker.colours.apply(results)
+        written = tracker.colours.write_colours(out, f"(colours of mitrack track's online update, {out.name})")
+        log(f"track: the last colours written to {written}" if written else "track: no field sampled its colours")
     flight = write_flight_fit(tracker, results, out, log)
     run = _run_record(tracker, snapshot, results, time.perf_counter() - t_run)
     if flight is not None:

@@ -10,7 +10,9 @@ phases (Yeadon, Trewartha & Knight 2004; :mod:`mitrack.track.phases`):
 3. the joint colour passes over all tracked variables, coarse then fine, with halved
    increments (:class:`mitrack.track.passes.PassRunner`), and after the coarse one its checks
    (:class:`mitrack.track.checks.CoarseChecks`);
-4. the final score.
+4. the final score, the loss check of the result (:mod:`mitrack.track.loss`) and, with
+   ``colours.update``, the part colours sampled at the result
+   (:mod:`mitrack.track.colour_update`).
 
 The run around it (checkpoints, ``track.csv``, ``--resume``) is :mod:`mitrack.track.run`;
 measurements: docs/tracking.md.
@@ -35,8 +37,10 @@ from ..score.objective import Objective
 from ..score.plate import into_rendered_room
 from ..score.prior import PosePrior
 from .checks import CoarseChecks
+from .colour_update import ColourUpdate
 from .config import TrackConfig
 from .hierarchy import Hierarchy
+from .hypotheses import soft_hypotheses
 from .loss import CHECK_SEED, LossCheck
 from .passes import PassRunner
 from .phases import final_score, ik_starts, joint_passes, start_estimate
@@ -51,7 +55,9 @@ class FieldResult:
     ``q``: the pose, internal units (m, rad); ``score``: at the final scale; ``se``:
     variable name -> standard error (m or deg); ``seconds``, ``renders`` and forward
     ``evaluations`` spent; ``history``: the phases' records in order; ``check``: the silhouette
-    check of the pose (:meth:`mitrack.track.loss.LossCheck.check`; empty without it).
+    check of the pose (:meth:`mitrack.track.loss.LossCheck.check`; empty without it);
+    ``colours``: the part colours sampled at the pose, linear RGB per part (None for a part
+    not seen; :meth:`mitrack.track.colour_update.ColourUpdate.sample`), None where not sampled.
     """
 
     frame: int
@@ -63,6 +69,7 @@ class FieldResult:
     evaluations: int
     history: list = field(default_factory=list)
     check: dict = field(default_factory=dict)
+    colours: list | None = None
 
 
 class Tracker:
@@ -104,6 +111,7 @@ class Tracker:
         self.log = log
         self._scenes: dict = {}
         self._targets: dict = {}
+        self.colours = ColourUpdate(self)  # paints every scene made (self.scene)
         self.lower, self.upper = self.V.lower, self.V.upper
         st = config.start
         ang = np.array([v.is_angle for v in self.V])
@@ -140,7 +148,12 @@ class Tracker:
         if scale not in self._scenes:
             check_scale(self.dataset, self.spec, self.config, scale)
             self._scenes[scale] = Scene(self.spec, self.body, scale=scale)
+            self.colours.paint(self._scenes[scale])
         return self._scenes[scale]
+
+    def body_scenes(self) -> list:
+        """The scenes of the body made so far, one per render scale."""
+        return [s for k, s in self._scenes.items() if not isinstance(k, tuple)]
 
     def targets(self, frame: int, scale: float) -> list:
         """Decoded linear targets of a field at a render scale (whole images); a camera with
@@ -215,10 +228,11 @@ class Tracker:
                                            q_window, margin, crop=r.crop, shadows=scale == r.scale)  # fmt: skip
         return self._targets[key]
 
-    def forget_view(self, frame: int, scale: float) -> None:
-        """Drop the cached view of ``frame`` at ``scale`` made at the start estimate, if there
-        is one (its windows are made again at the next :meth:`view`)."""
-        self._targets.pop((frame, scale, "view"), None)
+    def forget_view(self, frame: int, scale: float, final: bool = False) -> None:
+        """Drop the cached view of ``frame`` at ``scale`` made at the start estimate (with
+        ``final``: the fine passes' one), if there is one (its windows are made again at the
+        next :meth:`view`)."""
+        self._targets.pop((frame, scale, "final" if final else "view"), None)
 
     def objective(self, frame: int, scale: float, segments, q_start, final: bool = False) -> Objective:
         """The colour score of poses in ``frame``'s view at ``scale`` (:meth:`view`; a fresh
@@ -249,6 +263,8 @@ class Tracker:
         pass's checks, the final score (:mod:`mitrack.track.phases`)."""
         t0 = time.perf_counter()
         renders0 = Renderer.total_renders
+        if self.colours.enabled:
+            self.colours.apply(previous)
         state, q = start_estimate(self, k, frame, previous)
         q = self.hierarchy.run(state, q)
         q = joint_passes(self, state, q)
@@ -256,17 +272,31 @@ class Tracker:
         check = {}
         if self.loss.enabled:
             q, score, check = self.check_field(state, q, score)
+        colours = None
+        if self.colours.enabled:
+            colours = self.colours.sample(frame, q, check, state.seed, state.history)
         return FieldResult(frame, [float(x) for x in q], score, state.se, time.perf_counter() - t0,
-                           Renderer.total_renders - renders0, state.evaluations + 1, state.history, check)  # fmt: skip
+                           Renderer.total_renders - renders0, state.evaluations + 1, state.history, check,
+                           colours)  # fmt: skip
 
     def check_field(self, state, q: np.ndarray, score: float):
-        """The loss check of the field's result and, for a lost field with ``checks.recover``,
-        its recovery (:class:`mitrack.track.loss.LossCheck`); returns the pose kept, its score
-        and its check (``recovered``: whether the recovery's pose was kept)."""
+        """The loss check of the field's result and, for a lost field, its recoveries: with
+        ``checks.recover`` the limb-chain scan (:class:`mitrack.track.loss.LossCheck`), then
+        for a field still lost the soft-direction hypotheses (:meth:`hypotheses`). Returns the
+        pose kept, its score and its check (``recovered``: whether a recovery's pose was kept)."""
         seed = state.seed + CHECK_SEED
         check = self.loss.check(state.frame, q, seed)
-        if not (check["lost"] and self.config.checks.recover):
-            return q, score, check
+        recovered = False
+        if check["lost"] and self.config.checks.recover:
+            q, score, check = self._limb_scan(state, q, score, check, seed)
+            recovered = check["recovered"]
+        if check["lost"] and self.config.checks.recover_directions:
+            q, score, check = self.hypotheses(state, q, score, check, seed)
+            check["recovered"] = recovered or check["recovered"]
+        return q, score, check
+
+    def _limb_scan(self, state, q: np.ndarray, score: float, check: dict, seed: int):
+        """The limb-chain scan's recovery of a lost field and the pose kept (:meth:`check_field`)."""
         t0 = time.perf_counter()
         se = dict(state.se)  # the recovery's passes refine again: an undone pose keeps its own errors
         q2, idx = self.loss.recover(state, q, check)
@@ -283,6 +313,34 @@ class Tracker:
         else:
             state.se = se
         check["recovered"] = bool(kept)
+        return q, score, check
+
+    def hypotheses(self, state, q: np.ndarray, score: float, check: dict, seed: int):
+        """A lost field searched again from the soft-direction hypotheses
+        (:func:`mitrack.track.hypotheses.soft_hypotheses`). Their lowest-scoring end, if it
+        scores below the lost pose, is scored in a fine window made there and checked, and
+        kept only where the check passes it: of two lost poses the check cannot tell which is
+        nearer, and along a valley the images barely see a lower score is as often a step
+        away from the truth as towards it (docs/tracking.md, *Failure flags*). Returns the
+        pose kept, its score and its check."""
+        q2, se2, record = soft_hypotheses(self, state, q)
+        kept, before, after = False, check["reason"], "no end scored lower"
+        if q2 is not None:
+            scale, q_final = self.config.render.scale, state.q_final
+            self.forget_view(state.frame, scale, final=True)
+            state.q_final = q2  # the final score's window, made at the hypothesis
+            score2, check2 = final_score(self, state, q2), self.loss.check(state.frame, q2, seed)
+            kept, after = not check2["lost"], check2["reason"] or "not lost"
+            record.update(final_score=float(score2), q=[float(x) for x in q2[self.tracked]])
+            if kept:
+                q, score, check, state.se = q2, score2, check2, se2
+            else:  # the lost pose's own window again, for anything after that scores it
+                self.forget_view(state.frame, scale, final=True)
+                state.q_final = q_final
+        record.update(kept=kept, before=before, after=after)
+        state.history.append(record)
+        self.log(f"  hypotheses: {len(record['starts'])} starts -> {after} ({'kept' if kept else 'undone'})")
+        check["recovered"] = kept
         return q, score, check
 
     # ------------------------------------------------------------------ outputs
