@@ -131,7 +131,31 @@ def test_colours_command_writes_a_body_and_a_scene(mi, tmp_path, capsys):
     assert main(["colours", str(tmp_path / "ds"), "--out", str(tmp_path / "d.toml"),
                  "--shading-body", str(tmp_path / "other.toml")]) == 2  # fmt: skip
     assert "--shading-body: " in (err := capsys.readouterr().err) and "its variables differ" in err
+    _colours_at_a_run(main, tmp_path, capsys)
     _colours_with_plates(main, tmp_path, capsys)
+
+
+def _colours_at_a_run(main, tmp_path, capsys):
+    """``--run``: the fields sampled at a run's tracked poses (here the truth's, which is the
+    dataset's initial pose: the same colours), its flagged fields left out; a run without a
+    field to sample is one line and exit 2."""
+    argv = ["colours", str(tmp_path / "ds"), "--spp", "4", "--min-pixels", "10", "--no-gains"]
+    assert main(argv + ["--out", str(tmp_path / "initial.toml")]) == 0
+    initial = _pixels_and_colours(capsys.readouterr().out, tmp_path / "initial.toml")
+    lines = (tmp_path / "ds" / "truth.csv").read_text().splitlines()
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "track.csv").write_text(f"{lines[0]},score,flag\n{lines[1]},0.01,0\n")
+    assert main(argv + ["--out", str(tmp_path / "run.toml"), "--run", str(tmp_path / "run")]) == 0
+    out = capsys.readouterr().out
+    assert f"1 field(s) at the tracked poses of {tmp_path / 'run'}" in out
+    at_run = _pixels_and_colours(out, tmp_path / "run.toml")
+    assert at_run[0] == initial[0] and all(np.allclose(at_run[1][n], initial[1][n]) for n in initial[1])
+    (tmp_path / "run" / "track.csv").write_text(f"{lines[0]},score,flag\n{lines[1]},0.01,1\n")
+    assert main(argv + ["--out", str(tmp_path / "x.toml"), "--run", str(tmp_path / "run")]) == 2
+    assert "holds no unflagged field among the dataset's first 1" in capsys.readouterr().err
+    assert main(argv + ["--out", str(tmp_path / "x.toml"), "--run", str(tmp_path / "nowhere")]) == 2
+    assert "--run: " in (err := capsys.readouterr().err) and "no track.csv there" in err
+    assert not (tmp_path / "x.toml").exists()
 
 
 def _pixels_and_colours(out: str, body_path) -> tuple[dict, dict]:

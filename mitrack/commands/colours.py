@@ -1,6 +1,7 @@
 """``mitrack colours``: the body's part colours (and the cameras' gains) sampled from a dataset.
 
-At the dataset's initial pose, over its first fields and every camera, each part's
+At the dataset's initial pose (with ``--run``, at a tracking run's poses of those fields), over
+its first fields and every camera, each part's
 reflectance is the robust median of the target over a white-body render of the scene's
 lights through the part's label mask (:mod:`mitrack.score.photometric`). The white body is
 the dataset's ``shading_body`` (a smooth twin of the tracking body) where it names one, or
@@ -17,7 +18,11 @@ def add_parser(sub):
     p = sub.add_parser("colours", help="body part colours and camera gains sampled from a dataset's first fields")
     p.add_argument("dataset", help="dataset folder (or its dataset.toml)")
     p.add_argument("--out", required=True, help="body file (TOML) to write: the dataset's body with sampled colours")
-    p.add_argument("--fields", type=int, default=1, help="first fields to sample, all at the initial pose (default 1)")
+    p.add_argument("--fields", type=int, default=1,
+                   help="first fields to sample, at the initial pose or at --run's poses (default 1)")  # fmt: skip
+    p.add_argument("--run", default=None,
+                   help="a tracking run of this dataset: sample each field at its tracked pose (flagged fields "
+                        "left out) instead of the initial pose")  # fmt: skip
     p.add_argument("--scale", type=float, default=None, help="render scale (default: the scene's)")
     p.add_argument("--spp", type=int, default=64, help="samples per pixel of the white-body renders")
     p.add_argument("--min-pixels", type=int, default=30,
@@ -43,6 +48,30 @@ def _check(args, n_frames: int) -> None:
         raise InputError("--scene-out: there are no gains to write with --no-gains")
 
 
+def _poses(args, ds, body) -> list:
+    """(frame, pose) of the fields to sample: the first ``--fields`` frames at the initial
+    pose, or with ``--run`` at the run's tracked poses, those the run flagged left out."""
+    from pathlib import Path
+
+    from ..io.toml import InputError
+    from ..report.suite import tracked_poses
+
+    frames = [int(f) for f in ds.frames[: args.fields]]
+    if args.run is None:
+        q0 = ds.initial_q(body)
+        return [(f, q0) for f in frames]
+    path = Path(args.run) / "track.csv"
+    if not path.is_file():
+        raise InputError(f"--run: {args.run}: no track.csv there")
+    tracked, q, flags = tracked_poses(path, body.variables)
+    by_frame = {int(f): (x, bool(fl)) for f, x, fl in zip(tracked, q, flags)}
+    out = [(f, by_frame[f][0]) for f in frames if f in by_frame and not by_frame[f][1]]
+    if not out:
+        raise InputError(f"--run: {path} holds no unflagged field among the dataset's first {args.fields} "
+                         f"(frames {frames[0]}..{frames[-1]})")  # fmt: skip
+    return out
+
+
 def _shading_body(args, ds, body):
     """The body of ``--shading-body`` (checked to pose like ``body``), else the dataset's
     ``shading_body``; None: the tracking body shades."""
@@ -56,15 +85,15 @@ def _shading_body(args, ds, body):
     return shading
 
 
-def _foreground(ds, scene, fields):
-    """Per field and camera, the target's performer pixels against the camera's plate (None
-    where it has none); None for a dataset without plates."""
+def _foreground(ds, scene, frames, fields):
+    """Per field (of ``frames``) and camera, the target's performer pixels against the camera's
+    plate (None where it has none); None for a dataset without plates."""
     from ..score.plate import body_mask
 
     if not ds.plates:
         return None
     out = []
-    for f, (_, targets) in zip(ds.frames, fields):
+    for f, (_, targets) in zip(frames, fields):
         plates = [ds.plate(c, cam.size, int(f)) for c, cam in enumerate(scene.cameras)]
         out.append([None if p is None else body_mask(t, p) for t, p in zip(targets, plates)])
     return out
@@ -97,15 +126,15 @@ def run(args) -> int:
     _check(args, len(ds.frames))
     spec, body = ds.load_scene(), ds.load_body()
     scene = Scene(spec, body, scale=args.scale)
-    q0 = ds.initial_q(body)
-    fields = [(q0, [ds.target(int(f), c, size=cam.size) for c, cam in enumerate(scene.cameras)])
-              for f in ds.frames[: args.fields]]  # fmt: skip
+    poses = _poses(args, ds, body)
+    fields = [(q, [ds.target(f, c, size=cam.size) for c, cam in enumerate(scene.cameras)]) for f, q in poses]
     renderer = Renderer(scene)
     shading_body = _shading_body(args, ds, body)
     shader = None if shading_body is None else Renderer(Scene(spec, shading_body, scale=args.scale))
-    foreground = _foreground(ds, scene, fields)
+    foreground = _foreground(ds, scene, [f for f, _ in poses], fields)
     pixels = "pixels of the performer only (plates)" if foreground else "no plates: every pixel of a part"
-    print(f"shading from {(shading_body or body).path}; {pixels}")
+    where = f"the tracked poses of {args.run}" if args.run else "the initial pose"
+    print(f"shading from {(shading_body or body).path}; {pixels}; {len(poses)} field(s) at {where}")
     names = [c.name for c in spec.cameras]
     kw = dict(spp=args.spp, min_pixels=args.min_pixels, shading_renderer=shader, foreground=foreground)
     if args.no_gains:
@@ -122,6 +151,6 @@ def run(args) -> int:
             print(f"wrote {write_channel_gains(ds.scene_path, fit.gains, args.scene_out)}")
     print(report(sample, names, args.min_pixels))
     colours = np.where(sample.seen(args.min_pixels)[:, None], sample.reflectance, np.nan)
-    note = f"(colours sampled by mitrack colours from {args.fields} field(s) of {ds.root.name})"
+    note = f"(colours sampled by mitrack colours from {len(poses)} field(s) of {ds.root.name} at {where})"
     print(f"wrote {write_body_colours(ds.body_path, colours, args.out, note)}")
     return 0
