@@ -78,3 +78,20 @@ def test_segments_for_variables_adds_parents():
     body = load_body(default_body_path())
     segs = [body.segments[i].name for i in body.segments_for_variables(["l_forearm_elevation"])]
     assert segs == ["pelvis", "abdomen", "thorax", "l_clavicle", "l_upper_arm", "l_forearm"]
+
+
+def test_each_part_is_read_at_its_first_vertex():
+    """``BodyMesh.part_first_vertex``: per part (the body file's order), a vertex of that part,
+    whose segment and colour are the part's in the body file."""
+    from mitrack.body.mesh import body_mesh
+
+    for path in (default_body_path(), default_body_path(smooth=True)):
+        body = load_body(path)
+        parts = body.ellipsoids or body.lofts
+        mesh = body_mesh(body)
+        first = mesh.part_first_vertex()
+        assert len(first) == len(parts) == len(mesh.part_names)
+        assert np.array_equal(mesh.part[first], np.arange(len(parts)))
+        assert np.all(first[1:] > first[:-1]) and first[0] == 0
+        assert [int(s) for s in mesh.segment[first]] == [p.segment for p in parts]
+        np.testing.assert_allclose(mesh.colours[first], [p.colour for p in parts])

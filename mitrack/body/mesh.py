@@ -54,6 +54,12 @@ class BodyMesh:
     def n_vertices(self) -> int:
         return len(self.vertices)
 
+    def part_first_vertex(self) -> np.ndarray:
+        """Index of each part's first vertex, shape (n_parts,) int: where a per-vertex value
+        that is constant over a part (its segment, its colour) is read once per part."""
+        n_parts = int(self.face_part.max()) + 1
+        return np.array([np.flatnonzero(self.part == k)[0] for k in range(n_parts)])
+
 
 def unit_sphere(n_lat: int = 10, n_lon: int = 16) -> tuple[np.ndarray, np.ndarray]:
     """UV sphere without seam duplicates: ``(n_lat - 1) * n_lon + 2`` vertices.

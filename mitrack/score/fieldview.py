@@ -190,8 +190,8 @@ class FieldView:
         if self._parts is not None:
             return self._parts
         mesh = self.scene.mesh
-        n_parts = int(mesh.face_part.max()) + 1
-        first = np.array([np.flatnonzero(mesh.part == k)[0] for k in range(n_parts)])
+        first = mesh.part_first_vertex()
+        n_parts = len(first)
         albedo = mesh.colours[first]
         chroma = albedo / albedo.sum(1, keepdims=True).clip(1e-6)
         part_class = -np.ones(n_parts, int)

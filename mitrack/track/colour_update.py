@@ -71,8 +71,7 @@ class ColourUpdate:
         if self._renderer is None:
             self._renderer = Renderer(scene)
             mesh = scene.measured_mesh
-            first = [np.flatnonzero(mesh.part == k)[0] for k in range(len(mesh.part_names))]
-            self.base = np.asarray(mesh.colours, float)[first]
+            self.base = np.asarray(mesh.colours, float)[mesh.part_first_vertex()]
             shading_body = tr.dataset.load_shading_body()
             if shading_body is not None:
                 self._shader = Renderer(Scene(tr.spec, shading_body, scale=scene.scale))

@@ -60,9 +60,7 @@ class LossCheck:
         if self._renderer is None:
             self._renderer = Renderer(scene)
             mesh = scene.mesh
-            n_parts = int(mesh.face_part.max()) + 1
-            first = np.array([np.flatnonzero(mesh.part == k)[0] for k in range(n_parts)])
-            self._part_segment = np.asarray(mesh.segment[first], np.int64)
+            self._part_segment = np.asarray(mesh.segment[mesh.part_first_vertex()], np.int64)
             torso = self._torso_segments()
             self._limb_parts = np.array([scene.body.segments[i].name not in torso for i in self._part_segment])
         return scene, self._renderer
