@@ -78,9 +78,10 @@ class CoarseChecks:
 
     def retry(self, state: FieldState, obj, q, score: float, q_entry, plan: JointPass, seed: int):
         """The coarse pass again from pass 0's other candidates (``state.candidates`` but
-        ``q_entry``, the pose it started from; the last candidate first), where its end
-        score ``score`` is over ``checks.coarse_retry`` times that of the last fields
-        (:func:`coarse_reference`), until an end is back within that bound.
+        ``q_entry``, the pose it started from; the last candidate first, then pass 0 with its
+        spinning rotations held, :meth:`mitrack.track.hierarchy.Hierarchy.held_candidates`),
+        where its end score ``score`` is over ``checks.coarse_retry`` times that of the last
+        fields (:func:`coarse_reference`), until an end is back within that bound.
 
         Returns ``(q, score)``: the end with the lowest score (``q`` if no retry beats it).
         Each retry is a ``stage="retry"`` record of the history, the kept one marked
@@ -91,10 +92,18 @@ class CoarseChecks:
         limit = self.config.checks.coarse_retry
         if not (limit > 0 and ref is not None and score > limit * ref):
             return q, score
-        history, cands = state.history, state.candidates
+        history, cands = state.history, list(state.candidates)
         best = (score, q, None, state.hinv)
         tried = [q_entry]
-        for k in reversed(range(len(cands))):  # the whole body's silhouettes first, the start last
+        # the whole body's silhouettes first, the start last; then the held ones, made only if needed
+        order = list(reversed(range(len(cands)))) + [None]
+        while order:
+            k = order.pop(0)
+            if k is None:
+                held = self.hierarchy.held_candidates(state) if self.hierarchy is not None else []
+                order = list(range(len(cands), len(cands) + len(held))[::-1])
+                cands += held
+                continue
             if any(np.array_equal(cands[k], t) for t in tried):
                 continue
             tried.append(cands[k])
