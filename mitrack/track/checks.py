@@ -95,15 +95,14 @@ class CoarseChecks:
         history, cands = state.history, list(state.candidates)
         best = (score, q, None, state.hinv)
         tried = [q_entry]
-        # the whole body's silhouettes first, the start last; then the held ones, made only if needed
-        order = list(reversed(range(len(cands)))) + [None]
-        while order:
-            k = order.pop(0)
-            if k is None:
-                held = self.hierarchy.held_candidates(state) if self.hierarchy is not None else []
-                order = list(range(len(cands), len(cands) + len(held))[::-1])
-                cands += held
-                continue
+
+        def order():  # the whole body's silhouettes first, the start last; then the held ones, made if needed
+            n = len(cands)
+            yield from reversed(range(n))
+            cands.extend(self.hierarchy.held_candidates(state) if self.hierarchy is not None else [])
+            yield from reversed(range(n, len(cands)))
+
+        for k in order():
             if any(np.array_equal(cands[k], t) for t in tried):
                 continue
             tried.append(cands[k])

@@ -28,6 +28,8 @@ RIDE_ALONG = ("pelvis", "trunk", "head")
 
 #: Names of pass 0's candidates, in the order of ``FieldState.candidates``.
 CANDIDATES = ("start", "stages", "all")
+#: Seed offset of the whole-body stage (added to the field's seed; stage ``s`` has ``11 * s``).
+WHOLE_BODY_SEED = 97
 
 
 class Hierarchy:
@@ -84,7 +86,7 @@ class Hierarchy:
             return q
         frame, first = state.frame, cfg.first_scale
         q = self.stages(state, q, ())
-        seed = state.seed + 97
+        seed = state.seed + WHOLE_BODY_SEED
         state.candidates = [state.q_start, q, self.align_parts(state, q, self.tracked, None, seed, "all")]
         obj = self.views.objective(frame, first, None, state.q_start)
         # the colour score picks (monotone; the part chamfer's own minimum can be centimetres off)
@@ -125,7 +127,7 @@ class Hierarchy:
         if not (spin.size and np.any(np.abs(q_stages[spin] - q0[spin]) > step)):
             return []
         q = self.stages(state, q0, spin, " held")
-        return [q, self.align_parts(state, q, self.tracked, None, state.seed + 97, "all held")]
+        return [q, self.align_parts(state, q, self.tracked, None, state.seed + WHOLE_BODY_SEED, "all held")]
 
     def stage_spins(self, q) -> np.ndarray:
         """Indices of the stages' rotations that spin their drawn parts about their long axis
