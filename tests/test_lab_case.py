@@ -50,6 +50,29 @@ def test_the_footage_is_portrait_lossy_video_with_gains_and_plates(lab):
     assert 1.15 < (g.max(0) / g.min(0)).max() < 1.22  # per channel, the brightest camera 21 % over the dimmest
 
 
+def test_the_plates_floor_gives_the_cameras_gains(lab):
+    """The gains of ``mitrack colours`` (``--gains floor``) from the empty room's mp4v plates
+    through the distorted calibration: within 2.5 % of the footage's at a tenth of its size
+    and 4 spp (the full-size case: ``results.md``, *The lab-shaped case*)."""
+    from mitrack.calibration.files import read_cameras
+    from mitrack.io.colour import decode
+    from mitrack.render.scene import load_scene
+    from mitrack.score.floorgains import floor_gains
+
+    tool, work, _ = lab
+    cams = read_cameras(work / "Calib.toml")
+    plates = []
+    for cam in tool.CAMERAS:
+        ok, frame = cv2.VideoCapture(str(work / f"{cam}-empty.mp4")).read()
+        assert ok
+        plates.append(decode(frame[..., ::-1] / 255.0, "sRGB"))
+    room = load_scene(tool._with_cameras(work / "room.toml", cams, work / "room-distorted.toml"))
+    floor = next(s for s in room.surfaces if s.name == "floor")
+    fit = floor_gains(plates, cams, floor)
+    assert fit.cells.min() >= 50
+    np.testing.assert_allclose(fit.gains, tool.gains(), rtol=0.025)
+
+
 @pytest.mark.slow  # the landmarks' inverse kinematics at import and again at load
 def test_the_import_undoes_the_distortion_and_finds_the_plates(lab, tmp_path):
     from mitrack.calibration.files import read_cameras

@@ -119,13 +119,16 @@ def test_colours_command_writes_a_body_and_a_scene(mi, tmp_path, capsys):
                  "--min-pixels", "10", "--scene-out", str(tmp_path / "scene.toml")]) == 0  # fmt: skip
     out = capsys.readouterr().out
     assert "camera gains" in out and "dE2000" in out and "thorax_chest" in out
+    assert "gains through the body's mask: the dataset has no plate for every camera" in out
+    assert main(["colours", str(tmp_path / "ds"), "--out", str(tmp_path / "b.toml"), "--gains", "floor"]) == 2
+    assert "--gains floor: " in (err := capsys.readouterr().err) and "has no plate for every camera" in err
     assert len(load_body(tmp_path / "body.toml").ellipsoids) == 33
     assert load_scene(tmp_path / "scene.toml").channel_gains.shape == (2, 3)
     assert main(["colours", str(tmp_path / "ds"), "--out", str(tmp_path / "b.toml"), "--fields", "5"]) == 2
     assert "--fields: must be in 1..1" in capsys.readouterr().err
     smooth = default_body_path(smooth=True)
     assert main(["colours", str(tmp_path / "ds"), "--out", str(tmp_path / "c.toml"), "--spp", "2",
-                 "--min-pixels", "10", "--no-gains", "--shading-body", str(smooth)]) == 0  # fmt: skip
+                 "--min-pixels", "10", "--gains", "none", "--shading-body", str(smooth)]) == 0  # fmt: skip
     assert f"shading from {smooth}" in capsys.readouterr().out
     (tmp_path / "other.toml").write_text(smooth.read_text().replace('name = "twist"', 'name = "turn"'))
     assert main(["colours", str(tmp_path / "ds"), "--out", str(tmp_path / "d.toml"),
@@ -139,7 +142,7 @@ def _colours_at_a_run(main, tmp_path, capsys):
     """``--run``: the fields sampled at a run's tracked poses (here the truth's, which is the
     dataset's initial pose: the same colours), its flagged fields left out; a run without a
     field to sample is one line and exit 2."""
-    argv = ["colours", str(tmp_path / "ds"), "--spp", "4", "--min-pixels", "10", "--no-gains"]
+    argv = ["colours", str(tmp_path / "ds"), "--spp", "4", "--min-pixels", "10", "--gains", "none"]
     assert main(argv + ["--out", str(tmp_path / "initial.toml")]) == 0
     initial = _pixels_and_colours(capsys.readouterr().out, tmp_path / "initial.toml")
     lines = (tmp_path / "ds" / "truth.csv").read_text().splitlines()
@@ -173,7 +176,7 @@ def _colours_with_plates(main, tmp_path, capsys):
     from mitrack.data.dataset import Dataset
     from mitrack.io.files import encode_srgb8, write_png
 
-    argv = ["colours", str(tmp_path / "ds"), "--spp", "8", "--min-pixels", "10", "--no-gains"]
+    argv = ["colours", str(tmp_path / "ds"), "--spp", "8", "--min-pixels", "10", "--gains", "none"]
     assert main(argv + ["--out", str(tmp_path / "no-plates.toml")]) == 0
     before = _pixels_and_colours(capsys.readouterr().out, tmp_path / "no-plates.toml")
     ds = Dataset.load(tmp_path / "ds")
@@ -193,6 +196,12 @@ def _colours_with_plates(main, tmp_path, capsys):
     assert sum(sum(after[0][n]) for n in common) < sum(sum(before[0][n]) for n in common)
     de = delta_e_2000(np.array([after[1][n] for n in common]), np.array([before[1][n] for n in common]))
     assert np.median(de) < 1.0, dict(zip(common, de.round(2)))
+    # With plates and a floor the gains come from the floor: the plates were rendered with the
+    # scene's own gains, so the relative gains written are 1.
+    argv[argv.index("none")] = "auto"
+    assert main(argv + ["--out", str(tmp_path / "floor.toml"), "--scene-out", str(tmp_path / "floor-scene.toml")]) == 0
+    assert "gains from the floor of the plates" in capsys.readouterr().out
+    np.testing.assert_allclose(load_scene(tmp_path / "floor-scene.toml").channel_gains, 1.0, rtol=0.01)
 
 
 @pytest.fixture(scope="module")

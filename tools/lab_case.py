@@ -14,9 +14,10 @@ With ``--interlaced`` also 50 Hz fields woven into 25 fps interlaced videos in b
 
 The pipeline (``run``), the commands a user types (docs/footage.md):
 ``mitrack import`` (calibration, videos, plates, room, landmarks) -> ``mitrack colours``
-(reflectances and gains from the first field) -> ``mitrack track`` (the movement's moving
-variables) -> joint centres and variables against the truth, colours (CIEDE2000 against the
-truth's reflectances) and gains (against the truth's, both scaled to a geometric mean of 1).
+(reflectances from the first field, gains from the plates' floor) -> ``mitrack track`` (the
+movement's moving variables) -> joint centres and variables against the truth, colours
+(CIEDE2000 against the truth's reflectances) and gains (against the truth's, both scaled to a
+geometric mean of 1).
 
     python tools/lab_case.py --work WORK --out lab_case.json [--frames 12] [--spp 48]
         [--scale 1.0] [--interlaced] [--track-fields N]

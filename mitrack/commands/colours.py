@@ -7,8 +7,11 @@ lights through the part's label mask (:mod:`mitrack.score.photometric`). The whi
 the dataset's ``shading_body`` (a smooth twin of the tracking body) where it names one, or
 ``--shading-body``; else the tracking body itself. Writes a body file
 with those colours, prints the cameras' disagreement per part as CIEDE2000 and, unless
-``--no-gains``, fits per-camera, per-channel gains first and can write them into a copy of
-the scene (``--scene-out``). See ``docs/room.md``.
+``--gains none``, fits per-camera, per-channel gains first and can write them into a copy of
+the scene (``--scene-out``): from the floor the cameras' background plates share
+(:mod:`mitrack.score.floorgains`) where the dataset has a plate for every camera and the
+scene a floor, else together with the colours through the body's mask
+(:func:`mitrack.score.photometric.fit_photometry`). See ``docs/room.md``.
 """
 
 from __future__ import annotations
@@ -27,7 +30,10 @@ def add_parser(sub):
     p.add_argument("--spp", type=int, default=64, help="samples per pixel of the white-body renders")
     p.add_argument("--min-pixels", type=int, default=30,
                    help="fewest pixels over all cameras for a part's colour; others keep the file's")  # fmt: skip
-    p.add_argument("--no-gains", action="store_true", help="keep the scene's camera gains (fit none)")
+    p.add_argument("--gains", choices=("auto", "floor", "body", "none"), default="auto",
+                   help="camera gains from the plates' floor (floor), through the body's mask with the colours "
+                        "(body), or none fitted (none: the scene's kept); auto: floor where every camera has "
+                        "a plate and the scene a floor, else body (default)")  # fmt: skip
     p.add_argument("--shading-body", default=None,
                    help="smooth body posed like the tracking body whose renders give the shading "
                         "(default: the dataset's shading_body, else the tracking body)")  # fmt: skip
@@ -44,8 +50,8 @@ def _check(args, n_frames: int) -> None:
         raise InputError(f"--scale: must be in (0, 4], got {args.scale!r}")
     if args.spp < 1 or args.min_pixels < 1:
         raise InputError(f"--spp and --min-pixels: must be integers >= 1, got {args.spp} and {args.min_pixels}")
-    if args.scene_out and args.no_gains:
-        raise InputError("--scene-out: there are no gains to write with --no-gains")
+    if args.scene_out and args.gains == "none":
+        raise InputError("--scene-out: there are no gains to write with --gains none")
 
 
 def _poses(args, ds, body) -> list:
@@ -99,6 +105,38 @@ def _foreground(ds, scene, frames, fields):
     return out
 
 
+def _gains_source(args, ds, scene, frame: int):
+    """Where the gains come from (``none``, ``floor`` or ``body``) and, for ``floor``, the
+    gains relative to the scene's (n_cameras, 3) (:mod:`mitrack.score.floorgains`); the
+    choice and the floor's figures are printed. ``--gains auto`` takes the floor where every
+    camera has a plate and the scene a floor the plates share, else the body's mask."""
+    import numpy as np
+
+    from ..io.toml import InputError
+    from ..score.floorgains import floor_gains
+
+    if args.gains in ("none", "body"):
+        return args.gains, None
+    floor = next((s for s in scene.spec.surfaces if s.name == "floor"), None)
+    plates = [ds.plate(c, cam.size, frame) for c, cam in enumerate(scene.cameras)] if ds.plates else []
+    why = ("the dataset has no plate for every camera" if len(plates) < 2 or any(p is None for p in plates)
+           else "the scene has no [environment.floor]" if floor is None else None)  # fmt: skip
+    if why is None:
+        try:
+            fit = floor_gains(plates, scene.cameras, floor)
+        except ValueError as e:
+            why = str(e)
+    if why is not None:
+        if args.gains == "floor":
+            raise InputError(f"--gains floor: {ds.root}: {why}")
+        print(f"gains through the body's mask: {why}")
+        return "body", None
+    total = fit.gains / np.asarray(scene.spec.camera_gains, float)  # the plates carry the cameras' whole gains
+    print(f"gains from the floor of the plates: {fit.cells.min()}-{fit.cells.max()} shared cells per camera, "
+          f"spread {100 * fit.spread.max():.1f} % at most")  # fmt: skip
+    return "floor", total / np.exp(np.log(total).mean(0))
+
+
 def report(sample, camera_names, min_pixels: int) -> str:
     """The per-part table: pixels per camera, linear RGB reflectance, CIEDE2000 between cameras."""
     lines = [f"{'part':<22} {'pixels':>{7 * len(camera_names)}}  {'reflectance (linear RGB)':<26} dE2000"]
@@ -137,18 +175,22 @@ def run(args) -> int:
     print(f"shading from {(shading_body or body).path}; {pixels}; {len(poses)} field(s) at {where}")
     names = [c.name for c in spec.cameras]
     kw = dict(spp=args.spp, min_pixels=args.min_pixels, shading_renderer=shader, foreground=foreground)
-    if args.no_gains:
+    source, gains = _gains_source(args, ds, scene, int(poses[0][0]))
+    if source == "none":
         sample = sample_colours(renderer, fields, **kw)
+    elif source == "floor":
+        sample = sample_colours(renderer, fields, gains=gains, **kw)
     else:
         fit = fit_photometry(renderer, fields, **kw)
-        sample = fit.after
-        print("camera gains (relative, per channel R G B; multiply the scene's channel_gains):")
-        for name, g in zip(names, fit.gains):
-            print(f"  {name:<16} " + " ".join(f"{v:.4f}" for v in g))
+        sample, gains = fit.after, fit.gains
         print(f"median dE2000 between cameras: {np.nanmedian(fit.before.delta_e):.2f} without gains, "
               f"{np.nanmedian(fit.after.delta_e):.2f} with")  # fmt: skip
+    if gains is not None:
+        print("camera gains (relative, per channel R G B; multiply the scene's channel_gains):")
+        for name, g in zip(names, gains):
+            print(f"  {name:<16} " + " ".join(f"{v:.4f}" for v in g))
         if args.scene_out:
-            print(f"wrote {write_channel_gains(ds.scene_path, fit.gains, args.scene_out)}")
+            print(f"wrote {write_channel_gains(ds.scene_path, gains, args.scene_out)}")
     print(report(sample, names, args.min_pixels))
     colours = np.where(sample.seen(args.min_pixels)[:, None], sample.reflectance, np.nan)
     note = f"(colours sampled by mitrack colours from {len(poses)} field(s) of {ds.root.name} at {where})"
