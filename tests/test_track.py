@@ -242,23 +242,6 @@ def test_a_coarse_pass_ending_far_above_the_last_fields_is_tried_again_from_the_
     assert runner.starts == [2, 0] and score == 1.5 and q[0] == 7.0 and state.hinv == "carried"  # none beat it
     assert not any(h.get("kept") for h in state.history)
 
-    class Held:  # pass 0 again with the spinning rotations held: two more candidates
-        def __init__(self):
-            self.calls = 0
-
-        def held_candidates(self, state):
-            self.calls += 1
-            return [np.array([3.0, 0.0]), np.array([4.0, 0.0])]
-
-    for ends, starts, best, calls in (({0: 1.6, 2: 1.7, 3: 1.0, 4: 1.3}, [2, 0, 4, 3], 1.0, 1),
-                                      ({0: 1.0, 2: 1.7}, [2, 0], 1.0, 0)):  # fmt: skip
-        held, runner = Held(), Runner(ends)
-        state = FieldState(3, 4, previous, 0, cands[0], None, None, candidates=cands, hinv="carried")
-        checks = CoarseChecks(config, runner=runner, hierarchy=held)
-        q, score = checks.retry(state, None, np.array([7.0, 0.0]), 1.5, cands[1], JointPass(1, 0.25, 8, 0), 0)
-        # made only once the first three fail, then tried last one first; the lowest end kept
-        assert runner.starts == starts and held.calls == calls and score == best and len(state.candidates) == 3
-
 
 def test_stage_plan_naming_an_unknown_variable_exits_2(data, tmp_path, capsys):
     cfg = tmp_path / "bad.toml"
@@ -314,45 +297,6 @@ def test_a_later_trunk_stage_does_not_hide_the_torso(data):
     names = {tr.body.segments[i].name for i in tr.hierarchy.stage_segments(0)}
     assert {"pelvis", "abdomen", "thorax", "head", "l_clavicle", "l_thigh"} <= names
     assert not names & {"l_upper_arm", "r_upper_arm", "l_forearm", "l_hand"}
-
-
-def test_held_candidates_only_where_a_spinning_rotation_turned(data, monkeypatch):
-    """The pelvis stage drawn alone cannot see the torso's twist (mitrack.body.spin): where
-    its scan turned the twist by more than a scan step, pass 0 runs again with the twist
-    left out of the stages' scans; elsewhere nothing is made."""
-    from mitrack.data.stages import Stage
-    from mitrack.track.phases import start_estimate
-
-    plan = StagePlan((Stage("pelvis", tuple(PELVIS)), Stage("arms", ("l_arm_abduction", "r_arm_abduction"))))
-    import mitrack.track.hierarchy as hierarchy
-
-    scanned = []  # the variables of every grid scan, in order
-    grid_scan = hierarchy.search.grid_scan
-
-    def recording(f, q, idx, *args):
-        scanned.append(sorted(int(i) for i in idx))
-        return grid_scan(f, q, idx, *args)
-
-    monkeypatch.setattr(hierarchy.search, "grid_scan", recording)
-    tr = Tracker(Dataset.load(data / "ds"), TrackConfig.from_file(data / "track.toml"), plan=plan, log=lambda *a: None)
-    state, q = start_estimate(tr, 0, tr.dataset.frames[0], [])
-    tr.hierarchy.run(state, q)
-    it = tr.V.indices(["twist"])[0]
-    assert it in tr.hierarchy.stage_spins(state.q_start).tolist()
-    stages = state.candidates[1].copy()
-    state.candidates[1] = stages.copy()
-    state.candidates[1][it] = state.q_start[it]
-    n = len(state.history)
-    assert tr.hierarchy.held_candidates(state) == [] and len(state.history) == n
-    state.candidates[1][it] = state.q_start[it] + np.radians(40.0)
-    first = scanned[0]
-    del scanned[:]
-    held = tr.hierarchy.held_candidates(state)
-    assert len(held) == 2 and all(h.shape == stages.shape for h in held)
-    assert [h["stage"] for h in state.history[n:]] == ["pelvis held", "arms held", "all held"]
-    # the same stages, the twist left out of the pelvis stage's scan only; the whole body scans it
-    pelvis = sorted(tr.V.indices(PELVIS))
-    assert first == pelvis and scanned[0] == [i for i in pelvis if i != it] and it in scanned[-1]
 
 
 def test_stage_vetting_keeps_each_stage_from_its_best_candidate(data):

@@ -78,10 +78,9 @@ class CoarseChecks:
 
     def retry(self, state: FieldState, obj, q, score: float, q_entry, plan: JointPass, seed: int):
         """The coarse pass again from pass 0's other candidates (``state.candidates`` but
-        ``q_entry``, the pose it started from; the last candidate first, then pass 0 with its
-        spinning rotations held, :meth:`mitrack.track.hierarchy.Hierarchy.held_candidates`),
-        where its end score ``score`` is over ``checks.coarse_retry`` times that of the last
-        fields (:func:`coarse_reference`), until an end is back within that bound.
+        ``q_entry``, the pose it started from; the last candidate first), where its end
+        score ``score`` is over ``checks.coarse_retry`` times that of the last fields
+        (:func:`coarse_reference`), until an end is back within that bound.
 
         Returns ``(q, score)``: the end with the lowest score (``q`` if no retry beats it).
         Each retry is a ``stage="retry"`` record of the history, the kept one marked
@@ -92,17 +91,10 @@ class CoarseChecks:
         limit = self.config.checks.coarse_retry
         if not (limit > 0 and ref is not None and score > limit * ref):
             return q, score
-        history, cands = state.history, list(state.candidates)
+        history, cands = state.history, state.candidates
         best = (score, q, None, state.hinv)
         tried = [q_entry]
-
-        def order():  # the whole body's silhouettes first, the start last; then the held ones, made if needed
-            n = len(cands)
-            yield from reversed(range(n))
-            cands.extend(self.hierarchy.held_candidates(state) if self.hierarchy is not None else [])
-            yield from reversed(range(n, len(cands)))
-
-        for k in order():
+        for k in reversed(range(len(cands))):  # the whole body's silhouettes first, the start last
             if any(np.array_equal(cands[k], t) for t in tried):
                 continue
             tried.append(cands[k])

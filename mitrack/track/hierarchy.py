@@ -16,7 +16,6 @@ import time
 
 import numpy as np
 
-from ..body.spin import spin_rotations
 from ..optimise import search
 from .config import TrackConfig
 from .phases import FieldState
@@ -28,8 +27,6 @@ RIDE_ALONG = ("pelvis", "trunk", "head")
 
 #: Names of pass 0's candidates, in the order of ``FieldState.candidates``.
 CANDIDATES = ("start", "stages", "all")
-#: Seed offset of the whole-body stage (added to the field's seed; stage ``s`` has ``11 * s``).
-WHOLE_BODY_SEED = 97
 
 
 class Hierarchy:
@@ -85,11 +82,13 @@ class Hierarchy:
         if not cfg.hierarchy.silhouette:
             return q
         frame, first = state.frame, cfg.first_scale
-        q = self.stages(state, q, ())
-        seed = state.seed + WHOLE_BODY_SEED
-        state.candidates = [state.q_start, q, self.align_parts(state, q, self.tracked, None, seed, "all")]
+        for s, stage in enumerate(self.plan.stages):
+            q = self.align_parts(state, q, self.V.indices(stage.variables), s, state.seed + 11 * s, stage.name)
         obj = self.views.objective(frame, first, None, state.q_start)
+        seed = state.seed + 97
+        q_parts = self.align_parts(state, q, self.tracked, None, seed, "all")
         # the colour score picks (monotone; the part chamfer's own minimum can be centimetres off)
+        state.candidates = [state.q_start, q, q_parts]
         q, kept, swapped, n = self.pick(frame, obj, state.candidates, state.q_start, seed)
         state.history[-1]["kept"] = kept
         if swapped:
@@ -97,62 +96,15 @@ class Hierarchy:
         state.evaluations += obj.evaluations + n
         return q
 
-    def stages(self, state: FieldState, q, held, suffix: str = "") -> np.ndarray:
-        """Every stage in turn placed on the part silhouettes from ``q`` (:meth:`align_parts`),
-        the variables ``held`` left out of the scans; returns the pose."""
-        for s, stage in enumerate(self.plan.stages):
-            idx = self.V.indices(stage.variables)
-            q = self.align_parts(state, q, idx, s, state.seed + 11 * s, stage.name + suffix, held)
-        return q
-
-    def held_candidates(self, state: FieldState) -> list:
-        """Pass 0 again with the spinning rotations held: ``[stages, whole body]``, or ``[]``.
-
-        A part that is long and nearly round in cross-section keeps nearly the same outline
-        when it turns about its long axis (:mod:`mitrack.body.spin`): the torso drawn alone
-        under its twist, whose silhouettes in a ring of four cameras a quarter turn apart are
-        the same set after a quarter turn. The pelvis stage's scan then picks a twist by the
-        chamfer's ripples, and the limbs placed after it fit that twist, so every candidate
-        of :meth:`run` carries it. Where the stages' scans turned such a rotation
-        (:meth:`stage_spins` at the start estimate) by more than a scan step, the stages run
-        again from the start estimate with it left to the downhill stepping, then the whole
-        body (which scans its orientation with the limbs drawn). Records ``held`` stages in
-        the history; the coarse retry tries these last (:class:`mitrack.track.checks.CoarseChecks`).
-        """
-        if not self.config.hierarchy.silhouette or len(state.candidates) < 2:
-            return []
-        q0, q_stages = state.q_start, state.candidates[1]
-        spin = self.stage_spins(q0)
-        step = math.radians(self.config.hierarchy.scan_step_deg)
-        if not (spin.size and np.any(np.abs(q_stages[spin] - q0[spin]) > step)):
-            return []
-        q = self.stages(state, q0, spin, " held")
-        return [q, self.align_parts(state, q, self.tracked, None, state.seed + WHOLE_BODY_SEED, "all held")]
-
-    def stage_spins(self, q) -> np.ndarray:
-        """Indices of the stages' rotations that spin their drawn parts about their long axis
-        at pose ``q`` (:func:`mitrack.body.spin.spin_rotations`, every 4th vertex of the
-        coarse scene's mesh)."""
-        scene = self.views.scene(self.config.first_scale)
-        mesh = scene.mesh
-        out = []
-        for s, stage in enumerate(self.plan.stages):
-            idx = np.asarray(self.V.indices(stage.variables))
-            keep = np.isin(mesh.segment, self.stage_segments(s))
-            keep[np.arange(keep.size) % 4 != 0] = False
-            out += idx[spin_rotations(scene.kin, q, idx, mesh.vertices[keep], mesh.segment[keep])].tolist()
-        return np.array(out, int)
-
-    def align_parts(self, state: FieldState, q, idx, s, seed: int, name: str, held=()) -> np.ndarray:
+    def align_parts(self, state: FieldState, q, idx, s, seed: int, name: str) -> np.ndarray:
         """Wide-basin placement of a stage: part-colour silhouettes, grid scan then stepping.
 
         The stage's variables ``idx`` are scanned one at a time on a grid
         (``hierarchy.scan_deg`` / ``scan_m`` either side, ``scan_step_*`` apart; with the
         whole body drawn, ``s`` None, only the body's orientation) and then refined by
-        downhill stepping, both on the part silhouettes with stage ``s``'s segments drawn;
-        the variables ``held`` are left out of the scan, not of the stepping. Appends a
-        ``phase="parts"`` record (``chamfer_px``: the mean chamfer distance, pixels). Returns
-        the placed pose.
+        downhill stepping, both on the part silhouettes with stage ``s``'s segments drawn.
+        Appends a ``phase="parts"`` record (``chamfer_px``: the mean chamfer distance,
+        pixels). Returns the placed pose.
         """
         h = self.config.hierarchy
         t0 = time.perf_counter()
@@ -165,11 +117,10 @@ class Hierarchy:
             ang = np.array([self.V.variables[i].is_angle for i in idx])
             half = np.where(ang, math.radians(h.scan_deg), h.scan_m)
             step = np.where(ang, math.radians(h.scan_step_deg), h.scan_step_m)
-            # with the whole body drawn only the body's orientation is scanned; a limb scanned
-            # there could jump to a far minimum where another limb hides it (one thigh over the
-            # other when the legs are together)
+            # with the whole body drawn only the body's orientation is scanned (the torso-only
+            # stage cannot see its twist); a limb scanned there could jump to a far minimum
+            # where another limb hides it (one thigh over the other when the legs are together)
             sel = (half > 0) & ((self.kinds[idx] == "orientation") if s is None else True)
-            sel &= ~np.isin(idx, np.asarray(held, int))
             if sel.any():
                 sc = search.grid_scan(f, cand, idx[sel], half[sel], step[sel], lo, hi, seed)
                 cand, n = sc.q, sc.evaluations
