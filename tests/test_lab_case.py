@@ -55,17 +55,15 @@ def test_the_plates_floor_gives_the_cameras_gains(lab):
     through the distorted calibration: within 2.5 % of the footage's at a tenth of its size
     and 4 spp (the full-size case: ``results.md``, *The lab-shaped case*)."""
     from mitrack.calibration.files import read_cameras
+    from mitrack.data.footage import open_video, read_frames
     from mitrack.io.colour import decode
     from mitrack.render.scene import load_scene
     from mitrack.score.floorgains import floor_gains
 
     tool, work, _ = lab
     cams = read_cameras(work / "Calib.toml")
-    plates = []
-    for cam in tool.CAMERAS:
-        ok, frame = cv2.VideoCapture(str(work / f"{cam}-empty.mp4")).read()
-        assert ok
-        plates.append(decode(frame[..., ::-1] / 255.0, "sRGB"))
+    plates = [decode(next(read_frames(open_video(cam, work / f"{cam}-empty.mp4"), [0]))[1] / 255.0, "sRGB")
+              for cam in tool.CAMERAS]  # fmt: skip
     room = load_scene(tool._with_cameras(work / "room.toml", cams, work / "room-distorted.toml"))
     floor = next(s for s in room.surfaces if s.name == "floor")
     fit = floor_gains(plates, cams, floor)

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .photometric import log_gains
+
 #: Side of a floor cell (metres): large against a pixel's footprint and the calibration's
 #: reprojection error, small enough that a few dozen cells lie where the cameras' views meet.
 CELL_M = 0.25
@@ -144,21 +146,9 @@ def floor_gains(plates, cameras, floor, cell: float = CELL_M, min_cells: int = 8
             raise ValueError(f"floor_gains(): camera {cam.name} sees {int(n)} cells of floor ({cell} m) that another "
                              f"camera sees too, fewer than {min_cells}")  # fmt: skip
     log_m = np.where(shared[..., None], np.log(np.where(shared[..., None], m, 1.0)), np.nan)
-    log_g = np.zeros((len(cameras), 3))
+    log_g = log_gains(log_m, iterations)
     with warnings.catch_warnings():  # cells no two cameras share are NaN throughout, quietly
         warnings.simplefilter("ignore", RuntimeWarning)
-        return _solve(log_m, log_g, cells, iterations)
-
-
-def _solve(log_m, log_g, cells, iterations: int) -> FloorGains:
-    """Alternating medians of ``log m = log g + log L`` (module notes)."""
-    for _ in range(iterations):
-        log_l = np.nanmedian(log_m - log_g[:, None], axis=0)  # (K, 3): NaN for cells nobody shares
-        new = np.nanmedian(log_m - log_l[None], axis=1)
-        new -= new.mean(0)
-        if np.allclose(new, log_g, atol=1e-7):
-            break
-        log_g = new
-    res = log_m - log_g[:, None] - np.nanmedian(log_m - log_g[:, None], axis=0)[None]
-    spread = 1.4826 * np.nanmedian(np.abs(res), axis=1)
+        res = log_m - log_g[:, None] - np.nanmedian(log_m - log_g[:, None], axis=0)[None]
+        spread = 1.4826 * np.nanmedian(np.abs(res), axis=1)
     return FloorGains(np.exp(log_g), cells, spread)

@@ -281,6 +281,27 @@ def _camera_spread(per_camera: np.ndarray) -> np.ndarray:
     return out
 
 
+def log_gains(log_m, iterations: int, across_cameras=np.nanmedian) -> np.ndarray:
+    """Per-camera log gains from ``log_m`` (n_cameras, n_items, 3), NaN where a camera does not
+    see an item: ``log m[c, k] = log g[c] + log L[k]`` solved by alternating an item's value
+    over its cameras (``across_cameras``, a NaN-skipping reduction) with a camera's median over
+    its items, ``iterations`` rounds at most; scaled to a mean of 0 per channel over the
+    cameras. A camera that sees no item keeps log gain 0. Returns (n_cameras, 3)."""
+    log_m = np.asarray(log_m, float)
+    log_g = np.zeros((log_m.shape[0], 3))
+    for _ in range(iterations):
+        with warnings.catch_warnings():  # items or cameras without a value give NaN, quietly
+            warnings.simplefilter("ignore", RuntimeWarning)
+            log_l = across_cameras(log_m - log_g[:, None], axis=0)  # (n_items, 3)
+            new = np.nanmedian(log_m - log_l[None], axis=1)
+        new = np.where(np.isfinite(new), new, 0.0)
+        new = new - new.mean(0)
+        if np.allclose(new, log_g, rtol=0.0, atol=1e-9):
+            return new
+        log_g = new
+    return log_g
+
+
 @dataclass(frozen=True)
 class Photometry:
     """What :func:`fit_photometry` found.
@@ -320,15 +341,7 @@ def fit_photometry(renderer, fields, spp: int = 64, seed: int = 0, integrator: s
     kw = dict(min_pixels=min_pixels, shading_renderer=shading_renderer, foreground=foreground)
     before = sample_colours(renderer, fields, spp, seed, integrator, **kw)
     log_r = np.log(np.clip(before.per_camera, 1e-9, None))  # (n_cameras, n_parts, 3), NaN: unseen
-    log_g = np.zeros((log_r.shape[0], 3))
-    for _ in range(iterations):
-        with warnings.catch_warnings():  # parts or cameras without a colour give NaN, quietly
-            warnings.simplefilter("ignore", RuntimeWarning)
-            log_rho = np.nanmean(log_r - log_g[:, None], axis=0)  # (n_parts, 3)
-            new = np.nanmedian(log_r - log_rho[None], axis=1)
-        new = np.where(np.isfinite(new), new, 0.0)  # a camera that saw no part keeps its gains
-        log_g = new - new.mean(0)
-    gains = np.exp(log_g)
+    gains = np.exp(log_gains(log_r, iterations, np.nanmean))
     after = sample_colours(renderer, fields, spp, seed, integrator, gains=gains, **kw)
     return Photometry(gains, before, after)
 
