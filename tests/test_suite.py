@@ -228,3 +228,18 @@ def test_one_tiny_case_end_to_end_and_its_reuse(tmp_path, mi):
     stamp = result.stat().st_mtime_ns
     again = run_suite(cases, out, tmp_path / "work", [0], cfg)
     assert result.stat().st_mtime_ns == stamp and again["cases"]["tiny-seed0"] == r
+
+
+def test_machine_names_the_cpu_and_its_vector_width(tmp_path):
+    from mitrack.report.suite import machine
+
+    info = tmp_path / "cpuinfo"
+    info.write_text("processor\t: 0\nmodel name\t: AMD EPYC\ncpu family\t: 26\nmodel\t\t: 2\n"
+                    "flags\t\t: fpu sse2 avx avx2 avx512f avx512dq\n\n"
+                    "processor\t: 1\nmodel name\t: AMD EPYC\n")  # fmt: skip
+    m = machine(info)
+    assert (m["cpu"], m["cpu_family"], m["cpu_model"], m["vector"]) == ("AMD EPYC", "26", "2", "avx512f")
+    info.write_text("model name\t: Intel Xeon\nflags\t\t: fpu sse2 avx avx2 fma\n")
+    assert machine(info)["vector"] == "avx2"
+    m = machine(tmp_path / "missing")
+    assert m["vector"] is None and m["cpu_family"] is None and m["cores"] >= 1

@@ -34,7 +34,11 @@ def main(argv=None):
     from mitrack.io.toml import InputError
     from mitrack.render import backend
 
-    backend.init()
+    try:
+        backend.init()
+    except backend.BackendError as exc:
+        print(f"bench_suite: error: {exc}", file=sys.stderr)
+        return 2
     from mitrack.report.suite import load_cases, run_suite
     from mitrack.track.run import TrackConfig
 

@@ -41,6 +41,7 @@ def main(argv=None):
     from mitrack.data.synth import SynthSettings, synthesise
     from mitrack.io.toml import scenes_dir
     from mitrack.report.evaluate import evaluate
+    from mitrack.report.suite import machine
     from mitrack.track.run import TrackConfig, track
 
     work = Path(tempfile.mkdtemp(prefix="mitrack-bench-"))
@@ -56,7 +57,13 @@ def main(argv=None):
             progress=False,
         )
     ds = Dataset.load(data)
-    out = {"dataset": str(data), "frames": len(ds.frames), "backend": backend.describe(), "runs": {}}
+    out = {
+        "dataset": str(data),
+        "frames": len(ds.frames),
+        "machine": machine(),
+        "backend": backend.describe(),
+        "runs": {},
+    }
     seeds = [int(x) for x in args.seeds.split(",")]
     for name in args.optimizers.split(","):
         for k, seed in enumerate(seeds):

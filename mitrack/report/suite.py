@@ -277,16 +277,20 @@ def _case_record(case: Case) -> dict:
 
 
 # ---------------------------------------------------------------------------- the suite
-def machine() -> dict:
-    """CPU model (``/proc/cpuinfo``), cores usable by this process, platform and commit."""
-    model = None
+def machine(cpuinfo: str | os.PathLike = "/proc/cpuinfo") -> dict:
+    """CPU model (``/proc/cpuinfo``: its name, family and model numbers, and the widest vector
+    instructions, which change the renders' rounding and so the tracked poses), cores usable by
+    this process, platform and commit."""
+    info: dict = {}
     try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
+        for line in Path(cpuinfo).read_text().splitlines():
+            key, _, value = line.partition(":")
+            info.setdefault(key.strip(), value.strip())
     except OSError:
         pass
+    model = info.get("model name")
+    flags = set(info.get("flags", "").split())
+    vector = next((v for v in ("avx512f", "avx2", "neon", "asimd") if v in flags), None)
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     commit = None
     try:
@@ -295,7 +299,8 @@ def machine() -> dict:
         commit = done.stdout.strip() or None
     except (OSError, subprocess.SubprocessError):
         pass
-    return {"cpu": model or platform.processor() or None, "cores": cores, "cpu_count": os.cpu_count(),
+    return {"cpu": model or platform.processor() or None, "cpu_family": info.get("cpu family"),
+            "cpu_model": info.get("model"), "vector": vector, "cores": cores, "cpu_count": os.cpu_count(),
             "platform": platform.platform(), "python": platform.python_version(), "commit": commit}  # fmt: skip
 
 
