@@ -29,6 +29,11 @@ def test_agreement_in_mm_and_deg(tmp_path, load_tool):
     c = _run(tmp_path / "c", [(5, 0.2, 0.1, 1.0, 0.01, 0, 0, 0, "")])
     with pytest.raises(ValueError, match="share no frame"):
         tool.agreement(a, c)
+    from mitrack.io.errors import InputError
+
+    bad = _run(tmp_path / "bad", [(0, 0.0, 0.1, "nan", 0.01, 0, 0, 0, "")])
+    with pytest.raises(InputError, match=r"bad.track\.csv: line 2: somersault_deg"):
+        tool.agreement(a, bad)
 
 
 def test_compare_takes_the_runs_of_each_variant(tmp_path, load_tool):
@@ -44,6 +49,12 @@ def test_compare_takes_the_runs_of_each_variant(tmp_path, load_tool):
     assert "agreement" not in out["cpu"]
     assert out["gpu"]["speed_up"] == pytest.approx(4.0)
     assert out["gpu"]["agreement"]["variables"]["somersault_deg"] == pytest.approx(0.2)
+    # a variant whose run folder is gone keeps its figures, with the reason beside them
+    import shutil
+
+    shutil.rmtree(works["gpu"] / "runs")
+    out = tool.compare(docs, works, "cpu")["case-a-seed0"]
+    assert out["gpu"]["seconds_per_field"] == 2.0 and "does not exist" in out["gpu"]["agreement_error"]
 
 
 def test_bad_variants_exit_2(tmp_path, load_tool, capsys):

@@ -21,7 +21,6 @@ bad; the variants that ran are still written.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import shutil
@@ -35,16 +34,20 @@ TOOLS = Path(__file__).resolve().parent
 
 def read_track(path: Path) -> tuple[dict, dict]:
     """``track.csv`` as ``{column: {frame: value}}`` for the value columns (``*_m``, ``*_deg``
-    without the standard errors) and ``{frame: flag}``."""
-    values: dict = {}
+    without the standard errors) and ``{frame: flag}``; a bad cell is an ``InputError`` naming
+    the file, line and column (:func:`mitrack.io.files.read_csv_rows`)."""
+    from mitrack.io.files import read_csv_rows
+    from mitrack.io.validate import parse_integer, parse_number
+
+    header, rows = read_csv_rows(path)
+    columns = [c for c in header if c.endswith(("_m", "_deg")) and "_se_" not in c]
+    values: dict = {c: {} for c in columns}
     flags: dict = {}
-    with open(path, newline="") as fh:
-        for row in csv.DictReader(fh):
-            frame = int(row["frame"])
-            flags[frame] = int(row.get("flag") or 0) != 0
-            for name, text in row.items():
-                if name.endswith(("_m", "_deg")) and "_se_" not in name and text != "":
-                    values.setdefault(name, {})[frame] = float(text)
+    for line, row in rows:
+        frame = parse_integer(row["frame"], f"{path}: line {line}: frame")
+        flags[frame] = parse_integer(row.get("flag") or "0", f"{path}: line {line}: flag") != 0
+        for c in columns:
+            values[c][frame] = parse_number(row[c], f"{path}: line {line}: {c}")
     return values, flags
 
 
@@ -123,7 +126,8 @@ def _seed_datasets(reference: Path, work: Path) -> None:
 
 def compare(docs: dict, works: dict, reference: str) -> dict:
     """Per case of the reference variant's suite JSON: each variant's seconds and renders per
-    field and joint-centre RMS, and each other variant's :func:`agreement` with it."""
+    field and joint-centre RMS, and each other variant's :func:`agreement` with it (or
+    ``agreement_error`` where the two runs cannot be compared)."""
     cases = {}
     for key, ref in docs[reference]["cases"].items():
         name, seed = key.rsplit("-seed", 1)
@@ -137,7 +141,10 @@ def compare(docs: dict, works: dict, reference: str) -> dict:
                             "lost": r["fields"]["lost"], "flagged": r["fields"]["flagged"]}  # fmt: skip
             if variant != reference:
                 runs = [works[v] / "runs" / name / f"seed{seed}" for v in (reference, variant)]
-                rec[variant]["agreement"] = agreement(*runs)
+                try:
+                    rec[variant]["agreement"] = agreement(*runs)
+                except ValueError as exc:  # InputError too; the runs' figures above stay
+                    rec[variant]["agreement_error"] = str(exc)
                 if ref["seconds_per_field"] and r["seconds_per_field"]:
                     rec[variant]["speed_up"] = ref["seconds_per_field"] / r["seconds_per_field"]
         cases[key] = rec
