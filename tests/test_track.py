@@ -742,6 +742,27 @@ def test_track_floor_starts_the_fine_pass_at_the_truth(data, tmp_path):
     assert scores[0] == pytest.approx(obj.value(q_run, 7000, 4), rel=1e-9)
 
 
+def test_coarse_and_fine_passes_get_their_own_extra_steps(data, monkeypatch):
+    """``coarse.extra_iterations`` bounds the coarse pass's steps past its count and
+    ``fine.extra_iterations`` the fine passes' (the descent's stop on convergence)."""
+    from mitrack import optimise
+    from mitrack.track import passes
+
+    seen, descent = [], optimise.gradient_descent
+
+    def recording(*args, **kw):
+        seen.append((kw["iterations"], kw["extra_iterations"]))
+        return descent(*args, **kw)
+
+    monkeypatch.setattr(passes.opt, "gradient_descent", recording)
+    base = _config(data)
+    cfg = replace(base, coarse=replace(base.coarse, iterations=2, extra_iterations=1),
+                  fine=replace(base.fine, passes=1, iterations=1, extra_iterations=3))  # fmt: skip
+    ds = Dataset.load(data / "ds")
+    Tracker(ds, cfg, log=lambda *a: None).track_field(0, int(ds.frames[0]), [])
+    assert (2, 1) in seen and (1, 3) in seen and set(seen) <= {(2, 1), (1, 3)}
+
+
 def test_joint_passes_run_at_their_scales_with_their_steps(data):
     """The passes a field runs are the configured ones: the coarse pass at ``coarse.scale``
     with at most ``coarse.iterations`` line searches and no refinement, then ``fine.passes``
@@ -749,16 +770,15 @@ def test_joint_passes_run_at_their_scales_with_their_steps(data):
     joint pass is gone and pass 0 works at ``render.scale``."""
     from dataclasses import replace
 
-    from mitrack.track.config import CoarseSettings, DescentSettings, FineSettings, RefineSettings
+    from mitrack.track.config import CoarseSettings, FineSettings, RefineSettings
 
     ds = Dataset.load(data / "ds")
     base = _config(data)
     cfg = replace(
         base,
-        coarse=replace(base.coarse, iterations=2),
-        fine=FineSettings(passes=2, iterations=1, valley_directions=0),
+        coarse=replace(base.coarse, iterations=2, extra_iterations=0),
+        fine=FineSettings(passes=2, iterations=1, extra_iterations=0, valley_directions=0),
         refine=RefineSettings(rounds=1),
-        descent=DescentSettings(extra_iterations=0),
     )
     res = Tracker(ds, cfg, log=lambda *a: None).track_field(0, int(ds.frames[0]), [])
     joint = [h for h in res.history if h["pass"] > 0 and h["stage"] == "all" and not h.get("recovery")]

@@ -122,7 +122,11 @@ def test_joint_passes_follow_the_tables():
     ("[track.fine]\nvalley_step = 0.0", r"t.toml: track.fine.valley_step: must be > 0, got 0.0"),
     ("[track.fine]\niterations = true", r"t.toml: track.fine.iterations: expected an integer, got True"),
     ("[track.descent]\nmin_step = -0.1", r"t.toml: track.descent.min_step: must be >= 0, got -0.1"),
-    ("[track.descent]\nextra_iterations = -1", r"t.toml: track.descent.extra_iterations: must be >= 0, got -1"),
+    ("[track.fine]\nextra_iterations = -1", r"t.toml: track.fine.extra_iterations: must be >= 0, got -1"),
+    ("[track.coarse]\nextra_iterations = 1.5", r"t.toml: track.coarse.extra_iterations: expected an integer"),
+    ("[track.descent]\nextra_iterations = 4", r"t.toml: track.descent.extra_iterations: moved to \[track.coarse\] "
+     r"extra_iterations and \[track.fine\] extra_iterations"),
+    ("[track]\nextra_iterations = 4", r"t.toml: track.extra_iterations: moved to \[track.coarse\]"),
     ("[track.descent]\nextra_gain = -0.001", r"t.toml: track.descent.extra_gain: must be >= 0, got -0.001"),
     ("[track.refine]\nsettle = -1.0", r"t.toml: track.refine.settle: must be >= 0, got -1.0"),
     ("[track.start]\nprior_weight = -0.1", r"t.toml: track.start.prior_weight: must be >= 0, got -0.1"),

@@ -21,7 +21,8 @@ its bounds (:func:`mitrack.track.settings.setting`), and one routine
 (:func:`mitrack.track.settings.check_settings`) validates a config built in code or read
 from a file. The shipped example :func:`example_config_path` (``mitrack/configs/track.toml``)
 lists every key with its default and doc (:func:`example_toml` writes it); a key of the old
-flat ``[track]`` table is an error naming its new place (:data:`MOVED`). What the defaults
+flat ``[track]`` table, or one that left its table, is an error naming its new place
+(:data:`MOVED`). What the defaults
 were chosen on is measured in docs/tracking.md.
 """
 
@@ -86,6 +87,8 @@ class CoarseSettings:
     scale: float = setting(0.25, "Render scale of pass 0 and the coarse joint pass, relative to the images (0: every "
                            "pass at render.scale).", minimum=0, maximum=4)  # fmt: skip
     iterations: int = setting(8, "Gradient steps of the coarse joint pass (0: no coarse pass).", minimum=0)
+    extra_iterations: int = setting(4, "Steps it may take beyond its count while its last line search lowered the "
+                                    "score by descent.extra_gain.", minimum=0)  # fmt: skip
     gradient: str = setting("ad", "Search directions: ad (one differentiable render per camera) or fd (central "
                             "finite differences of the forward score).", choices=("ad", "fd"))  # fmt: skip
     ad_spp: int = setting(16, "Samples per pixel of the coarse pass's AD renders (0: render.ad_spp).", minimum=0)
@@ -98,6 +101,9 @@ class FineSettings:
     passes: int = setting(1, "Joint passes at render.scale after the coarse one; increments halve from pass to "
                           "pass.", minimum=0)  # fmt: skip
     iterations: int = setting(10, "Gradient steps of each fine joint pass.", minimum=0)
+    extra_iterations: int = setting(16, "Steps a fine pass may take beyond its count while its last line search "
+                                    "lowered the score by descent.extra_gain (it ends on convergence, not on its "
+                                    "count).", minimum=0)  # fmt: skip
     gradient: str = setting("ad", "Search directions: ad or fd (as coarse.gradient).", choices=("ad", "fd"))
     valley_directions: int = setting(2, "Softest directions of the outline-motion metric searched after the "
                                      "gradient steps (0: no valley step).", minimum=0)  # fmt: skip
@@ -125,9 +131,8 @@ class DescentSettings:
                            "instead of the squared increments.")  # fmt: skip
     min_step: float = setting(0.03, "Shortest line-search move (increments of the variable moving most); the "
                               "descent ends after accepting one.", minimum=0)  # fmt: skip
-    extra_iterations: int = setting(4, "Steps a pass may take beyond its count while its last line search lowered "
-                                    "the score by extra_gain.", minimum=0)  # fmt: skip
-    extra_gain: float = setting(1e-3, "Score decrease, as a fraction of the score, that earns an extra step.",
+    extra_gain: float = setting(1e-3, "Score decrease, as a fraction of the score, that earns a pass an extra step "
+                                "(coarse.extra_iterations, fine.extra_iterations).",
                                 minimum=0)  # fmt: skip
 
 
@@ -314,7 +319,7 @@ _NEW_PLACES = {
     "fine": ("passes", "joint_iterations:iterations", "fine_gradient:gradient", "valley_directions", "valley_search",
              "valley_step"),
     "refine": ("refine_rounds:rounds", "refine_settle:settle"),
-    "descent": ("metric", "min_step", "extra_iterations", "extra_gain"),
+    "descent": ("metric", "min_step", "extra_gain"),
     "fd": ("fd_kinds:kinds", "fd_variables:variables", "fd_scheme:scheme", "fallback_scheme", "fd_step:step"),
     "render": ("scale", "integrator", "spp", "ad_integrator", "ad_spp", "ad_edge_spp", "crop", "window_pixels",
                "indirect_samples", "region", "window_margin", "final_window_margin", "w_rgb", "w_norm"),
@@ -324,6 +329,9 @@ _NEW_PLACES = {
 MOVED = {old: f"moved to [track.{table}] {new}" for table, keys in _NEW_PLACES.items()
          for old, _, new in (k.partition(":") if ":" in k else (k, "", k) for k in keys)}  # fmt: skip
 MOVED["passes"] += " (now the number of fine passes: the old value minus 1)"
+MOVED["extra_iterations"] = MOVED["descent.extra_iterations"] = (
+    "moved to [track.coarse] extra_iterations and [track.fine] extra_iterations (one per pass kind)"
+)
 MOVED.update({k: "removed (an experiment that was off by default)" for k in (
     "reseeds", "part_sweeps", "gradient_iterations", "coarse_fallback", "coarse_refine_rounds",
     "fd_variables_coarse", "sign_spp")})  # fmt: skip

@@ -133,10 +133,10 @@ class PassRunner:
         # AD directions that fail their line search are retried along finite differences
         fallback = self.gradient(obj, f, False, scheme=cfg.fd.fallback_scheme) if (how == "ad" and fine) else None
         d = cfg.descent
+        extra = cfg.fine.extra_iterations if fine else cfg.coarse.extra_iterations
         res = opt.gradient_descent(f, self.gradient(obj, f, how == "ad", fine), q, idx, steps, state.lo, state.hi,
                                    seed, iterations=plan.iterations, fallback=fallback, min_step=d.min_step,
-                                   inverse_hessian=hinv, extra_iterations=d.extra_iterations,
-                                   extra_gain=d.extra_gain)  # fmt: skip
+                                   inverse_hessian=hinv, extra_iterations=extra, extra_gain=d.extra_gain)  # fmt: skip
         # the next (finer) pass over the same variables starts from this curvature estimate
         state.hinv = res.inverse_hessian
         if cfg.fine.valley_directions and fine:

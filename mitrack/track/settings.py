@@ -85,8 +85,8 @@ def check_settings(settings, where: str) -> None:
 
 def read_table(cls, data, base, file: str, where: str, moved: dict | None = None):
     """``base`` (a ``cls``) with the keys of the TOML table ``data`` (at dotted ``where``)
-    read into it, nested tables recursively; a key of ``moved`` (at the top) raises its
-    message, any other unknown key an "unknown key" error."""
+    read into it, nested tables recursively; a key of ``moved`` raises its message (a key
+    ``TABLE.KEY`` for a nested table's key), any other unknown key an "unknown key" error."""
     if not isinstance(data, dict):
         raise InputError(f"{file}: {where}: expected a table, got {data!r}")
     known = {f.name: f for f in fields(cls)}
@@ -98,7 +98,8 @@ def read_table(cls, data, base, file: str, where: str, moved: dict | None = None
             raise InputError(f"{file}: {where}.{key}: unknown key (allowed: {', '.join(known)})")
         kind = known[key].metadata["type"]
         if is_dataclass(kind):
-            kw[key] = read_table(kind, value, getattr(base, key), file, f"{where}.{key}")
+            inner = {k.partition(".")[2]: m for k, m in (moved or {}).items() if k.startswith(f"{key}.")}
+            kw[key] = read_table(kind, value, getattr(base, key), file, f"{where}.{key}", inner)
         else:
             kw[key] = check_value(value, known[key].metadata, f"{file}: {where}.{key}")
     return replace(base, **kw)
