@@ -11,7 +11,17 @@ from mitrack.body.model import default_body_path, load_body
 from mitrack.data.motion import generate, read_motion_csv, resample
 from mitrack.data.presets import PRESETS
 from mitrack.io.toml import InputError
-from mitrack.report.joints import LOST_MM, field_summary, joint_centre_errors, joint_summary, judge, variable_class
+from mitrack.report.joints import (
+    LOST_MM,
+    direction_summary,
+    field_summary,
+    joint_centre_errors,
+    joint_summary,
+    judge,
+    limb_axes,
+    limb_direction_errors,
+    variable_class,
+)
 from mitrack.report.suite import Case, case_motion, load_cases, run_suite
 from mitrack.track.run import TrackConfig
 
@@ -46,6 +56,34 @@ def test_joint_centre_error_of_a_bent_elbow_moves_only_the_arm_beyond_it(bodies)
     hand = Kinematics(body).joint_centres(q)[names.index("l_hand")]
     assert e[names.index("l_hand")] == pytest.approx(2000 * np.linalg.norm(hand - forearm) * math.sin(math.radians(15)))
     assert np.count_nonzero(e > 1e-9) == 1
+
+
+def test_limb_direction_error_sees_the_direction_not_the_spin_about_the_long_axis(bodies):
+    """Elevation of an arm abducted 90 deg spins it about its own axis (no direction error,
+    where the elevation angle is 30 deg off); at 0 deg of abduction the same elevation is a
+    30 deg error of the arm and of what it carries; a bent elbow moves the forearm and hand
+    only, and a turned trunk moves no limb in its parent's frame."""
+    _, body = bodies
+    V = body.variables
+    assert set(limb_axes(body)) == {f"{s}_{n}" for s in "lr" for n in ("upper_arm", "forearm", "hand", "thigh",
+                                                                        "calf", "foot")}  # fmt: skip
+
+    def moved(base, **change):
+        q = V.pack({"pelvis_vertical": 1.2, **base}, display=True)
+        t = q.copy()
+        for name, deg in change.items():
+            t[V.index[name]] += math.radians(deg)
+        return {n: float(e[0]) for n, e in limb_direction_errors(q, t, body, body).items()}
+
+    assert max(moved({"l_arm_abduction": 90.0}, l_arm_elevation=30.0).values()) < 1e-6
+    down = moved({}, l_arm_elevation=30.0)
+    assert down["l_upper_arm"] == pytest.approx(30.0) and down["r_upper_arm"] < 1e-6
+    elbow = moved({}, l_forearm_elevation=20.0)
+    assert elbow["l_forearm"] == pytest.approx(20.0) and elbow["l_upper_arm"] < 1e-6
+    assert max(moved({}, somersault=40.0, twist=25.0).values()) < 1e-6
+    summary = direction_summary({"l_upper_arm": np.array([3.0, 4.0]), "r_calf": np.array([1.0, 1.0])})
+    assert summary["segments"]["l_upper_arm"] == {"rms_deg": pytest.approx(math.sqrt(12.5), abs=1e-3), "max_deg": 4.0}
+    assert summary["worst_rms_deg"] == pytest.approx(math.sqrt(12.5), abs=1e-3)
 
 
 def test_lost_flag_recall_and_false_flags():
@@ -91,6 +129,9 @@ def test_judge_applies_the_targets_per_class():
     assert t["flag_recall"] is None and t["false_flags"] is False
     assert t["worst"]["long_axis"] == 40.0  # reported, not judged
     assert judge({}, {}, {"rms_mm": 25.0}, fields)["orientation"] is None
+    assert t["limb_directions"] is None  # no direction figures given
+    assert judge(variables, classes, {"rms_mm": 15.0}, fields, {"worst_rms_deg": 3.5})["limb_directions"] is False
+    assert judge(variables, classes, {"rms_mm": 15.0}, fields, {"worst_rms_deg": 1.1})["limb_directions"] is True
 
 
 # ---------------------------------------------------------------------------- motions
@@ -221,7 +262,9 @@ def test_one_tiny_case_end_to_end_and_its_reuse(tmp_path, mi):
                                                      "somersault", "tilt", "twist"}  # fmt: skip
     assert len(r["joint_centres"]["field_rms_mm"]) == 2 and r["joint_centres"]["rms_mm"] < 40.0
     assert r["seconds_per_field"] > 0 and r["renders_per_field"] > 0 and r["wall_s"] > 0
-    assert set(r["targets"]) >= {"orientation", "pelvis", "joint_centres", "no_field_lost", "false_flags"}
+    assert set(r["targets"]) >= {"orientation", "pelvis", "joint_centres", "no_field_lost", "false_flags",
+                                 "limb_directions"}  # fmt: skip
+    assert r["limb_directions"]["worst_rms_deg"] is not None and r["limb_directions"]["worst_rms_deg"] < 1e-6
     assert saved["summary"]["cases"] == 1 and saved["summary"]["fields"] == 2
     # a rerun reuses the finished case instead of tracking again
     result = tmp_path / "work" / "runs" / "tiny" / "seed0" / "suite-case.json"

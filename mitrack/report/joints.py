@@ -16,6 +16,9 @@ The movement suite's measures and pass/fail targets, on arrays that any run and 
 - variables are judged by class (:func:`variable_class`): whole-body orientation, pelvis
   position and limb elevation/abduction angles; rotation about a limb's long axis and the
   trunk, head and clavicle angles are reported, not judged (the joint centres judge them).
+- **limb direction error**: the angle between a limb segment's long axis in its parent's
+  frame, tracked and truth (:func:`limb_direction_errors`): what its elevation and
+  abduction set, without their singularity at 90 deg of abduction; judged beside them.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ LOST_MM = 50.0
 
 #: Pass/fail targets of the movement suite (RMS over the fields; mm or deg; rates as fractions).
 TARGETS = {"orientation_rms_deg": 1.0, "pelvis_rms_mm": 10.0, "joint_centre_rms_mm": 20.0,
-           "limb_angle_rms_deg": 3.0, "lost_fields": 0, "flag_recall": 1.0,
+           "limb_angle_rms_deg": 3.0, "limb_direction_rms_deg": 3.0, "lost_fields": 0, "flag_recall": 1.0,
            "false_flag_rate": 0.05}  # fmt: skip
 
 #: Segments whose elevation and abduction angles are judged (their rotation is not).
@@ -88,6 +91,56 @@ def joint_centre_errors(q_truth: np.ndarray, q_track: np.ndarray, body_truth, bo
     return 1000.0 * np.array(out)
 
 
+def limb_axes(body) -> dict:
+    """Each limb segment's long axis in its own frame (:data:`LIMB_SEGMENTS`, both sides):
+    the vector to its child's joint centre at the zero pose (the elbow for the upper arm),
+    or to its mass centre where it has no child (hands, feet); ``{name: (index, vector)}``,
+    metres. Segments whose vector is zero are left out."""
+    children = {s.parent: s for s in body.segments if s.parent >= 0}
+    out = {}
+    for i, seg in enumerate(body.segments):
+        if seg.name[:2] not in ("l_", "r_") or seg.name[2:] not in LIMB_SEGMENTS:
+            continue
+        axis = np.asarray(children[i].origin if i in children else seg.com, float)
+        if np.linalg.norm(axis) > 0:
+            out[seg.name] = (i, axis)
+    return out
+
+
+def limb_direction_errors(q_truth: np.ndarray, q_track: np.ndarray, body_truth, body_track) -> dict:
+    """Angle (deg) between each limb segment's long axis (:func:`limb_axes`) in its parent
+    segment's frame, tracked against truth, per field: ``{name: ndarray (F,)}``.
+
+    What a segment's elevation and abduction angles set together (its direction from the
+    joint, relative to the parent, as they are), without their singularity: with an arm
+    abducted 90 deg, elevation turns the arm about its own long axis, so elevation and the
+    rotation about that axis can trade tens of degrees with the arm where it should be.
+    """
+    from ..body.kinematics import Kinematics
+
+    q_truth, q_track = np.atleast_2d(q_truth), np.atleast_2d(q_track)
+    kt, kr = Kinematics(body_truth), Kinematics(body_track)
+    at, ar = limb_axes(body_truth), limb_axes(body_track)
+    names = [n for n in ar if n in at]
+    out = {n: [] for n in names}
+    parent = {n: body_track.segments[ar[n][0]].parent for n in names}
+    for a, b in zip(q_truth, q_track):
+        Rt, Rr = kt.segment_transforms(a)[0], kr.segment_transforms(b)[0]
+        for n in names:
+            i, p = ar[n][0], parent[n]
+            u, v = Rt[p].T @ Rt[at[n][0]] @ at[n][1], Rr[p].T @ Rr[i] @ ar[n][1]
+            c = float(u @ v / (np.linalg.norm(u) * np.linalg.norm(v)))
+            out[n].append(math.degrees(math.acos(min(1.0, max(-1.0, c)))))
+    return {n: np.array(e) for n, e in out.items()}
+
+
+def direction_summary(errors: dict) -> dict:
+    """RMS and max (deg) of :func:`limb_direction_errors` per segment, and the worst RMS."""
+    per = {n: {"rms_deg": round(float(np.sqrt(np.mean(e**2))), 3), "max_deg": round(float(e.max()), 3)}
+           for n, e in errors.items() if len(e)}  # fmt: skip
+    return {"segments": per, "worst_rms_deg": max((v["rms_deg"] for v in per.values()), default=None)}
+
+
 def field_summary(errors_mm: np.ndarray, flags, frames, lost_mm: float = LOST_MM) -> dict:
     """Lost and flagged fields, flag recall and false-flag rate.
 
@@ -134,7 +187,7 @@ def joint_summary(errors_mm: np.ndarray, segments) -> dict:
     }
 
 
-def judge(variables: dict, classes: dict, joints: dict, fields: dict) -> dict:
+def judge(variables: dict, classes: dict, joints: dict, fields: dict, directions: dict | None = None) -> dict:
     """Issue 24's targets for one case as booleans (None where a case cannot judge one).
 
     Parameters
@@ -145,12 +198,15 @@ def judge(variables: dict, classes: dict, joints: dict, fields: dict) -> dict:
         ``{NAME: class}`` (:func:`variable_class`).
     joints, fields : dict
         :func:`joint_summary` and :func:`field_summary`.
+    directions : dict, optional
+        :func:`direction_summary` (without it, ``limb_directions`` is None).
 
     Returns
     -------
     dict
         ``orientation``, ``pelvis``, ``limb_angles`` (the worst RMS of the class within its
-        target; None when the case tracks none), ``joint_centres``, ``no_field_lost``,
+        target; None when the case tracks none), ``limb_directions`` (the worst segment's RMS
+        within ``limb_direction_rms_deg``), ``joint_centres``, ``no_field_lost``,
         ``flag_recall`` (None without a lost field), ``false_flags``, and ``worst`` (the
         worst RMS per class, mm or deg).
     """
@@ -164,10 +220,12 @@ def judge(variables: dict, classes: dict, joints: dict, fields: dict) -> dict:
         return None if c not in worst else bool(worst[c] <= limit)
 
     ff = fields["false_flag_rate"]
+    dw = (directions or {}).get("worst_rms_deg")
     return {
         "orientation": within("orientation", t["orientation_rms_deg"]),
         "pelvis": within("pelvis", t["pelvis_rms_mm"]),
         "limb_angles": within("limb_angle", t["limb_angle_rms_deg"]),
+        "limb_directions": None if dw is None else bool(dw <= t["limb_direction_rms_deg"]),
         "joint_centres": bool(joints["rms_mm"] <= t["joint_centre_rms_mm"]),
         "no_field_lost": len(fields["lost"]) <= t["lost_fields"],
         "flag_recall": None if fields["flag_recall"] is None else bool(fields["flag_recall"] >= t["flag_recall"]),

@@ -32,7 +32,15 @@ from pathlib import Path
 import numpy as np
 
 from ..io.toml import InputError, Table, load_toml, resolve_path
-from .joints import field_summary, joint_centre_errors, joint_summary, judge, variable_class
+from .joints import (
+    direction_summary,
+    field_summary,
+    joint_centre_errors,
+    joint_summary,
+    judge,
+    limb_direction_errors,
+    variable_class,
+)
 
 #: The dataset settings of a case unless its table gives others (as ``tools/bench_track.py``).
 DEFAULT_SPP, DEFAULT_SCALE = 32, 0.5
@@ -175,6 +183,7 @@ def measure(run_dir: str | os.PathLike, dataset, body_truth, body_track, truth_c
     dict
         ``frames``, ``tracked``, ``variables`` (evaluate's figures plus ``class`` and
         ``judged``), ``joint_centres`` (:func:`~mitrack.report.joints.joint_summary`),
+        ``limb_directions`` (:func:`~mitrack.report.joints.direction_summary`; reported),
         ``fields`` (:func:`~mitrack.report.joints.field_summary`), ``seconds_per_field``,
         ``renders_per_field``, ``backend`` (as ``run.json`` records it) and ``targets``
         (:func:`~mitrack.report.joints.judge`).
@@ -198,10 +207,12 @@ def measure(run_dir: str | os.PathLike, dataset, body_truth, body_track, truth_c
     errors = joint_centre_errors(q_truth, q_track, body_truth, body_track)
     joints = joint_summary(errors, [s.name for s in body_track.segments])
     fields = field_summary(errors, flags, frames)
+    directions = direction_summary(limb_direction_errors(q_truth, q_track, body_truth, body_track))
     return {"frames": ev["frames"], "tracked": list(ev["variables"]), "variables": ev["variables"],
-            "joint_centres": joints, "fields": fields, "seconds_per_field": ev["seconds_per_frame"],
+            "joint_centres": joints, "limb_directions": directions, "fields": fields,
+            "seconds_per_field": ev["seconds_per_frame"],
             "renders_per_field": ev["renders_per_frame"], "backend": backend,
-            "targets": judge(ev["variables"], classes, joints, fields)}  # fmt: skip
+            "targets": judge(ev["variables"], classes, joints, fields, directions)}  # fmt: skip
 
 
 def table1_check(variables: dict) -> dict:
@@ -310,7 +321,16 @@ def summarise(results: dict) -> dict:
     ``results`` maps case keys to :func:`run_case` results. A target a case cannot judge
     (None: no lost field for the recall, no variable of a class) counts as passed.
     """
-    keys = ("orientation", "pelvis", "limb_angles", "joint_centres", "no_field_lost", "flag_recall", "false_flags")
+    keys = (
+        "orientation",
+        "pelvis",
+        "limb_angles",
+        "limb_directions",
+        "joint_centres",
+        "no_field_lost",
+        "flag_recall",
+        "false_flags",
+    )
     failing = {k: [c for c, r in results.items() if r["targets"][k] is False] for k in keys}
     tables = [c for c, r in results.items() if "table1" in r and not r["table1"]["within"]]
     lost = sum(len(r["fields"]["lost"]) for r in results.values())
@@ -372,8 +392,9 @@ def run_suite(cases: list[Case], out: str | os.PathLike, work: str | os.PathLike
 def _line(key: str, r: dict) -> str:
     """One line per finished case for the console."""
     j, f, w = r["joint_centres"], r["fields"], r["targets"]["worst"]
-    spf = r["seconds_per_field"]
+    spf, dw = r["seconds_per_field"], (r.get("limb_directions") or {}).get("worst_rms_deg")
     return (f"{key}: {r['frames']} fields, {len(r['tracked'])} variables; joint centres RMS {j['rms_mm']:.1f} "
             f"max {j['max_mm']:.1f} mm; lost {len(f['lost'])}, flagged {len(f['flagged'])}; worst RMS "
             + ", ".join(f"{c} {x:.2f}" for c, x in w.items())
+            + (f", limb direction {dw:.2f}" if dw is not None else "")
             + (f"; {spf:.1f} s/field" if spf is not None else ""))  # fmt: skip
