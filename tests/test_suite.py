@@ -271,10 +271,17 @@ def test_one_tiny_case_end_to_end_and_its_reuse(tmp_path, mi):
     stamp = result.stat().st_mtime_ns
     again = run_suite(cases, out, tmp_path / "work", [0], cfg)
     assert result.stat().st_mtime_ns == stamp and again["cases"]["tiny-seed0"] == r
+    # a result written by older measures is measured again, not tracked again
+    stale = {k: v for k, v in r.items() if k != "limb_directions"}
+    result.write_text(json.dumps(stale))
+    run_log = (tmp_path / "work" / "runs" / "tiny" / "seed0" / "track.csv").stat().st_mtime_ns
+    again = run_suite(cases, out, tmp_path / "work", [0], cfg)
+    assert again["cases"]["tiny-seed0"] == r and json.loads(result.read_text()) == r
+    assert (tmp_path / "work" / "runs" / "tiny" / "seed0" / "track.csv").stat().st_mtime_ns == run_log
 
 
 def test_machine_names_the_cpu_and_its_vector_width(tmp_path):
-    from mitrack.report.suite import machine
+    from mitrack.report.machine import machine
 
     info = tmp_path / "cpuinfo"
     info.write_text("processor\t: 0\nmodel name\t: AMD EPYC\ncpu family\t: 26\nmodel\t\t: 2\n"

@@ -6,7 +6,8 @@ quick part) is synthesised with the smooth truth body, tracked with every moving
 and the default settings, and measured: per-variable range, RMS and max error, joint-centre
 RMS and max, lost and flagged fields, seconds and renders per field, and issue 24's targets
 as booleans (``docs/suite.md``). The JSON is rewritten after every case; a rerun with the
-same ``--work`` reuses the datasets, resumes a killed run and skips finished cases.
+same ``--work`` reuses the datasets, resumes a killed run and only measures finished cases
+again (their figures follow the current measures).
 
     python tools/bench_suite.py --out suite.json [--quick] [--movements half-twist,piked]
         [--only CASE,...] [--seeds 0] [--work DIR] [--cases FILE] [--config TRACK.toml]

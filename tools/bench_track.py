@@ -41,7 +41,7 @@ def main(argv=None):
     from mitrack.data.synth import SynthSettings, synthesise
     from mitrack.io.toml import scenes_dir
     from mitrack.report.evaluate import evaluate
-    from mitrack.report.suite import machine
+    from mitrack.report.machine import machine
     from mitrack.track.run import TrackConfig, track
 
     work = Path(tempfile.mkdtemp(prefix="mitrack-bench-"))

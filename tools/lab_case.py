@@ -542,7 +542,7 @@ def main(argv=None) -> int:
     if not (work / "footage.json").is_file():
         build(work, args.frames, args.spp, args.scale, args.interlaced)
     doc = {"footage": json.loads((work / "footage.json").read_text()), "backend": backend.describe()}
-    from mitrack.report.suite import machine
+    from mitrack.report.machine import machine
 
     doc["machine"] = machine()
     videos = {c: work / f"{c}.mp4" for c in CAMERAS}

@@ -128,7 +128,7 @@ def main(argv=None) -> int:
 
     backend.init()
     from mitrack.data.dataset import Dataset
-    from mitrack.report.suite import machine
+    from mitrack.report.machine import machine
     from mitrack.track.config import TrackConfig
     from mitrack.track.tracker import Tracker
 

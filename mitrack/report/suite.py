@@ -12,8 +12,9 @@ joint-centre errors, lost and flagged fields and the pass/fail targets
 
 The case lists are TOML (:func:`load_cases`; the shipped one is ``configs/suite.toml``, with
 a ``full`` and a ``quick`` list). Datasets and runs live in a work folder: a rerun reuses a
-dataset (the synth resumes or finds it complete), resumes a killed run and skips a case
-whose result is written, so a killed suite loses at most the field in progress.
+dataset (the synth resumes or finds it complete), resumes a killed run and only measures
+again a case whose result is written (so its figures follow the current measures), so a
+killed suite loses at most the field in progress.
 
 (The measures themselves are in :mod:`mitrack.report.joints`; resampling a motion to a
 case's rate in :func:`mitrack.data.motion.resample`.)
@@ -23,8 +24,6 @@ from __future__ import annotations
 
 import json
 import os
-import platform
-import subprocess
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -41,6 +40,7 @@ from .joints import (
     limb_direction_errors,
     variable_class,
 )
+from .machine import machine
 
 #: The dataset settings of a case unless its table gives others (as ``tools/bench_track.py``).
 DEFAULT_SPP, DEFAULT_SCALE = 32, 0.5
@@ -224,7 +224,8 @@ def table1_check(variables: dict) -> dict:
 
 
 def run_case(case: Case, work: str | os.PathLike, seed: int = 0, config=None, progress: bool = False) -> dict:
-    """Synthesise (or reuse) a case's dataset, track it (or resume) and measure it.
+    """Synthesise (or reuse) a case's dataset, track it (or resume) and measure it; a case
+    already tracked with the same case and config is only measured again.
 
     Parameters
     ----------
@@ -250,6 +251,7 @@ def run_case(case: Case, work: str | os.PathLike, seed: int = 0, config=None, pr
     from ..body.model import default_body_path, load_body
     from ..data.dataset import Dataset
     from ..data.synth import SynthSettings, synthesise
+    from ..io.files import atomic_write_text
     from ..track.run import TrackConfig, track
 
     work = Path(work)
@@ -257,12 +259,19 @@ def run_case(case: Case, work: str | os.PathLike, seed: int = 0, config=None, pr
     cfg = replace(base, save_images=False, seed=base.seed + seed)
     run_dir = work / "runs" / case.name / f"seed{seed}"
     done = run_dir / "suite-case.json"
+    body_truth = load_body(default_body_path(smooth=True))
     if done.is_file():
         old = json.loads(done.read_text())
         if old.get("case") == _case_record(case) and old.get("config") == cfg.to_dict():
-            return old
+            # measured again (cheap): a finished run gets the figures of the current measures
+            ds = Dataset.load(work / "datasets" / case.name)
+            fresh = json.loads(json.dumps({**old, **measure(run_dir, ds, body_truth, ds.load_body())}))
+            if case.table1:
+                fresh["table1"] = table1_check(fresh["variables"])
+            if fresh != old:
+                atomic_write_text(done, json.dumps(fresh, indent=1))
+            return fresh
     t_start = time.perf_counter()
-    body_truth = load_body(default_body_path(smooth=True))
     motion = case_motion(case, body_truth)
     motion.write_csv(work / "motions" / f"{case.name}.csv")
     rep = synthesise(motion, case.scene, work / "datasets" / case.name,
@@ -275,8 +284,6 @@ def run_case(case: Case, work: str | os.PathLike, seed: int = 0, config=None, pr
     result["wall_s"] = time.perf_counter() - t_start  # synthesis, tracking and measures in this call
     if case.table1:
         result["table1"] = table1_check(result["variables"])
-    from ..io.files import atomic_write_text
-
     atomic_write_text(done, json.dumps(result, indent=1))
     return result
 
@@ -288,33 +295,6 @@ def _case_record(case: Case) -> dict:
 
 
 # ---------------------------------------------------------------------------- the suite
-def machine(cpuinfo: str | os.PathLike = "/proc/cpuinfo") -> dict:
-    """CPU model (``/proc/cpuinfo``: its name, family and model numbers, and the widest vector
-    instructions, which change the renders' rounding and so the tracked poses), cores usable by
-    this process, platform and commit."""
-    info: dict = {}
-    try:
-        for line in Path(cpuinfo).read_text().splitlines():
-            key, _, value = line.partition(":")
-            info.setdefault(key.strip(), value.strip())
-    except OSError:
-        pass
-    model = info.get("model name")
-    flags = set(info.get("flags", "").split())
-    vector = next((v for v in ("avx512f", "avx2", "neon", "asimd") if v in flags), None)
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    commit = None
-    try:
-        done = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=Path(__file__).parent,
-                              capture_output=True, text=True, timeout=10, check=True)  # fmt: skip
-        commit = done.stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return {"cpu": model or platform.processor() or None, "cpu_family": info.get("cpu family"),
-            "cpu_model": info.get("model"), "vector": vector, "cores": cores, "cpu_count": os.cpu_count(),
-            "platform": platform.platform(), "python": platform.python_version(), "commit": commit}  # fmt: skip
-
-
 def summarise(results: dict) -> dict:
     """Per target, the cases that fail it; pooled field counts; ``all_pass``.
 
