@@ -278,6 +278,12 @@ def test_one_tiny_case_end_to_end_and_its_reuse(tmp_path, mi):
     again = run_suite(cases, out, tmp_path / "work", [0], cfg)
     assert again["cases"]["tiny-seed0"] == r and json.loads(result.read_text()) == r
     assert (tmp_path / "work" / "runs" / "tiny" / "seed0" / "track.csv").stat().st_mtime_ns == run_log
+    # without its dataset the stored result is kept as it is, not lost to an error
+    import shutil
+
+    shutil.rmtree(tmp_path / "work" / "datasets" / "tiny")
+    result.write_text(json.dumps(stale))
+    assert run_suite(cases, out, tmp_path / "work", [0], cfg)["cases"]["tiny-seed0"] == stale
 
 
 def test_machine_names_the_cpu_and_its_vector_width(tmp_path):

@@ -183,7 +183,7 @@ def measure(run_dir: str | os.PathLike, dataset, body_truth, body_track, truth_c
     dict
         ``frames``, ``tracked``, ``variables`` (evaluate's figures plus ``class`` and
         ``judged``), ``joint_centres`` (:func:`~mitrack.report.joints.joint_summary`),
-        ``limb_directions`` (:func:`~mitrack.report.joints.direction_summary`; reported),
+        ``limb_directions`` (:func:`~mitrack.report.joints.direction_summary`),
         ``fields`` (:func:`~mitrack.report.joints.field_summary`), ``seconds_per_field``,
         ``renders_per_field``, ``backend`` (as ``run.json`` records it) and ``targets``
         (:func:`~mitrack.report.joints.judge`).
@@ -225,7 +225,8 @@ def table1_check(variables: dict) -> dict:
 
 def run_case(case: Case, work: str | os.PathLike, seed: int = 0, config=None, progress: bool = False) -> dict:
     """Synthesise (or reuse) a case's dataset, track it (or resume) and measure it; a case
-    already tracked with the same case and config is only measured again.
+    already tracked with the same case and config is only measured again (or, its dataset
+    removed, returned as stored).
 
     Parameters
     ----------
@@ -263,6 +264,8 @@ def run_case(case: Case, work: str | os.PathLike, seed: int = 0, config=None, pr
     if done.is_file():
         old = json.loads(done.read_text())
         if old.get("case") == _case_record(case) and old.get("config") == cfg.to_dict():
+            if not (work / "datasets" / case.name / "dataset.toml").is_file():
+                return old  # its dataset removed: the stored figures are all there is
             # measured again (cheap): a finished run gets the figures of the current measures
             ds = Dataset.load(work / "datasets" / case.name)
             fresh = json.loads(json.dumps({**old, **measure(run_dir, ds, body_truth, ds.load_body())}))

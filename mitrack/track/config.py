@@ -22,8 +22,7 @@ its bounds (:func:`mitrack.track.settings.setting`), and one routine
 from a file. The shipped example :func:`example_config_path` (``mitrack/configs/track.toml``)
 lists every key with its default and doc (:func:`example_toml` writes it); a key of the old
 flat ``[track]`` table, or one that left its table, is an error naming its new place
-(:data:`MOVED`). What the defaults
-were chosen on is measured in docs/tracking.md.
+(:data:`MOVED`). What the defaults were chosen on is measured in docs/tracking.md.
 """
 
 from __future__ import annotations
